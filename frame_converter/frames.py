@@ -295,9 +295,9 @@ def ecef2ned_attitude(c_b_e: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> Float
     return cen @ c
 
 
-# ENU (REP 103) is the NED frame with its axes reordered: (E, N, U) = (N_2, N_1, -N_3). The
-# matrix is its own inverse, so it serves both directions and for attitudes C_b^enu =
-# C_NED_ENU C_b^ned.
+# ENU (REP 103) is the NED frame with its axes reordered: (E, N, U) = (N_2, N_1, -N_3), a
+# proper rotation (180 deg about the North-East bisector) that is its own inverse, so it
+# serves both directions, and for attitudes C_b^enu = C_NED_ENU C_b^ned.
 C_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 C_NED_ENU.setflags(write=False)
 

@@ -1,0 +1,16 @@
+"""Test-run isolation: every run gets its own ROS domain, loopback discovery and a log dir."""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+
+# Set before any test imports rclpy, and inherited by the subprocesses tests start, so that
+# concurrent runs on one machine never see each other and nothing leaves loopback.
+if 'FRAME_CONVERTER_TEST_DOMAIN' not in os.environ:
+    os.environ['FRAME_CONVERTER_TEST_DOMAIN'] = str(random.SystemRandom().randint(1, 100))
+os.environ['ROS_DOMAIN_ID'] = os.environ['FRAME_CONVERTER_TEST_DOMAIN']
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_LOG_DIR'] = tempfile.mkdtemp(prefix='frame_converter_roslog_')
+os.environ.pop('ROS_STATIC_PEERS', None)
