@@ -1,0 +1,29 @@
+# frame_converter parameters. Keyed /** so the file fits any node name and namespace:
+#   ros2 run frame_converter frame_converter --ros-args --params-file frame_converter.yaml
+# Doubles must be written with a decimal point (45.0, not 45).
+/**:
+  ros__parameters:
+    # NED/ENU origin: geodetic latitude and longitude (degrees), height above WGS-84 (m).
+    # Run-time changeable; set all three at once with `ros2 param set` per value, or a
+    # SetParametersAtomically call to move the origin in one step.
+    latitude: 45.0
+    longitude: 45.0
+    altitude: 0.0
+    # Stamp time (s) at which ECI and ECEF coincide, and the Earth rate (rad/s).
+    t0: 0.0
+    earth_rate: 7.292115e-05
+    # REP 105 calls ECEF `earth`.
+    ecef_frame_id: earth
+    eci_frame_id: eci
+    ned_frame_id: ned
+    enu_frame_id: enu
+    # child: Odometry twist in child_frame_id axes (nav_msgs); parent: in ECEF axes.
+    twist_frame: child
+    # fixed: NED axes at the origin; local_level: NED axes at the body (transport rate).
+    ned_mode: fixed
+    # Which frames to publish (read-only: set at start).
+    outputs: [eci, ned, enu]
+    # Largest stamp difference (s) between an Imu and the Odometry it borrows r, v from.
+    max_odom_age: 0.5
+    # Quaternions whose norm is within 1 +- this are renormalised; others are dropped.
+    quaternion_tolerance: 0.001

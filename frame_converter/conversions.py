@@ -1,0 +1,141 @@
+"""The boundary between ROS messages and arrays: the only module that reads or fills them.
+
+ROS quaternions are (x, y, z, w); the core's are (w, x, y, z). `quaternion_from_msg` and
+`quaternion_to_msg` are the one place where that order is converted.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import Imu
+
+from ._arrays import FloatArray
+from .converter import ConversionError, ImuState, OdometryState
+
+__all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
+           'covariance_from_msg', 'elapsed_from_stamp', 'odometry_to_state',
+           'odometry_from_state', 'imu_to_state', 'imu_from_state', 'NOT_PROVIDED']
+
+# nav_msgs / sensor_msgs: a covariance whose element 0 is -1 marks its field as absent.
+NOT_PROVIDED = -1.0
+_NS = 1_000_000_000
+
+
+def quaternion_from_msg(q: Any) -> FloatArray:
+    """Return the core's (w, x, y, z) of a geometry_msgs Quaternion (x, y, z, w)."""
+    return np.array([q.w, q.x, q.y, q.z], dtype=np.float64)
+
+
+def quaternion_to_msg(q: FloatArray, out: Any) -> None:
+    """Write the core's (w, x, y, z) into a geometry_msgs Quaternion's x, y, z, w."""
+    out.w, out.x, out.y, out.z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+
+
+def vector_from_msg(v: Any) -> FloatArray:
+    """Return (x, y, z) of a Vector3 or Point."""
+    return np.array([v.x, v.y, v.z], dtype=np.float64)
+
+
+def vector_to_msg(v: FloatArray, out: Any) -> None:
+    """Write (x, y, z) into a Vector3 or Point."""
+    out.x, out.y, out.z = float(v[0]), float(v[1]), float(v[2])
+
+
+def covariance_from_msg(values: Any, size: int, name: str) -> FloatArray | None:
+    """Return a row-major covariance as (size, size), or None if marked not provided.
+
+    Raises ConversionError for a non-finite element, marked or not, as a marked covariance
+    is passed through to the outputs as it is.
+    """
+    arr = np.asarray(values, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        raise ConversionError('non_finite', f'{name} is not finite')
+    if arr[0] == NOT_PROVIDED:
+        return None
+    return arr.reshape(size, size)
+
+
+def _covariance_to_msg(cov: FloatArray | None, original: Any) -> Any:
+    return original if cov is None else cov.ravel()
+
+
+def elapsed_from_stamp(stamp: Any, t0_split: tuple[int, int]) -> float:
+    """Return t - t0 (s) of a builtin_interfaces Time, in integers until the last step."""
+    if not 0 <= stamp.nanosec < _NS:
+        raise ConversionError('bad_stamp', f'nanosec {stamp.nanosec} is outside [0, 1e9)')
+    return float(stamp.sec - t0_split[0]) + (stamp.nanosec - t0_split[1]) * 1e-9
+
+
+def odometry_to_state(msg: Odometry) -> OdometryState:
+    """Return the arrays of an Odometry: pose r, q; twist v, w; 6x6 covariances or None."""
+    pose, twist = msg.pose, msg.twist
+    return OdometryState(
+        r=vector_from_msg(pose.pose.position), q=quaternion_from_msg(pose.pose.orientation),
+        v=vector_from_msg(twist.twist.linear), w=vector_from_msg(twist.twist.angular),
+        pose_cov=covariance_from_msg(pose.covariance, 6, 'pose covariance'),
+        twist_cov=covariance_from_msg(twist.covariance, 6, 'twist covariance'))
+
+
+def odometry_from_state(source: Odometry, state: OdometryState, frame_id: str) -> Odometry:
+    """Return a new Odometry with `source`'s stamp and child frame, `state` in `frame_id`."""
+    out = Odometry()
+    out.header.stamp = source.header.stamp
+    out.header.frame_id = frame_id
+    out.child_frame_id = source.child_frame_id
+    vector_to_msg(state.r, out.pose.pose.position)
+    quaternion_to_msg(state.q, out.pose.pose.orientation)
+    vector_to_msg(state.v, out.twist.twist.linear)
+    vector_to_msg(state.w, out.twist.twist.angular)
+    out.pose.covariance = _covariance_to_msg(state.pose_cov, source.pose.covariance)
+    out.twist.covariance = _covariance_to_msg(state.twist_cov, source.twist.covariance)
+    return out
+
+
+def imu_to_state(msg: Imu) -> ImuState:
+    """Return the arrays of an Imu; a field whose covariance is marked absent is None.
+
+    Raises ConversionError if any number is not finite, absent fields included, since those
+    are passed through to the outputs as they are.
+    """
+    q_cov = covariance_from_msg(msg.orientation_covariance, 3, 'orientation covariance')
+    w_cov = covariance_from_msg(msg.angular_velocity_covariance, 3,
+                                'angular velocity covariance')
+    a_cov = covariance_from_msg(msg.linear_acceleration_covariance, 3,
+                                'linear acceleration covariance')
+    q = quaternion_from_msg(msg.orientation)
+    w = vector_from_msg(msg.angular_velocity)
+    a = vector_from_msg(msg.linear_acceleration)
+    for name, value in (('orientation', q), ('angular velocity', w),
+                        ('linear acceleration', a)):
+        if not np.all(np.isfinite(value)):
+            raise ConversionError('non_finite', f'{name} is not finite')
+    return ImuState(q=None if q_cov is None else q, w=None if w_cov is None else w,
+                    a=None if a_cov is None else a, q_cov=q_cov, w_cov=w_cov, a_cov=a_cov)
+
+
+def imu_from_state(source: Imu, state: ImuState, frame_id: str) -> Imu:
+    """Return a new Imu with `source`'s stamp, `state`'s fields (absent ones copied)."""
+    out = Imu()
+    out.header.stamp = source.header.stamp
+    out.header.frame_id = frame_id
+    if state.q is None:
+        out.orientation = source.orientation
+    else:
+        quaternion_to_msg(state.q, out.orientation)
+    if state.w is None:
+        out.angular_velocity = source.angular_velocity
+    else:
+        vector_to_msg(state.w, out.angular_velocity)
+    if state.a is None:
+        out.linear_acceleration = source.linear_acceleration
+    else:
+        vector_to_msg(state.a, out.linear_acceleration)
+    out.orientation_covariance = _covariance_to_msg(state.q_cov, source.orientation_covariance)
+    out.angular_velocity_covariance = _covariance_to_msg(
+        state.w_cov, source.angular_velocity_covariance)
+    out.linear_acceleration_covariance = _covariance_to_msg(
+        state.a_cov, source.linear_acceleration_covariance)
+    return out

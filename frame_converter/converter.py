@@ -1,0 +1,418 @@
+"""One vehicle state, converted from ECEF to the ECI, NED and ENU outputs, covariances included.
+
+This is the node's logic on plain arrays (no rclpy, no message types): `conversions` maps
+messages to the dataclasses here and back, and the node only wires topics to these calls.
+
+Conventions. The Odometry pose is r_eb^e and q_b^e; its twist is resolved in the child
+(body) axes or, with twist_frame 'parent', in ECEF axes. A pose covariance is resolved in
+the parent frame's axes, position first, then small rotations about the parent's x, y, z
+(REP 103 / nav_msgs). Covariances are 6x6 (Odometry) or 3x3 (Imu) arrays; None stands for a
+field the sender marked as not provided (element 0 = -1), which is passed through untouched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from ._arrays import FloatArray
+from .covariance import block_diag2, propagate_covariance, rotate_covariance, \
+    rotate_covariance6
+from .frames import C_NED_ENU, ecef2eci, ecef2eci_rate, ecef2ecia, ecef2eciv, ecef2ned, \
+    ecef2ned_rate, eci_dcm, ned_dcm, split_seconds, transport_rate
+from .rotations import dcm2quat, normalize_quaternion, quat2dcm, skew
+from .wgs84 import ecef2geodetic, geodetic2ecef, WGS84
+
+__all__ = ['TWIST_FRAMES', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS', 'ConversionError',
+           'Settings', 'OdometryState', 'ImuState', 'EcefFix', 'convert_odometry',
+           'convert_imu']
+
+TWIST_FRAMES = ('child', 'parent')
+NED_MODES = ('fixed', 'local_level')
+OUTPUT_FRAMES = ('eci', 'ned', 'enu')
+
+# Why a message is dropped; each is counted under its name in /diagnostics.
+REASONS = {
+    'non_finite': 'a NaN or infinite value',
+    'bad_quaternion': 'a zero or non-unit orientation quaternion',
+    'wrong_frame_id': 'a header.frame_id or child_frame_id that does not fit',
+    'bad_stamp': 'a header stamp with nanosec outside [0, 1e9)',
+    'degenerate_position': 'a position where the local-level NED frame is undefined',
+    'non_finite_result': 'finite input whose conversion overflows',
+}
+
+_I3 = np.eye(3)
+_I3.setflags(write=False)
+
+
+class ConversionError(ValueError):
+    """A message that cannot be converted; `reason` is one of REASONS."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f'{reason}: {detail}')
+        self.reason = reason
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Validated conversion settings, immutable so one message sees one consistent set.
+
+    latitude, longitude: NED/ENU origin, degrees; altitude: metres above the ellipsoid;
+    t0: seconds in the stamps' clock at which ECI and ECEF coincide; earth_rate: rad/s;
+    max_odom_age: seconds; quaternion_tolerance: how far |q| may be from 1 and still be
+    renormalised. Raises ValueError naming the first bad value.
+    """
+
+    latitude: float = 0.0
+    longitude: float = 0.0
+    altitude: float = 0.0
+    t0: float = 0.0
+    earth_rate: float = WGS84.omega_ie
+    twist_frame: str = 'child'
+    ned_mode: str = 'fixed'
+    outputs: tuple[str, ...] = ('eci', 'ned')
+    max_odom_age: float = 0.5
+    quaternion_tolerance: float = 1e-3
+    origin_ecef: FloatArray = field(init=False, repr=False, compare=False)
+    t0_split: tuple[int, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_age',
+                     'quaternion_tolerance'):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f'{name} must be finite')
+        if not -90.0 <= self.latitude <= 90.0:
+            raise ValueError(f'latitude {self.latitude} deg is outside [-90, 90]')
+        if not -180.0 <= self.longitude <= 180.0:
+            raise ValueError(f'longitude {self.longitude} deg is outside [-180, 180]')
+        if self.twist_frame not in TWIST_FRAMES:
+            raise ValueError(f'twist_frame must be one of {TWIST_FRAMES}, '
+                             f'got {self.twist_frame!r}')
+        if self.ned_mode not in NED_MODES:
+            raise ValueError(f'ned_mode must be one of {NED_MODES}, got {self.ned_mode!r}')
+        unknown = [o for o in self.outputs if o not in OUTPUT_FRAMES]
+        if unknown or not self.outputs or len(set(self.outputs)) != len(self.outputs):
+            raise ValueError(f'outputs must be distinct names from {OUTPUT_FRAMES}, '
+                             f'got {list(self.outputs)}')
+        if self.max_odom_age < 0.0:
+            raise ValueError('max_odom_age must not be negative')
+        if not 0.0 <= self.quaternion_tolerance < 1.0:
+            raise ValueError('quaternion_tolerance must be within [0, 1)')
+        origin = geodetic2ecef(math.radians(self.latitude), math.radians(self.longitude),
+                               self.altitude)
+        if np.linalg.norm(origin) < 100e3:
+            raise ValueError('altitude puts the origin at the Earth centre')
+        object.__setattr__(self, 'origin_ecef', origin)
+        object.__setattr__(self, 't0_split', split_seconds(self.t0))
+
+    @property
+    def lat0(self) -> float:
+        """Origin latitude, radians."""
+        return math.radians(self.latitude)
+
+    @property
+    def lon0(self) -> float:
+        """Origin longitude, radians."""
+        return math.radians(self.longitude)
+
+
+@dataclass
+class OdometryState:
+    """One Odometry's content as arrays: r (m), q = (w, x, y, z), twist v (m/s), w (rad/s).
+
+    pose_cov and twist_cov are (6, 6), or None when the sender marked them not provided.
+    """
+
+    r: FloatArray
+    q: FloatArray
+    v: FloatArray
+    w: FloatArray
+    pose_cov: FloatArray | None
+    twist_cov: FloatArray | None
+
+
+@dataclass
+class ImuState:
+    """One Imu's content as arrays; a field is None when its covariance marks it absent.
+
+    q = (w, x, y, z) orientation, w angular rate (rad/s), a linear acceleration (m/s^2); the
+    covariances are (3, 3).
+    """
+
+    q: FloatArray | None
+    w: FloatArray | None
+    a: FloatArray | None
+    q_cov: FloatArray | None
+    w_cov: FloatArray | None
+    a_cov: FloatArray | None
+
+
+@dataclass(frozen=True)
+class EcefFix:
+    """The latest Odometry's position and velocity in ECEF, kept for the Imu conversion.
+
+    dt: its t - t0 (s); r (m) and v_e (m/s, ECEF axes) with covariances (3, 3) or None;
+    lat, lon, h: its geodetic position (rad, rad, m), None if it has none.
+    """
+
+    dt: float
+    r: FloatArray
+    v_e: FloatArray
+    r_cov: FloatArray | None
+    v_cov: FloatArray | None
+    geodetic: tuple[float, float, float] | None
+
+
+def _unit_quaternion(q: FloatArray, tolerance: float) -> FloatArray:
+    try:
+        return normalize_quaternion(q, tolerance)
+    except ValueError as exc:
+        raise ConversionError('bad_quaternion', str(exc)) from None
+
+
+def _check_finite(**arrays: FloatArray | None) -> None:
+    for name, arr in arrays.items():
+        if arr is not None and not np.all(np.isfinite(arr)):
+            raise ConversionError('non_finite', f'{name} is not finite')
+
+
+def _geodetic(r: FloatArray) -> tuple[float, float, float]:
+    try:
+        lat, lon, h = ecef2geodetic(r)
+    except ValueError as exc:
+        raise ConversionError('degenerate_position', str(exc)) from None
+    if abs(float(lat)) >= math.pi / 2:
+        raise ConversionError('degenerate_position',
+                              'on the polar axis the NED axes are undefined')
+    return float(lat), float(lon), float(h)
+
+
+def _transport_jacobian(lat: float, h: float) -> FloatArray:
+    """K with omega_en^n = K v_eb^n: eq. 5.44 is linear in the velocity."""
+    return transport_rate(np.eye(3), lat, h).T
+
+
+def _pose_jacobian_eci(c_e_out: FloatArray, r: FloatArray, child: bool,
+                       earth_rate: float) -> FloatArray:
+    """Return d(v_ib, omega_ib)/d(r, psi): how pose errors enter the inertial twist.
+
+    v_ib = C_e^out (v_eb^e + Omega_ie r) and omega_ib = C_e^out (omega_eb^e + omega_ie):
+    the position enters through Omega_ie r; in child axes, where C_e^out = C_e^b, an
+    attitude error psi (about ECEF axes, C_b^e = (I + [psi x]) C_b^e) enters as
+    C_e^b [u x] psi for each ECEF-resolved term u.
+    """
+    w_ie = np.array([0.0, 0.0, earth_rate])
+    omega = skew(w_ie)
+    jac = np.zeros((6, 6))
+    jac[:3, :3] = c_e_out @ omega
+    if child:
+        jac[:3, 3:] = c_e_out @ skew(omega @ r)
+        jac[3:, 3:] = c_e_out @ omega
+    return jac
+
+
+def _twist_cov(jac_twist: FloatArray, twist_cov: FloatArray | None,
+               jac_pose: FloatArray | None = None,
+               pose_cov: FloatArray | None = None) -> FloatArray | None:
+    if twist_cov is None:
+        return None
+    out = propagate_covariance(jac_twist, twist_cov)
+    if jac_pose is not None and pose_cov is not None:
+        out = out + propagate_covariance(jac_pose, pose_cov)
+    return out
+
+
+def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
+    c = C_NED_ENU
+    twist_cov = ned.twist_cov
+    if not child and twist_cov is not None:
+        twist_cov = rotate_covariance6(c, c, twist_cov)
+    return OdometryState(
+        r=c @ ned.r, q=dcm2quat(c @ quat2dcm(ned.q)),
+        v=ned.v if child else c @ ned.v, w=ned.w if child else c @ ned.w,
+        pose_cov=None if ned.pose_cov is None else rotate_covariance6(c, c, ned.pose_cov),
+        twist_cov=twist_cov)
+
+
+def convert_odometry(settings: Settings, dt: float,
+                     odom: OdometryState) -> tuple[dict[str, OdometryState], EcefFix]:
+    """Convert one ECEF Odometry at t - t0 = dt (s) to each of settings.outputs.
+
+    ECI: eqs 2.145-2.147 and 2.149 with the inertial twist (v_ib, omega_ib). NED: the
+    position is the displacement from the origin in the origin's NED axes; attitude and
+    twist use the origin's axes ('fixed') or the body's own ('local_level', with eq. 5.44's
+    transport rate, giving omega_nb). Returns the outputs and the ECEF fix for the Imu.
+    Raises ConversionError.
+    """
+    _check_finite(r=odom.r, q=odom.q, v=odom.v, w=odom.w, pose_covariance=odom.pose_cov,
+                  twist_covariance=odom.twist_cov)
+    child = settings.twist_frame == 'child'
+    q = _unit_quaternion(odom.q, settings.quaternion_tolerance)
+    c_b_e = quat2dcm(q)
+    v_e = c_b_e @ odom.v if child else odom.v
+    w_e = c_b_e @ odom.w if child else odom.w
+    geodetic = _geodetic(odom.r) if settings.ned_mode == 'local_level' else None
+    outputs: dict[str, OdometryState] = {}
+
+    if 'eci' in settings.outputs:
+        rate = settings.earth_rate
+        c_e_i = eci_dcm(dt, rate)
+        c_b_i = c_e_i @ c_b_e
+        v_i = ecef2eciv(odom.r, v_e, dt, rate)
+        w_i = ecef2eci_rate(w_e, dt, rate)
+        c_e_out = c_b_i.T @ c_e_i if child else c_e_i
+        r_twist = _I3 if child else c_e_i
+        outputs['eci'] = OdometryState(
+            r=ecef2eci(odom.r, dt, rate), q=dcm2quat(c_b_i),
+            v=c_b_i.T @ v_i if child else v_i, w=c_b_i.T @ w_i if child else w_i,
+            pose_cov=None if odom.pose_cov is None
+            else rotate_covariance6(c_e_i, c_e_i, odom.pose_cov),
+            twist_cov=_twist_cov(block_diag2(r_twist, r_twist), odom.twist_cov,
+                                 _pose_jacobian_eci(c_e_out, odom.r, child, rate),
+                                 odom.pose_cov))
+
+    if 'ned' in settings.outputs or 'enu' in settings.outputs:
+        lat, lon = (geodetic[0], geodetic[1]) if geodetic else (settings.lat0, settings.lon0)
+        c_e_n = ned_dcm(lat, lon)
+        c_b_n = c_e_n @ c_b_e
+        jac = block_diag2(_I3, _I3) if child else block_diag2(c_e_n, c_e_n)
+        if geodetic is None:
+            v_out = odom.v if child else c_e_n @ v_e
+            w_out = odom.w if child else ecef2ned_rate(w_e, lat, lon)
+        else:
+            k = _transport_jacobian(geodetic[0], geodetic[2])
+            v_n = c_e_n @ v_e
+            w_en = transport_rate(v_n, geodetic[0], geodetic[2])
+            w_nb = ecef2ned_rate(w_e, lat, lon, w_en)
+            c_in_n = c_b_n if child else c_e_n
+            c_n_out = c_b_n.T if child else _I3
+            jac[3:, :3] = -c_n_out @ k @ c_in_n
+            v_out = odom.v if child else v_n
+            w_out = c_b_n.T @ w_nb if child else w_nb
+        ned = OdometryState(
+            r=ecef2ned(odom.r, settings.lat0, settings.lon0, settings.altitude),
+            q=dcm2quat(c_b_n), v=v_out, w=w_out,
+            pose_cov=None if odom.pose_cov is None
+            else rotate_covariance6(ned_dcm(settings.lat0, settings.lon0), c_e_n,
+                                    odom.pose_cov),
+            twist_cov=_twist_cov(jac, odom.twist_cov))
+        if 'ned' in settings.outputs:
+            outputs['ned'] = ned
+        if 'enu' in settings.outputs:
+            outputs['enu'] = _enu_odometry(ned, child)
+
+    for name, out in outputs.items():
+        _check_result(name, out.r, out.q, out.v, out.w, out.pose_cov, out.twist_cov)
+
+    r_cov = None if odom.pose_cov is None else odom.pose_cov[:3, :3]
+    v_cov = None
+    if odom.twist_cov is not None:
+        v_cov = rotate_covariance(c_b_e, odom.twist_cov[:3, :3]) if child \
+            else odom.twist_cov[:3, :3]
+    fix = EcefFix(dt=dt, r=odom.r, v_e=v_e, r_cov=r_cov, v_cov=v_cov, geodetic=geodetic)
+    return outputs, fix
+
+
+def _check_result(name: str, *arrays: FloatArray | None) -> None:
+    for arr in arrays:
+        if arr is not None and not np.all(np.isfinite(arr)):
+            raise ConversionError('non_finite_result', f'the {name} output overflows')
+
+
+def _rotate_optional(c: FloatArray, cov: FloatArray | None) -> FloatArray | None:
+    return None if cov is None else rotate_covariance(c, cov)
+
+
+def convert_imu(settings: Settings, dt: float, imu: ImuState, ecef_framed: bool,
+                fix: EcefFix | None) -> tuple[dict[str, ImuState], list[str]]:
+    """Convert one Imu at t - t0 = dt (s); return the outputs and those that need a fix.
+
+    ECEF-framed (`ecef_framed`): orientation q_b^e, angular rate omega_eb^e and acceleration
+    a_eb^e, converted with eqs 2.148/2.149 (ECI) and 2.152/2.153 (NED). Otherwise (REP 145
+    sensor frame) only the orientation and its covariance are converted. `fix` is the latest
+    Odometry within max_odom_age, or None: the ECI acceleration needs its r and v, and the
+    local-level NED axes its position; outputs that need it and lack it are listed.
+    Raises ConversionError.
+    """
+    _check_finite(orientation=imu.q, angular_velocity=imu.w, linear_acceleration=imu.a,
+                  orientation_covariance=imu.q_cov, angular_velocity_covariance=imu.w_cov,
+                  linear_acceleration_covariance=imu.a_cov)
+    c_b_e = None if imu.q is None \
+        else quat2dcm(_unit_quaternion(imu.q, settings.quaternion_tolerance))
+    w_e = imu.w if ecef_framed else None
+    a_e = imu.a if ecef_framed else None
+    outputs: dict[str, ImuState] = {}
+    missing: list[str] = []
+
+    if 'eci' in settings.outputs:
+        if a_e is not None and fix is None:
+            missing.append('eci')
+        else:
+            rate = settings.earth_rate
+            c_e_i = eci_dcm(dt, rate)
+            a_i, a_cov = imu.a, imu.a_cov
+            if a_e is not None and fix is not None:
+                omega = skew(np.array([0.0, 0.0, rate]))
+                a_i = ecef2ecia(fix.r, fix.v_e, a_e, dt, rate)
+                if a_cov is not None:
+                    a_cov = rotate_covariance(c_e_i, a_cov)
+                    if fix.r_cov is not None:
+                        a_cov = a_cov + propagate_covariance(c_e_i @ omega @ omega, fix.r_cov)
+                    if fix.v_cov is not None:
+                        a_cov = a_cov + propagate_covariance(2.0 * c_e_i @ omega, fix.v_cov)
+            outputs['eci'] = ImuState(
+                q=imu.q if c_b_e is None else dcm2quat(c_e_i @ c_b_e),
+                w=imu.w if w_e is None else ecef2eci_rate(w_e, dt, rate),
+                a=a_i,
+                q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_i, imu.q_cov),
+                w_cov=imu.w_cov if w_e is None else _rotate_optional(c_e_i, imu.w_cov),
+                a_cov=a_cov)
+
+    local = settings.ned_mode == 'local_level'
+    wants_ned = 'ned' in settings.outputs or 'enu' in settings.outputs
+    touches_ned = c_b_e is not None or w_e is not None or a_e is not None
+    if wants_ned and local and touches_ned and (fix is None or fix.geodetic is None):
+        missing.extend(o for o in ('ned', 'enu') if o in settings.outputs)
+    elif wants_ned:
+        if local and fix is not None and fix.geodetic is not None:
+            lat, lon, h = fix.geodetic
+        else:
+            lat, lon, h = settings.lat0, settings.lon0, settings.altitude
+        c_e_n = ned_dcm(lat, lon)
+        w_n, w_cov = imu.w, imu.w_cov
+        if w_e is not None:
+            w_en = None
+            if local and fix is not None:
+                w_en = transport_rate(c_e_n @ fix.v_e, lat, h)
+            w_n = ecef2ned_rate(w_e, lat, lon, w_en)
+            if w_cov is not None:
+                w_cov = rotate_covariance(c_e_n, w_cov)
+                if w_en is not None and fix is not None and fix.v_cov is not None:
+                    w_cov = w_cov + propagate_covariance(
+                        _transport_jacobian(lat, h) @ c_e_n, fix.v_cov)
+        ned = ImuState(
+            q=imu.q if c_b_e is None else dcm2quat(c_e_n @ c_b_e),
+            w=w_n,
+            a=imu.a if a_e is None else c_e_n @ a_e,
+            q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_n, imu.q_cov),
+            w_cov=w_cov,
+            a_cov=imu.a_cov if a_e is None else _rotate_optional(c_e_n, imu.a_cov))
+        if 'ned' in settings.outputs:
+            outputs['ned'] = ned
+        if 'enu' in settings.outputs:
+            c = C_NED_ENU
+            outputs['enu'] = ImuState(
+                q=dcm2quat(c @ quat2dcm(ned.q)) if c_b_e is not None and ned.q is not None
+                else ned.q,
+                w=c @ ned.w if w_e is not None and ned.w is not None else ned.w,
+                a=c @ ned.a if a_e is not None and ned.a is not None else ned.a,
+                q_cov=ned.q_cov if c_b_e is None else _rotate_optional(c, ned.q_cov),
+                w_cov=ned.w_cov if w_e is None else _rotate_optional(c, ned.w_cov),
+                a_cov=ned.a_cov if a_e is None else _rotate_optional(c, ned.a_cov))
+
+    for name, out in outputs.items():
+        _check_result(name, out.q, out.w, out.a, out.q_cov, out.w_cov, out.a_cov)
+    return outputs, missing

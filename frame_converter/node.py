@@ -1,0 +1,306 @@
+"""The frame_converter node: ECEF Odometry and Imu republished in ECI, NED and ENU.
+
+Thin glue: parameters and topics here, message <-> array mapping in `conversions`, the
+conversion itself in `converter`. Run with `ros2 run frame_converter frame_converter`.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+import math
+import sys
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from sensor_msgs.msg import Imu
+
+from .conversions import elapsed_from_stamp, imu_from_state, imu_to_state, \
+    odometry_from_state, odometry_to_state
+from .converter import ConversionError, convert_imu, convert_odometry, EcefFix, \
+    NED_MODES, OUTPUT_FRAMES, REASONS, Settings, TWIST_FRAMES
+from .wgs84 import WGS84
+
+__all__ = ['FrameConverterNode', 'NodeConfig', 'main']
+
+# A dropped message is warned about at most this often per reason, seconds.
+WARN_PERIOD = 5.0
+DIAGNOSTICS_PERIOD = 1.0
+INTERNAL_ERROR = 'internal_error'
+
+
+def _range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+# name: (default, description, floating-point range or None, read_only, constraints)
+PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str]] = {
+    'latitude': (0.0, 'NED/ENU origin: geodetic latitude (WGS-84), degrees',
+                 _range(-90.0, 90.0), False, ''),
+    'longitude': (0.0, 'NED/ENU origin: longitude, degrees, positive east',
+                  _range(-180.0, 180.0), False, ''),
+    'altitude': (0.0, 'NED/ENU origin: height above the WGS-84 ellipsoid, metres',
+                 _range(-1.0e4, 1.0e8), False, ''),
+    't0': (0.0, 'time at which ECI and ECEF coincide, seconds, in the clock of the stamps',
+           None, False, ''),
+    'earth_rate': (WGS84.omega_ie, 'rotation rate of ECEF relative to ECI, rad/s',
+                   _range(0.0, 1.0e-3), False, ''),
+    'ecef_frame_id': ('earth', 'frame_id of the ECEF inputs (REP 105 earth)', None, False,
+                      'non-empty, distinct from the output frame ids'),
+    'eci_frame_id': ('eci', 'frame_id of the ECI outputs', None, False, 'non-empty'),
+    'ned_frame_id': ('ned', 'frame_id of the NED outputs', None, False, 'non-empty'),
+    'enu_frame_id': ('enu', 'frame_id of the ENU outputs', None, False, 'non-empty'),
+    'twist_frame': ('child', 'axes of the Odometry twist: child (nav_msgs) or parent (ECEF)',
+                    None, False, 'one of: ' + ', '.join(TWIST_FRAMES)),
+    'ned_mode': ('fixed', 'NED axes fixed at the origin, or local_level at the body',
+                 None, False, 'one of: ' + ', '.join(NED_MODES)),
+    'outputs': (['eci', 'ned'], 'frames to publish', None, True,
+                'distinct names from: ' + ', '.join(OUTPUT_FRAMES)),
+    'max_odom_age': (0.5, 'how far apart in stamp time the Odometry used for an Imu may be, s',
+                     _range(0.0, 3600.0), False, ''),
+    'quaternion_tolerance': (1e-3, 'largest | |q| - 1 | renormalised; beyond it, dropped',
+                             _range(0.0, 0.5), False, ''),
+}
+_FRAME_KEYS = {'eci': 'eci_frame_id', 'ned': 'ned_frame_id', 'enu': 'enu_frame_id'}
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Everything one message's conversion reads, replaced whole on a parameter change."""
+
+    settings: Settings
+    ecef_frame_id: str
+    frame_ids: dict[str, str]
+
+    @classmethod
+    def from_values(cls, values: dict[str, Any]) -> NodeConfig:
+        """Build from parameter values; raise ValueError with the reason if they don't fit."""
+        frame_ids = {out: str(values[key]) for out, key in _FRAME_KEYS.items()}
+        ecef = str(values['ecef_frame_id'])
+        names = [ecef, *frame_ids.values()]
+        if not all(names):
+            raise ValueError('frame ids must not be empty')
+        if len(set(names)) != len(names):
+            raise ValueError(f'frame ids must be distinct, got {names}')
+        settings = Settings(
+            latitude=float(values['latitude']), longitude=float(values['longitude']),
+            altitude=float(values['altitude']), t0=float(values['t0']),
+            earth_rate=float(values['earth_rate']), twist_frame=str(values['twist_frame']),
+            ned_mode=str(values['ned_mode']), outputs=tuple(values['outputs']),
+            max_odom_age=float(values['max_odom_age']),
+            quaternion_tolerance=float(values['quaternion_tolerance']))
+        return cls(settings=settings, ecef_frame_id=ecef, frame_ids=frame_ids)
+
+
+class FrameConverterNode(Node):
+    """Subscribe to ecef/odom and ecef/imu; publish eci/*, ned/* and enu/* conversions."""
+
+    def __init__(self, node_name: str = 'frame_converter', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        for name, (default, description, fp_range, read_only, constraints) in \
+                PARAMETERS.items():
+            descriptor = ParameterDescriptor(description=description, read_only=read_only,
+                                             additional_constraints=constraints)
+            if fp_range is not None:
+                descriptor.floating_point_range = fp_range
+            self.declare_parameter(name, default, descriptor)
+        self._config = NodeConfig.from_values(self._parameter_values())
+
+        self.received: Counter[str] = Counter()
+        self.published: Counter[str] = Counter()
+        self.dropped: Counter[str] = Counter()
+        self.skipped: Counter[str] = Counter()
+        self._drops_since_report = 0
+        self._last_warning: dict[str, float] = {}
+        self._fix: EcefFix | None = None
+        self._fix_stamp_ns = 0
+
+        overrides = QoSOverridingOptions.with_default_policies()
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        outputs = self._config.settings.outputs
+        self._odom_pubs = {o: self.create_publisher(Odometry, f'{o}/odom', reliable,
+                                                    qos_overriding_options=overrides)
+                           for o in outputs}
+        self._imu_pubs = {o: self.create_publisher(Imu, f'{o}/imu', reliable,
+                                                   qos_overriding_options=overrides)
+                          for o in outputs}
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Odometry, 'ecef/odom', self._on_odom, reliable,
+                                 qos_overriding_options=overrides)
+        self.create_subscription(Imu, 'ecef/imu', self._on_imu, qos_profile_sensor_data,
+                                 qos_overriding_options=overrides)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+    @property
+    def config(self) -> NodeConfig:
+        """The configuration the next message will be converted with."""
+        return self._config
+
+    # --- parameters ---------------------------------------------------------------------
+
+    def _parameter_values(self, changes: list[Parameter] | None = None) -> dict[str, Any]:
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        for param in changes or []:
+            if param.name in values:
+                values[param.name] = param.value
+        return values
+
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        # rclpy has checked types, ranges and read-only flags; these are the checks across
+        # fields and of allowed words, made on the whole would-be configuration.
+        try:
+            NodeConfig.from_values(self._parameter_values(params))
+        except (ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        # One assignment: a message is converted with the old configuration or the new one,
+        # never a mix (the executor runs callbacks one at a time).
+        self._config = NodeConfig.from_values(self._parameter_values())
+        self.get_logger().info('parameters changed: ' + ', '.join(
+            f'{p.name}={p.value}' for p in params))
+
+    # --- messages -----------------------------------------------------------------------
+
+    def _drop(self, kind: str, reason: str, detail: str) -> None:
+        self.dropped[reason] += 1
+        self._drops_since_report += 1
+        now = time.monotonic()
+        if now - self._last_warning.get(reason, -math.inf) >= WARN_PERIOD:
+            self._last_warning[reason] = now
+            self.get_logger().warning(
+                f'dropped an {kind} message ({reason}: {detail}); '
+                f'{self.dropped[reason]} dropped for this reason so far')
+
+    def _skip(self, output: str) -> None:
+        self.skipped[output] += 1
+        key = f'skipped:{output}'
+        now = time.monotonic()
+        if now - self._last_warning.get(key, -math.inf) >= WARN_PERIOD:
+            self._last_warning[key] = now
+            self.get_logger().warning(
+                f'no {output}/imu output: no Odometry within max_odom_age of the Imu stamp '
+                f'({self.skipped[output]} so far)')
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.received['odom'] += 1
+        config = self._config
+        try:
+            if msg.header.frame_id != config.ecef_frame_id:
+                raise ConversionError('wrong_frame_id', f'header.frame_id '
+                                      f'{msg.header.frame_id!r} is not {config.ecef_frame_id!r}')
+            if not msg.child_frame_id or msg.child_frame_id == msg.header.frame_id:
+                raise ConversionError('wrong_frame_id',
+                                      f'child_frame_id {msg.child_frame_id!r} names no body')
+            dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
+            outputs, fix = convert_odometry(config.settings, dt, odometry_to_state(msg))
+            messages = [(o, odometry_from_state(msg, out, config.frame_ids[o]))
+                        for o, out in outputs.items()]
+        except ConversionError as exc:
+            self._drop('Odometry', exc.reason, exc.detail)
+            return
+        except Exception as exc:  # noqa: B902 - a callback must never take the node down
+            self.get_logger().error(f'Odometry conversion failed: {exc!r}')
+            self._drop('Odometry', INTERNAL_ERROR, repr(exc))
+            return
+        self._fix = fix
+        self._fix_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        for output, out_msg in messages:
+            self._odom_pubs[output].publish(out_msg)
+            self.published[f'{output}/odom'] += 1
+
+    def _on_imu(self, msg: Imu) -> None:
+        self.received['imu'] += 1
+        config = self._config
+        try:
+            frame_id = msg.header.frame_id
+            if not frame_id:
+                raise ConversionError('wrong_frame_id', 'header.frame_id is empty')
+            ecef_framed = frame_id == config.ecef_frame_id
+            dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            fix = self._fix
+            if fix is not None and abs(stamp_ns - self._fix_stamp_ns) \
+                    > config.settings.max_odom_age * 1e9:
+                fix = None
+            outputs, missing = convert_imu(config.settings, dt, imu_to_state(msg),
+                                           ecef_framed, fix)
+            messages = [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed
+                                           else frame_id)) for o, out in outputs.items()]
+        except ConversionError as exc:
+            self._drop('Imu', exc.reason, exc.detail)
+            return
+        except Exception as exc:  # noqa: B902 - a callback must never take the node down
+            self.get_logger().error(f'Imu conversion failed: {exc!r}')
+            self._drop('Imu', INTERNAL_ERROR, repr(exc))
+            return
+        for output in missing:
+            self._skip(output)
+        for output, out_msg in messages:
+            self._imu_pubs[output].publish(out_msg)
+            self.published[f'{output}/imu'] += 1
+
+    # --- diagnostics --------------------------------------------------------------------
+
+    def diagnostic_status(self) -> DiagnosticStatus:
+        """Return the counters as one DiagnosticStatus, WARN while messages are dropped."""
+        status = DiagnosticStatus()
+        status.name = f'{self.get_name()}: conversion'
+        status.hardware_id = self.get_fully_qualified_name()
+        if self._drops_since_report:
+            status.level = DiagnosticStatus.WARN
+            status.message = 'dropping messages: ' + ', '.join(
+                f'{reason} ({count})' for reason, count in sorted(self.dropped.items()))
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'converting'
+        values = [(f'received {k}', v) for k, v in sorted(self.received.items())]
+        values += [(f'published {k}', v) for k, v in sorted(self.published.items())]
+        values += [(f'dropped {k}', self.dropped[k]) for k in [*REASONS, INTERNAL_ERROR]]
+        values += [(f'imu without odometry {k}', v) for k, v in sorted(self.skipped.items())]
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
+        return status
+
+    def _publish_diagnostics(self) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [self.diagnostic_status()]
+        self._drops_since_report = 0
+        self._diagnostics.publish(array)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the node until SIGINT or SIGTERM; return the process exit status."""
+    rclpy.init(args=args)
+    node: FrameConverterNode | None = None
+    status = 0
+    try:
+        node = FrameConverterNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        # An invalid configuration at start-up: say why, and fail.
+        print(f'frame_converter: invalid parameters: {exc}', file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
