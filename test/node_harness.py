@@ -71,8 +71,7 @@ class Harness:
 
         def poll() -> None:
             pubs_ok = all(p.get_subscription_count() > 0 for p in (self.odom_pub, self.imu_pub))
-            subs = [s for s in self.probe.subscriptions]
-            subs_ok = all(s.get_publisher_count() > 0 for s in subs)
+            subs_ok = all(s.get_publisher_count() > 0 for s in self.probe.subscriptions)
             if pubs_ok and subs_ok and not future.done():
                 future.set_result(True)
 
