@@ -12,8 +12,11 @@ field the sender marked as not provided (element 0 = -1), which is passed throug
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+import functools
 import math
+from typing import ParamSpec, TypeVar
 
 import numpy as np
 
@@ -43,6 +46,8 @@ REASONS = {
     'non_finite_result': 'finite input whose conversion overflows',
 }
 
+P = ParamSpec('P')
+R = TypeVar('R')
 _I3 = np.eye(3)
 _I3.setflags(write=False)
 
@@ -237,6 +242,16 @@ def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
         twist_cov=twist_cov)
 
 
+def _quiet(func: Callable[P, R]) -> Callable[P, R]:
+    """Silence numpy's overflow warnings: _check_result turns an overflow into a drop."""
+    @functools.wraps(func)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with np.errstate(over='ignore', invalid='ignore'):
+            return func(*args, **kwargs)
+    return wrapper
+
+
+@_quiet
 def convert_odometry(settings: Settings, dt: float,
                      odom: OdometryState) -> tuple[dict[str, OdometryState], EcefFix]:
     """Convert one ECEF Odometry at t - t0 = dt (s) to each of settings.outputs.
@@ -326,6 +341,7 @@ def _rotate_optional(c: FloatArray, cov: FloatArray | None) -> FloatArray | None
     return None if cov is None else rotate_covariance(c, cov)
 
 
+@_quiet
 def convert_imu(settings: Settings, dt: float, imu: ImuState, ecef_framed: bool,
                 fix: EcefFix | None) -> tuple[dict[str, ImuState], list[str]]:
     """Convert one Imu at t - t0 = dt (s); return the outputs and those that need a fix.
