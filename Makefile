@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt | cksum | cut -d' ' -f1)
 
-.PHONY: venv test lint typecheck pytest clean
+.PHONY: venv test lint typecheck pytest demo clean
 
 venv: $(STAMP)
 
@@ -27,5 +27,8 @@ pytest: $(STAMP)
 
 test: lint typecheck pytest
 
+demo: $(STAMP)
+	$(PY) -m frame_converter.demo --output demo_output
+
 clean:
-	rm -rf $(VENV) build install log *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build install log demo_output *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,426 @@
+"""`make demo`: seed 002's tracked satellite, through the installed node, checked and plotted.
+
+A tracking station at the configured latitude/longitude follows a satellite at range
+d = 8000 + 10 t km along the tracking frame's axis b1, with phi(t) = 75 - 1.5 t deg and
+theta(t) = 80 + 0.75 t deg, for t from 0 to 60 s. A source node publishes that as ECEF
+Odometry and ECEF-framed Imu (simulated stamps, faster than real time), the frame_converter
+executable converts it, and a recorder node collects the outputs. The NED output must equal
+the seed's analytic track to 1 mm.
+
+Run: python -m frame_converter.demo [--output DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import math
+import os
+from pathlib import Path
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Callable
+
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+import yaml
+
+from . import frames, rotations, wgs84
+from .conversions import quaternion_from_msg, quaternion_to_msg, vector_from_msg, \
+    vector_to_msg
+
+PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
+                 'config', 'README.md']
+OUTPUT_TOPICS = ['eci/odom', 'ned/odom', 'enu/odom', 'eci/imu', 'ned/imu', 'enu/imu']
+TOLERANCE = 1e-3         # m, NED output against the analytic track
+STEP = 0.1               # s of simulated time between samples
+DURATION = 60.0          # s
+TABLE_TIMES = (0.0, 30.0, 60.0)
+STEP_TIMEOUT = 10.0      # s of wall time for one sample's outputs
+CONNECT_TIMEOUT = 30.0   # s of wall time for discovery
+DEG = math.pi / 180.0
+
+
+# --- the scenario ---------------------------------------------------------------------------
+
+def seed_track_enu(t: np.ndarray) -> np.ndarray:
+    """Return E, N, U (m) of the satellite from seed 002's own b-to-ENU matrix, transcribed.
+
+    Only its first column multiplies r|b = (d, 0, 0): (-cos theta sin phi, sin theta sin
+    phi, cos phi) d.
+    """
+    phi = (75.0 - 1.5 * t) * DEG
+    theta = (80.0 + 0.75 * t) * DEG
+    d = (8000.0 + 10.0 * t) * 1e3
+    return np.stack([-np.cos(theta) * np.sin(phi) * d, np.sin(theta) * np.sin(phi) * d,
+                     np.cos(phi) * d], axis=-1)
+
+
+@dataclass
+class Track:
+    """The satellite's kinematics relative to the station, ENU axes, SI units, batch of N."""
+
+    t: np.ndarray          # s
+    r_enu: np.ndarray      # m
+    v_enu: np.ndarray      # m/s
+    a_enu: np.ndarray      # m/s^2
+    c_b_enu: np.ndarray    # tracking frame b to ENU
+    w_b: np.ndarray        # rad/s, the tracking frame's rate relative to ENU, b axes
+
+
+def tracking_track(t: np.ndarray) -> Track:
+    """Differentiate d(t) b1(phi(t), theta(t)) analytically (phi, theta linear in t)."""
+    phi, theta = (75.0 - 1.5 * t) * DEG, (80.0 + 0.75 * t) * DEG
+    dphi, dtheta = -1.5 * DEG, 0.75 * DEG     # rad/s
+    d, dd = (8000.0 + 10.0 * t) * 1e3, 10.0e3  # m, m/s
+    c_b_enu = frames.tracking_dcm_enu(phi, theta)
+    u = c_b_enu[..., :, 0]
+    sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+    du_dphi = np.stack([-ct * cp, st * cp, -sp], axis=-1)
+    du_dtheta = np.stack([st * sp, ct * sp, np.zeros_like(t)], axis=-1)
+    d2u_dphi_dtheta = np.stack([st * cp, ct * cp, np.zeros_like(t)], axis=-1)
+    d2u_dtheta2 = np.stack([ct * sp, -st * sp, np.zeros_like(t)], axis=-1)
+    du = du_dphi * dphi + du_dtheta * dtheta
+    d2u = -u * dphi ** 2 + 2 * d2u_dphi_dtheta * dphi * dtheta + d2u_dtheta2 * dtheta ** 2
+    r = u * d[:, None]
+    v = du * d[:, None] + u * dd
+    a = d2u * d[:, None] + 2 * du * dd
+    # C_b^enu = M(theta) B(phi), B = R3(phi - 90 deg) and M = relabel R2(theta); with
+    # d/da R_k(a) = -[e_k x] R_k(a) and dC/dt = C [w_b x], [w_b x] = C^T dC/dt.
+    e2, e3 = rotations.skew([0.0, 1.0, 0.0]), rotations.skew([0.0, 0.0, 1.0])
+    b = rotations.rot3(phi - math.pi / 2)
+    r2 = rotations.rot2(theta)
+    m = c_b_enu @ np.swapaxes(b, -1, -2)
+    relabel = m @ np.swapaxes(r2, -1, -2)
+    dc = relabel @ (-e2) @ r2 @ b * dtheta + m @ (-e3) @ b * dphi
+    omega = np.swapaxes(c_b_enu, -1, -2) @ dc
+    w_b = np.stack([omega[:, 2, 1], omega[:, 0, 2], omega[:, 1, 0]], axis=-1)
+    return Track(t=t, r_enu=r, v_enu=v, a_enu=a, c_b_enu=c_b_enu, w_b=w_b)
+
+
+@dataclass
+class Station:
+    """The tracking station: geodetic origin (deg, deg, m) and its ECEF frame data."""
+
+    latitude: float
+    longitude: float
+    altitude: float
+
+    @property
+    def r_e(self) -> np.ndarray:
+        """Return the station's ECEF position, m."""
+        return wgs84.geodetic2ecef(self.latitude * DEG, self.longitude * DEG, self.altitude)
+
+    @property
+    def c_enu_e(self) -> np.ndarray:
+        """Return C_enu^e = C_n^e C_NED_ENU (the relabelling is its own inverse)."""
+        return frames.ned_dcm(self.latitude * DEG, self.longitude * DEG).T @ frames.C_NED_ENU
+
+
+# --- ROS nodes ------------------------------------------------------------------------------
+
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def ecef_inputs(track: Track, station: Station) -> dict[str, np.ndarray]:
+    """Return the track as ECEF kinematics: r_eb^e, v_eb^e, a_eb^e, C_b^e (SI units)."""
+    c = station.c_enu_e
+    return {'r': station.r_e + track.r_enu @ c.T, 'v': track.v_enu @ c.T,
+            'a': track.a_enu @ c.T, 'c_b_e': c @ track.c_b_enu}
+
+
+class TrackingSource(Node):
+    """Publish the track as ECEF Odometry (twist in the tracking frame) and ECEF-framed Imu."""
+
+    def __init__(self, track: Track, station: Station, **kwargs: Any) -> None:
+        super().__init__('tracking_source', **kwargs)
+        self.odom_pub = self.create_publisher(Odometry, 'ecef/odom', RELIABLE)
+        self.imu_pub = self.create_publisher(Imu, 'ecef/imu', RELIABLE)
+        ecef = ecef_inputs(track, station)
+        self.r_e, self.v_e, self.a_e = ecef['r'], ecef['v'], ecef['a']
+        self.c_b_e = ecef['c_b_e']
+        self.q_b_e = rotations.dcm2quat(self.c_b_e)
+        self.w_b = track.w_b
+        self.t = track.t
+
+    def _stamp(self, msg: Any, k: int) -> None:
+        ns = int(round(self.t[k] * 1e9))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.header.frame_id = 'earth'
+
+    def odometry(self, k: int) -> Odometry:
+        """Return sample k as ECEF Odometry, twist in the tracking (child) frame axes."""
+        msg = Odometry()
+        self._stamp(msg, k)
+        msg.child_frame_id = 'tracking_frame'
+        vector_to_msg(self.r_e[k], msg.pose.pose.position)
+        quaternion_to_msg(self.q_b_e[k], msg.pose.pose.orientation)
+        vector_to_msg(self.c_b_e[k].T @ self.v_e[k], msg.twist.twist.linear)
+        vector_to_msg(self.w_b[k], msg.twist.twist.angular)
+        return msg
+
+    def imu(self, k: int) -> Imu:
+        """Return sample k as an ECEF-framed Imu: q_b^e, omega_eb^e, a_eb^e."""
+        msg = Imu()
+        self._stamp(msg, k)
+        quaternion_to_msg(self.q_b_e[k], msg.orientation)
+        vector_to_msg(self.c_b_e[k] @ self.w_b[k], msg.angular_velocity)
+        vector_to_msg(self.a_e[k], msg.linear_acceleration)
+        return msg
+
+
+class Recorder(Node):
+    """Collect every converted message, by topic, in arrival order."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        self.inbox: dict[str, list[Any]] = {topic: [] for topic in OUTPUT_TOPICS}
+        for topic in OUTPUT_TOPICS:
+            msg_type = Odometry if topic.endswith('odom') else Imu
+            self.create_subscription(msg_type, topic, self.inbox[topic].append, RELIABLE)
+
+
+# --- the installed node ---------------------------------------------------------------------
+
+def build_workspace(source: Path, workspace: Path) -> Path:
+    """Copy the package into workspace/src, `colcon build` it; return the install prefix."""
+    src = workspace / 'src' / 'frame_converter'
+    if src.exists():
+        shutil.rmtree(src)
+    src.mkdir(parents=True)
+    for name in PACKAGE_FILES:
+        path = source / name
+        if path.is_dir():
+            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
+        elif path.exists():
+            shutil.copy2(path, src / name)
+    colcon = Path(sys.executable).parent / 'colcon'
+    result = subprocess.run([str(colcon), 'build', '--event-handlers', 'console_direct-'],
+                            cwd=workspace, capture_output=True, text=True, timeout=300)
+    if result.returncode != 0:
+        raise RuntimeError('colcon build failed:\n' + result.stdout + result.stderr)
+    return workspace / 'install'
+
+
+def installed_config(install: Path) -> Path:
+    """Return the shipped parameter file as installed."""
+    return install / 'frame_converter' / 'share' / 'frame_converter' / 'config' \
+        / 'frame_converter.yaml'
+
+
+def start_node(install: Path, *ros_args: str) -> subprocess.Popen[str]:
+    """Start the installed executable as a user would: sourced workspace, shipped YAML."""
+    command = '. "$1/setup.sh" && shift && exec frame_converter "$@"'
+    env = {**os.environ,
+           'PATH': f'{install}/frame_converter/lib/frame_converter:' + os.environ['PATH']}
+    return subprocess.Popen(
+        ['sh', '-c', command, 'sh', str(install), '--ros-args', '--params-file',
+         str(installed_config(install)), *ros_args],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+
+
+def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0) -> tuple[int, str]:
+    """SIGINT the node and return its exit status and output; kill it if it hangs."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        return -9, out
+    return proc.returncode, out
+
+
+def isolate_ros() -> None:
+    """Keep the demo's traffic on loopback, in a domain of its own unless one is chosen."""
+    os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='frame_converter_demo_'))
+
+
+# --- the run --------------------------------------------------------------------------------
+
+def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool],
+                timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while not done():
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=0.05)
+    return True
+
+
+def _have(recorder: Recorder, topics: list[str], count: int) -> Callable[[], bool]:
+    return lambda: all(len(recorder.inbox[t]) >= count for t in topics)
+
+
+def exchange(track: Track, station: Station, proc: subprocess.Popen[str]) -> Recorder:
+    """Feed the whole track through the running node, one sample at a time."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    source = TrackingSource(track, station, context=context)
+    recorder = Recorder(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(source)
+    executor.add_node(recorder)
+    try:
+        def connected() -> bool:
+            return proc.poll() is None and source.odom_pub.get_subscription_count() > 0 \
+                and source.imu_pub.get_subscription_count() > 0 \
+                and all(s.get_publisher_count() > 0 for s in recorder.subscriptions)
+        if not _spin_until(executor, connected, CONNECT_TIMEOUT):
+            raise RuntimeError('the node did not come up (discovery timed out)')
+        n = len(track.t)
+        for k in range(n):
+            # Odometry first and its outputs awaited, so the Imu finds it: its ECI
+            # acceleration needs the Odometry's r and v.
+            source.odom_pub.publish(source.odometry(k))
+            if not _spin_until(executor, _have(recorder, OUTPUT_TOPICS[:3], k + 1),
+                               STEP_TIMEOUT):
+                raise RuntimeError(f'no Odometry outputs for sample {k}')
+            source.imu_pub.publish(source.imu(k))
+            if not _spin_until(executor, _have(recorder, OUTPUT_TOPICS[3:], k + 1),
+                               STEP_TIMEOUT):
+                raise RuntimeError(f'no Imu outputs for sample {k}')
+            if k % 100 == 0 or k == n - 1:
+                print(f'  t = {track.t[k]:5.1f} s   {k + 1:4d}/{n} samples converted',
+                      flush=True)
+        return recorder
+    finally:
+        source.destroy_node()
+        recorder.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
+def positions(msgs: list[Odometry]) -> np.ndarray:
+    """Return the pose positions of a list of Odometry, (N, 3)."""
+    return np.array([vector_from_msg(m.pose.pose.position) for m in msgs])
+
+
+def print_table(track: Track, source_r: np.ndarray, rec: Recorder) -> None:
+    """Print inputs and converted outputs at a few instants, km."""
+    enu = positions(rec.inbox['enu/odom']) / 1e3
+    ned = positions(rec.inbox['ned/odom']) / 1e3
+    eci = positions(rec.inbox['eci/odom']) / 1e3
+    seed = seed_track_enu(track.t) / 1e3
+    print('\n   t    input ECEF r (km)                      seed E, N, U (km)'
+          '              node ENU (km)                  node NED (km)'
+          '                  node ECI r (km)')
+    for t in TABLE_TIMES:
+        k = int(round(t / STEP))
+        cols = [source_r[k] / 1e3, seed[k], enu[k], ned[k], eci[k]]
+        print(f'{t:5.1f}  ' + '  '.join(
+            '(' + ', '.join(f'{x:9.3f}' for x in c) + ')' for c in cols))
+    imu = rec.inbox['eci/imu']
+    k = len(imu) // 2
+    q = quaternion_from_msg(imu[k].orientation)
+    print(f'\n  t = {track.t[k]:.1f} s: ECI Imu linear acceleration '
+          f'{np.round(vector_from_msg(imu[k].linear_acceleration), 3)} m/s^2, '
+          f'orientation (w, x, y, z) {np.round(q, 6)}')
+
+
+def plot(path: Path, track: Track, rec: Recorder, station: Station) -> None:
+    """Write the E, N, U and N, E, D components against time next to the ECI track."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    enu = positions(rec.inbox['enu/odom']) / 1e3
+    ned = positions(rec.inbox['ned/odom']) / 1e3
+    eci = positions(rec.inbox['eci/odom']) / 1e3
+    fig = plt.figure(figsize=(16, 5))
+    ax = fig.add_subplot(1, 3, 1)
+    for i, (name, colour) in enumerate([('E', 'k'), ('N', 'g'), ('U', 'r')]):
+        ax.plot(track.t, enu[:, i], colour, label=f'{name} (node, enu/odom)')
+    seed = seed_track_enu(track.t) / 1e3
+    ax.plot(track.t, seed, color='0.75', ls=':', lw=3, zorder=0)
+    ax.plot([], [], color='0.75', ls=':', lw=3, label='seed 002 analytic')
+    ax.set(title='E, N, U components of the satellite position', xlabel='t, seconds',
+           ylabel='km')
+    ax.legend(fontsize=8)
+    ax = fig.add_subplot(1, 3, 2)
+    for i, (name, colour) in enumerate([('N', 'g'), ('E', 'k'), ('D', 'b')]):
+        ax.plot(track.t, ned[:, i], colour, label=f'{name} (node, ned/odom)')
+    ax.set(title='N, E, D components', xlabel='t, seconds', ylabel='km')
+    ax.legend(fontsize=8)
+    ax3 = fig.add_subplot(1, 3, 3, projection='3d')
+    ax3.plot(eci[:, 0], eci[:, 1], eci[:, 2], 'm', label='satellite, eci/odom')
+    s = station.r_e / 1e3
+    ax3.scatter([s[0]], [s[1]], [s[2]], color='k', label='station (ECEF at t0)')
+    ax3.scatter([0], [0], [0], color='b', label="Earth's centre")
+    ax3.set(title=f'ECI track (t0 = 0, station at {station.latitude:g} N, '
+            f'{station.longitude:g} E)', xlabel='x, km', ylabel='y, km', zlabel='z, km')
+    ax3.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the demo; return 0 if the NED output matches the analytic track to 1 mm."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--output', type=Path, default=Path('demo_output'),
+                        help='folder for the workspace and the plot (default demo_output)')
+    parser.add_argument('--source', type=Path, default=Path(__file__).resolve().parents[1],
+                        help='package source to build (default: this checkout)')
+    args = parser.parse_args(argv)
+    isolate_ros()
+    started = time.monotonic()
+    out_dir = args.output.resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    print('frame_converter demo: seed 002 Problem 1, a satellite tracked from the ground')
+    print('  building the package with colcon ...', flush=True)
+    install = build_workspace(args.source.resolve(), out_dir / 'ws')
+    params = yaml.safe_load(installed_config(install).read_text())['/**']['ros__parameters']
+    station = Station(params['latitude'], params['longitude'], params['altitude'])
+    print(f'  station at {station.latitude} deg N, {station.longitude} deg E, '
+          f'{station.altitude} m (from the shipped config/frame_converter.yaml)')
+    t = np.round(np.arange(0.0, DURATION + STEP / 2, STEP), 9)
+    track = tracking_track(t)
+    print('  starting the installed node: frame_converter --ros-args --params-file '
+          f'{installed_config(install)}', flush=True)
+    proc = start_node(install)
+    try:
+        recorder = exchange(track, station, proc)
+    except RuntimeError as exc:
+        code, output = stop_node(proc)
+        print(f'demo FAILED: {exc}\n--- node output ---\n{output}')
+        return 2
+    code, output = stop_node(proc)
+    if code != 0:
+        print(f'demo FAILED: the node exited with status {code}\n{output}')
+        return 1
+
+    print_table(track, ecef_inputs(track, station)['r'], recorder)
+    ned = positions(recorder.inbox['ned/odom'])
+    expected = frames.enu2ned(seed_track_enu(t))
+    error = np.abs(ned - expected).max()
+    png = out_dir / 'frame_converter_demo.png'
+    plot(png, track, recorder, station)
+    print(f'\n  plot written to {png}')
+    print(f'  NED output against the analytic track of seed 002: max error {error * 1e3:.2e} mm '
+          f'(tolerance {TOLERANCE * 1e3:g} mm)')
+    print(f'  {len(t)} Odometry and {len(t)} Imu messages in, '
+          f'{sum(len(v) for v in recorder.inbox.values())} out, '
+          f'in {time.monotonic() - started:.1f} s')
+    if not error <= TOLERANCE:
+        print('demo FAILED: the NED output does not follow the analytic track')
+        return 1
+    print('demo passed')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""The demo's scenario is right, and `make demo`'s program passes and cleans up."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import frame_converter as fc
+from frame_converter import demo
+
+
+def test_track_derivatives_match_finite_differences():
+    t = np.linspace(0.0, 60.0, 13)
+    h = 1e-4   # s
+    track, ahead, behind = (demo.tracking_track(x) for x in (t, t + h, t - h))
+    np.testing.assert_allclose(track.r_enu, demo.seed_track_enu(t), rtol=0, atol=1e-8)   # m
+    np.testing.assert_allclose(track.v_enu, (ahead.r_enu - behind.r_enu) / (2 * h),
+                               rtol=0, atol=1e-3)   # m/s, of ~1e4
+    np.testing.assert_allclose(track.a_enu, (ahead.v_enu - behind.v_enu) / (2 * h),
+                               rtol=0, atol=1e-4)   # m/s^2
+    dc = (ahead.c_b_enu - behind.c_b_enu) / (2 * h)
+    omega = np.swapaxes(track.c_b_enu, 1, 2) @ dc
+    np.testing.assert_allclose(omega, fc.skew(track.w_b), rtol=0, atol=1e-9)   # rad/s
+
+
+def test_demo_runs_and_passes(tmp_path, capsys):
+    assert demo.main(['--output', str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert 'demo passed' in out
+    png = tmp_path / 'frame_converter_demo.png'
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert str(png) in out
+    # No process is left behind: nothing still runs from the demo's workspace.
+    left = []
+    for proc in Path('/proc').iterdir():
+        try:
+            cmdline = (proc / 'cmdline').read_bytes().decode(errors='replace')
+        except OSError:
+            continue
+        if str(tmp_path) in cmdline:
+            left.append(cmdline)
+    assert not left
+
+
+def test_demo_check_can_fail(tmp_path, monkeypatch, capsys):
+    # A wrong analytic reference must make the demo fail, with a non-zero status.
+    monkeypatch.setattr(demo, 'seed_track_enu',
+                        lambda t: demo.tracking_track(t).r_enu + [0.0, 0.0, 0.002])
+    assert demo.main(['--output', str(tmp_path)]) == 1
+    assert 'FAILED' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize('t', [0.0, 30.0, 60.0])
+def test_demo_table_instants_are_on_the_grid(t):
+    assert abs(t / demo.STEP - round(t / demo.STEP)) < 1e-9
