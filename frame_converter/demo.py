@@ -229,10 +229,11 @@ def start_node(install: Path, *ros_args: str) -> subprocess.Popen[str]:
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
 
 
-def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0) -> tuple[int, str]:
-    """SIGINT the node and return its exit status and output; kill it if it hangs."""
+def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0,
+              sig: int = signal.SIGINT) -> tuple[int, str]:
+    """Signal the node and return its exit status and output; kill it if it hangs (-9)."""
     if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
     try:
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:

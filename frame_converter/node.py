@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import math
 import sys
 import time
-from typing import Any
+from typing import Any, Callable, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
@@ -36,6 +36,7 @@ __all__ = ['FrameConverterNode', 'NodeConfig', 'main']
 WARN_PERIOD = 5.0
 DIAGNOSTICS_PERIOD = 1.0
 INTERNAL_ERROR = 'internal_error'
+T = TypeVar('T')
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
@@ -174,83 +175,91 @@ class FrameConverterNode(Node):
 
     # --- messages -----------------------------------------------------------------------
 
-    def _drop(self, kind: str, reason: str, detail: str) -> None:
-        self.dropped[reason] += 1
-        self._drops_since_report += 1
-        now = time.monotonic()
-        if now - self._last_warning.get(reason, -math.inf) >= WARN_PERIOD:
-            self._last_warning[reason] = now
-            self.get_logger().warning(
-                f'dropped an {kind} message ({reason}: {detail}); '
-                f'{self.dropped[reason]} dropped for this reason so far')
-
-    def _skip(self, output: str) -> None:
-        self.skipped[output] += 1
-        key = f'skipped:{output}'
+    def _warn_throttled(self, key: str, message: str) -> None:
+        # rclpy's own throttling is per call site; this is per reason.
         now = time.monotonic()
         if now - self._last_warning.get(key, -math.inf) >= WARN_PERIOD:
             self._last_warning[key] = now
-            self.get_logger().warning(
-                f'no {output}/imu output: no Odometry within max_odom_age of the Imu stamp '
-                f'({self.skipped[output]} so far)')
+            self.get_logger().warning(message)
+
+    def _drop(self, kind: str, reason: str, detail: str) -> None:
+        self.dropped[reason] += 1
+        self._drops_since_report += 1
+        self._warn_throttled(reason, f'dropped an {kind} message ({reason}: {detail}); '
+                             f'{self.dropped[reason]} dropped for this reason so far')
+
+    def _skip(self, output: str) -> None:
+        self.skipped[output] += 1
+        self._warn_throttled(
+            f'skipped:{output}', f'no {output}/imu output: no Odometry within max_odom_age '
+            f'of the Imu stamp ({self.skipped[output]} so far)')
+
+    def _guarded(self, kind: str, convert: Callable[[Any, NodeConfig], T],
+                 msg: Any) -> T | None:
+        # A callback must never take the node down: every failure becomes a counted drop.
+        try:
+            return convert(msg, self._config)
+        except ConversionError as exc:
+            self._drop(kind, exc.reason, exc.detail)
+        except Exception as exc:  # noqa: B902
+            self.get_logger().error(f'{kind} conversion failed: {exc!r}')
+            self._drop(kind, INTERNAL_ERROR, repr(exc))
+        return None
+
+    def _publish(self, publishers: dict[str, Any], kind: str,
+                 messages: list[tuple[str, Any]]) -> None:
+        for output, out_msg in messages:
+            publishers[output].publish(out_msg)
+            self.published[f'{output}/{kind}'] += 1
+
+    @staticmethod
+    def _convert_odom(msg: Odometry,
+                      config: NodeConfig) -> tuple[list[tuple[str, Odometry]], EcefFix]:
+        if msg.header.frame_id != config.ecef_frame_id:
+            raise ConversionError('wrong_frame_id', f'header.frame_id '
+                                  f'{msg.header.frame_id!r} is not {config.ecef_frame_id!r}')
+        if not msg.child_frame_id or msg.child_frame_id == msg.header.frame_id:
+            raise ConversionError('wrong_frame_id',
+                                  f'child_frame_id {msg.child_frame_id!r} names no body')
+        dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
+        outputs, fix = convert_odometry(config.settings, dt, odometry_to_state(msg))
+        return [(o, odometry_from_state(msg, out, config.frame_ids[o]))
+                for o, out in outputs.items()], fix
 
     def _on_odom(self, msg: Odometry) -> None:
         self.received['odom'] += 1
-        config = self._config
-        try:
-            if msg.header.frame_id != config.ecef_frame_id:
-                raise ConversionError('wrong_frame_id', f'header.frame_id '
-                                      f'{msg.header.frame_id!r} is not {config.ecef_frame_id!r}')
-            if not msg.child_frame_id or msg.child_frame_id == msg.header.frame_id:
-                raise ConversionError('wrong_frame_id',
-                                      f'child_frame_id {msg.child_frame_id!r} names no body')
-            dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
-            outputs, fix = convert_odometry(config.settings, dt, odometry_to_state(msg))
-            messages = [(o, odometry_from_state(msg, out, config.frame_ids[o]))
-                        for o, out in outputs.items()]
-        except ConversionError as exc:
-            self._drop('Odometry', exc.reason, exc.detail)
+        done = self._guarded('Odometry', self._convert_odom, msg)
+        if done is None:
             return
-        except Exception as exc:  # noqa: B902 - a callback must never take the node down
-            self.get_logger().error(f'Odometry conversion failed: {exc!r}')
-            self._drop('Odometry', INTERNAL_ERROR, repr(exc))
-            return
-        self._fix = fix
-        self._fix_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        for output, out_msg in messages:
-            self._odom_pubs[output].publish(out_msg)
-            self.published[f'{output}/odom'] += 1
+        messages, self._fix = done
+        self._fix_stamp_ns = _stamp_ns(msg)
+        self._publish(self._odom_pubs, 'odom', messages)
+
+    def _convert_imu(self, msg: Imu,
+                     config: NodeConfig) -> tuple[list[tuple[str, Imu]], list[str]]:
+        frame_id = msg.header.frame_id
+        if not frame_id:
+            raise ConversionError('wrong_frame_id', 'header.frame_id is empty')
+        ecef_framed = frame_id == config.ecef_frame_id
+        dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
+        fix = self._fix
+        if fix is not None and abs(_stamp_ns(msg) - self._fix_stamp_ns) \
+                > config.settings.max_odom_age * 1e9:
+            fix = None
+        outputs, missing = convert_imu(config.settings, dt, imu_to_state(msg), ecef_framed,
+                                       fix)
+        return [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed
+                                   else frame_id)) for o, out in outputs.items()], missing
 
     def _on_imu(self, msg: Imu) -> None:
         self.received['imu'] += 1
-        config = self._config
-        try:
-            frame_id = msg.header.frame_id
-            if not frame_id:
-                raise ConversionError('wrong_frame_id', 'header.frame_id is empty')
-            ecef_framed = frame_id == config.ecef_frame_id
-            dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
-            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            fix = self._fix
-            if fix is not None and abs(stamp_ns - self._fix_stamp_ns) \
-                    > config.settings.max_odom_age * 1e9:
-                fix = None
-            outputs, missing = convert_imu(config.settings, dt, imu_to_state(msg),
-                                           ecef_framed, fix)
-            messages = [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed
-                                           else frame_id)) for o, out in outputs.items()]
-        except ConversionError as exc:
-            self._drop('Imu', exc.reason, exc.detail)
+        done = self._guarded('Imu', self._convert_imu, msg)
+        if done is None:
             return
-        except Exception as exc:  # noqa: B902 - a callback must never take the node down
-            self.get_logger().error(f'Imu conversion failed: {exc!r}')
-            self._drop('Imu', INTERNAL_ERROR, repr(exc))
-            return
+        messages, missing = done
         for output in missing:
             self._skip(output)
-        for output, out_msg in messages:
-            self._imu_pubs[output].publish(out_msg)
-            self.published[f'{output}/imu'] += 1
+        self._publish(self._imu_pubs, 'imu', messages)
 
     # --- diagnostics --------------------------------------------------------------------
 
@@ -279,6 +288,10 @@ class FrameConverterNode(Node):
         array.status = [self.diagnostic_status()]
         self._drops_since_report = 0
         self._diagnostics.publish(array)
+
+
+def _stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-import shutil
 import signal
 import subprocess
 import sys
@@ -20,11 +19,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 import frame_converter as fc
+from frame_converter.demo import build_workspace, start_node, stop_node
 from messages import make_odom, vec
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
-                 'config', 'README.md']
 BIN = Path(sys.executable).parent
 START_TIMEOUT = 30.0   # s, to the first converted message
 STOP_TIMEOUT = 15.0    # s, from the signal to the exit
@@ -32,20 +30,7 @@ STOP_TIMEOUT = 15.0    # s, from the signal to the exit
 
 @pytest.fixture(scope='module')
 def install(tmp_path_factory) -> Path:
-    ws = tmp_path_factory.mktemp('ws')
-    src = ws / 'src' / 'frame_converter'
-    src.mkdir(parents=True)
-    for name in PACKAGE_FILES:
-        path = ROOT / name
-        if path.is_dir():
-            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
-        elif path.exists():
-            shutil.copy2(path, src / name)
-    result = subprocess.run([str(BIN / 'colcon'), 'build', '--event-handlers',
-                             'console_direct-'], cwd=ws, capture_output=True, text=True,
-                            timeout=300)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return ws / 'install'
+    return build_workspace(ROOT, tmp_path_factory.mktemp('ws'))
 
 
 def test_package_xml_is_valid_for_catkin_pkg():
@@ -68,17 +53,6 @@ def test_colcon_build_installs_the_ros_layout(install):
     # colcon-ros adds this hook to ament_python packages only: proof it saw one.
     assert (prefix / 'share/frame_converter/hook/ament_prefix_path.dsv').is_file()
     assert exe.read_text().startswith(f'#!{BIN}')
-
-
-def start_node(install: Path, *ros_args: str) -> subprocess.Popen:
-    config = install / 'frame_converter/share/frame_converter/config/frame_converter.yaml'
-    command = ('. "$1/setup.sh" && shift && exec frame_converter "$@"')
-    # As a user runs it: source the workspace, then the executable `ros2 run` would start.
-    return subprocess.Popen(
-        ['sh', '-c', command, 'sh', str(install), '--ros-args', '--params-file', str(config),
-         *ros_args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, 'PATH': f'{install}/frame_converter/lib/frame_converter:'
-             + os.environ['PATH']})
 
 
 def first_conversion(topic_in: str, topic_out: str, proc: subprocess.Popen) -> Odometry:
@@ -106,14 +80,9 @@ def first_conversion(topic_in: str, topic_out: str, proc: subprocess.Popen) -> O
 
 
 def stop(proc: subprocess.Popen, sig: int) -> tuple[int, str]:
-    proc.send_signal(sig)
-    try:
-        out, _ = proc.communicate(timeout=STOP_TIMEOUT)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate()
-        pytest.fail('the node did not stop: ' + out)
-    return proc.returncode, out
+    code, out = stop_node(proc, STOP_TIMEOUT, sig)
+    assert code != -9, 'the node did not stop: ' + out
+    return code, out
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
