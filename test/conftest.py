@@ -14,3 +14,10 @@ os.environ['ROS_DOMAIN_ID'] = os.environ['FRAME_CONVERTER_TEST_DOMAIN']
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_LOG_DIR'] = tempfile.mkdtemp(prefix='frame_converter_roslog_')
 os.environ.pop('ROS_STATIC_PEERS', None)
+
+# Property tests: derandomized so CI runs the same examples every time, bounded in count.
+from hypothesis import HealthCheck, settings  # noqa: E402
+
+settings.register_profile('frame_converter', derandomize=True, max_examples=150,
+                          deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'frame_converter'))
