@@ -242,16 +242,26 @@ def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
         twist_cov=twist_cov)
 
 
-def _quiet(func: Callable[P, R]) -> Callable[P, R]:
-    """Silence numpy's overflow warnings: _check_result turns an overflow into a drop."""
+def _overflow_is_a_drop(func: Callable[P, R]) -> Callable[P, R]:
+    """Turn an overflow of finite inputs into ConversionError('non_finite_result').
+
+    Inputs are checked finite first, so a core function refusing a non-finite intermediate
+    (say v_eb^e = C_b^e v_eb^b of velocities near 1e308) means the conversion overflowed;
+    numpy's own overflow warnings are silenced, since _check_result catches the results.
+    """
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         with np.errstate(over='ignore', invalid='ignore'):
-            return func(*args, **kwargs)
+            try:
+                return func(*args, **kwargs)
+            except ConversionError:
+                raise
+            except ValueError as exc:
+                raise ConversionError('non_finite_result', str(exc)) from None
     return wrapper
 
 
-@_quiet
+@_overflow_is_a_drop
 def convert_odometry(settings: Settings, dt: float,
                      odom: OdometryState) -> tuple[dict[str, OdometryState], EcefFix]:
     """Convert one ECEF Odometry at t - t0 = dt (s) to each of settings.outputs.
@@ -341,7 +351,7 @@ def _rotate_optional(c: FloatArray, cov: FloatArray | None) -> FloatArray | None
     return None if cov is None else rotate_covariance(c, cov)
 
 
-@_quiet
+@_overflow_is_a_drop
 def convert_imu(settings: Settings, dt: float, imu: ImuState, ecef_framed: bool,
                 fix: EcefFix | None) -> tuple[dict[str, ImuState], list[str]]:
     """Convert one Imu at t - t0 = dt (s); return the outputs and those that need a fix.

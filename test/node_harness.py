@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any
+import time
+from typing import Any, Callable
 
 from nav_msgs.msg import Odometry
 import rclpy
@@ -102,6 +103,13 @@ class Harness:
                 {t: len(self.inbox[t]) - start[t] for t in self.inbox})
         self._waiting = None
         return {t: self.inbox[t][start[t]:] for t in self.inbox}
+
+    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        """Spin until done() holds or `timeout` seconds pass; return done()."""
+        deadline = time.monotonic() + timeout
+        while not done() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+        return done()
 
     def spin_for(self, seconds: float) -> None:
         """Spin the executor for `seconds`."""

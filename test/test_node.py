@@ -365,6 +365,10 @@ def marked_nan_covariance() -> Odometry:
     (lambda: make_odom(R_24, child_frame_id=''), 'wrong_frame_id'),
     (lambda: make_odom(R_24, t=(5, 2_000_000_000)), 'bad_stamp'),
     (lambda: make_odom(R_24, v=[1.7e308, 1.7e308, 0.0], t=10000.0), 'non_finite_result'),
+    # Found by the fuzz test: the child-to-ECEF rotation of the twist itself overflows.
+    (lambda: make_odom(R_24, v=[1.7e308, 1.7e308, 0.0], t=1.0,
+                       q_xyzw=(0.0, 0.0, math.sin(math.pi / 8), math.cos(math.pi / 8))),
+     'non_finite_result'),
 ])
 def test_bad_odometry_is_dropped_and_the_next_converts(make_harness, bad, reason):
     h = make_harness(ALL_OUTPUTS, listen=TOPICS[:3])
