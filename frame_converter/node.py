@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
@@ -304,6 +305,13 @@ def main(args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # A signal shuts the context down from rclpy's signal handler; if that lands while
+        # the executor builds its wait set, rclpy raises RCLError instead of
+        # ExternalShutdownException (ros2/rclpy#398, ros2/ros2cli#854). Only then is it
+        # a clean stop.
+        if rclpy.ok():
+            raise
     except ValueError as exc:
         # An invalid configuration at start-up: say why, and fail.
         print(f'frame_converter: invalid parameters: {exc}', file=sys.stderr)

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import random
 import tempfile
+
+import pytest
 
 # Set before any test imports rclpy, and inherited by the subprocesses tests start, so that
 # concurrent runs on one machine never see each other and nothing leaves loopback.
@@ -21,3 +24,11 @@ from hypothesis import HealthCheck, settings  # noqa: E402
 settings.register_profile('frame_converter', derandomize=True, max_examples=150,
                           deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'frame_converter'))
+
+
+@pytest.fixture(scope='session')
+def install(tmp_path_factory):
+    """Return the install prefix of a colcon workspace holding this checkout's package."""
+    from frame_converter.demo import build_workspace
+    root = Path(__file__).resolve().parents[1]
+    return build_workspace(root, tmp_path_factory.mktemp('ws'))

@@ -19,18 +19,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 import frame_converter as fc
-from frame_converter.demo import build_workspace, start_node, stop_node
+from frame_converter.demo import start_node, stop_node
 from messages import make_odom, vec
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 START_TIMEOUT = 30.0   # s, to the first converted message
 STOP_TIMEOUT = 15.0    # s, from the signal to the exit
-
-
-@pytest.fixture(scope='module')
-def install(tmp_path_factory) -> Path:
-    return build_workspace(ROOT, tmp_path_factory.mktemp('ws'))
 
 
 def test_package_xml_is_valid_for_catkin_pkg():
