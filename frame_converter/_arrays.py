@@ -16,7 +16,7 @@ def as_float(value: ArrayLike, name: str) -> FloatArray:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f'{name} must be numeric: {exc}') from None
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f'{name} must be finite')
     return arr
 
@@ -55,6 +55,25 @@ def check_batch(*arrays: tuple[Any, int]) -> None:
     sizes = {np.shape(arr)[0] for arr, core in arrays if np.ndim(arr) > core}
     if len(sizes) > 1:
         raise ValueError(f'batched arguments disagree on N: {sorted(sizes)}')
+
+
+def vectors_from(*components: Any) -> FloatArray:
+    """Stack broadcastable components along a new last axis (a lighter np.stack)."""
+    shape = np.broadcast_shapes(*(np.shape(c) for c in components))
+    out = np.empty(shape + (len(components),))
+    for i, c in enumerate(components):
+        out[..., i] = c
+    return out
+
+
+def matrices_from(rows: list[list[Any]]) -> FloatArray:
+    """Assemble (…, m, n) matrices from m rows of n broadcastable components."""
+    shape = np.broadcast_shapes(*(np.shape(c) for row in rows for c in row))
+    out = np.empty(shape + (len(rows), len(rows[0])))
+    for i, row in enumerate(rows):
+        for j, c in enumerate(row):
+            out[..., i, j] = c
+    return out
 
 
 def matvec(matrix: FloatArray, vector: FloatArray) -> FloatArray:

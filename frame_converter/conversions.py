@@ -51,7 +51,7 @@ def covariance_from_msg(values: Any, size: int, name: str) -> FloatArray | None:
     is passed through to the outputs as it is.
     """
     arr = np.asarray(values, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ConversionError('non_finite', f'{name} is not finite')
     if arr[0] == NOT_PROVIDED:
         return None
@@ -110,7 +110,7 @@ def imu_to_state(msg: Imu) -> ImuState:
     a = vector_from_msg(msg.linear_acceleration)
     for name, value in (('orientation', q), ('angular velocity', w),
                         ('linear acceleration', a)):
-        if not np.all(np.isfinite(value)):
+        if not np.isfinite(value).all():
             raise ConversionError('non_finite', f'{name} is not finite')
     return ImuState(q=None if q_cov is None else q, w=None if w_cov is None else w,
                     a=None if a_cov is None else a, q_cov=q_cov, w_cov=w_cov, a_cov=a_cov)

@@ -180,7 +180,7 @@ def _unit_quaternion(q: FloatArray, tolerance: float) -> FloatArray:
 
 def _check_finite(**arrays: FloatArray | None) -> None:
     for name, arr in arrays.items():
-        if arr is not None and not np.all(np.isfinite(arr)):
+        if arr is not None and not np.isfinite(arr).all():
             raise ConversionError('non_finite', f'{name} is not finite')
 
 
@@ -343,7 +343,7 @@ def convert_odometry(settings: Settings, dt: float,
 
 def _check_result(name: str, *arrays: FloatArray | None) -> None:
     for arr in arrays:
-        if arr is not None and not np.all(np.isfinite(arr)):
+        if arr is not None and not np.isfinite(arr).all():
             raise ConversionError('non_finite_result', f'the {name} output overflows')
 
 

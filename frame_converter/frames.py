@@ -14,7 +14,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_matrices, as_scalars, as_vectors, check_batch, FloatArray, matvec
+from ._arrays import as_matrices, as_scalars, as_vectors, check_batch, FloatArray, \
+    matrices_from, matvec, vectors_from
 from .rotations import compose_rotations
 from .wgs84 import Ellipsoid, geodetic2ecef, radii_of_curvature, WGS84
 
@@ -77,13 +78,12 @@ def _earth_rotation(dt: ArrayLike, omega_ie: float) -> tuple[FloatArray, FloatAr
 def _turn_z(v: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
     """Components of v after C = [[c, -s, 0], [s, c, 0], [0, 0, 1]], written out for speed."""
     x, y = v[..., 0], v[..., 1]
-    return np.stack(np.broadcast_arrays(c * x - s * y, s * x + c * y, v[..., 2]), axis=-1)
+    return vectors_from(c * x - s * y, s * x + c * y, v[..., 2])
 
 
 def _earth_rate_cross(v: FloatArray, omega_ie: float) -> FloatArray:
     """Omega_ie v = (0, 0, omega_ie) x v, the same in e and i axes."""
-    return np.stack([-omega_ie * v[..., 1], omega_ie * v[..., 0], np.zeros_like(v[..., 2])],
-                    axis=-1)
+    return vectors_from(-omega_ie * v[..., 1], omega_ie * v[..., 0], 0.0)
 
 
 def ecef2eci(r_eb_e: ArrayLike, dt: ArrayLike,
@@ -199,12 +199,8 @@ def ned_dcm(lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     lat_, lon_ = _lat_lon(lat, lon)
     sl, cl = np.sin(lat_), np.cos(lat_)
     so, co = np.sin(lon_), np.cos(lon_)
-    sl, cl, so, co = np.broadcast_arrays(sl, cl, so, co)
-    zero = np.zeros_like(sl)
-    return np.stack([
-        np.stack([-sl * co, -sl * so, cl], axis=-1),
-        np.stack([-so, co, zero], axis=-1),
-        np.stack([-cl * co, -cl * so, -sl], axis=-1)], axis=-2)
+    return matrices_from([[-sl * co, -sl * so, cl], [-so, co, 0.0],
+                          [-cl * co, -cl * so, -sl]])
 
 
 def ecef2ned(r_eb_e: ArrayLike, lat0: float, lon0: float, h0: float,
@@ -258,8 +254,7 @@ def transport_rate(v_eb_n: ArrayLike, lat: ArrayLike, h: ArrayLike,
     r_n, r_e = radii_of_curvature(lat_, ellipsoid)
     v_n, v_e = v[..., 0], v[..., 1]
     east = v_e / (r_e + h_)
-    return np.stack(np.broadcast_arrays(east, -v_n / (r_n + h_), -east * np.tan(lat_)),
-                    axis=-1)
+    return vectors_from(east, -v_n / (r_n + h_), -east * np.tan(lat_))
 
 
 def ecef2ned_rate(omega_eb_e: ArrayLike, lat: ArrayLike, lon: ArrayLike,
@@ -305,7 +300,7 @@ C_NED_ENU.setflags(write=False)
 def ned2enu(v_ned: ArrayLike) -> FloatArray:
     """Reorder NED components (N, E, D) of vectors (3,) or (N, 3) as ENU (E, N, U)."""
     v = as_vectors(v_ned, 'v_ned')
-    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+    return vectors_from(v[..., 1], v[..., 0], -v[..., 2])
 
 
 def enu2ned(v_enu: ArrayLike) -> FloatArray:

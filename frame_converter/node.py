@@ -7,6 +7,7 @@ conversion itself in `converter`. Run with `ros2 run frame_converter frame_conve
 from __future__ import annotations
 
 from collections import Counter
+import copy
 from dataclasses import dataclass
 import math
 import sys
@@ -38,6 +39,13 @@ WARN_PERIOD = 5.0
 DIAGNOSTICS_PERIOD = 1.0
 INTERNAL_ERROR = 'internal_error'
 T = TypeVar('T')
+
+
+def _reliable() -> QoSProfile:
+    # A fresh profile per topic: rclpy writes qos_overrides into the profile object it is
+    # given, so a shared one (or the module-level qos_profile_sensor_data) would carry one
+    # topic's override to the next topic, and to other nodes in the process.
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
@@ -127,18 +135,18 @@ class FrameConverterNode(Node):
         self._fix_stamp_ns = 0
 
         overrides = QoSOverridingOptions.with_default_policies()
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         outputs = self._config.settings.outputs
-        self._odom_pubs = {o: self.create_publisher(Odometry, f'{o}/odom', reliable,
+        self._odom_pubs = {o: self.create_publisher(Odometry, f'{o}/odom', _reliable(),
                                                     qos_overriding_options=overrides)
                            for o in outputs}
-        self._imu_pubs = {o: self.create_publisher(Imu, f'{o}/imu', reliable,
+        self._imu_pubs = {o: self.create_publisher(Imu, f'{o}/imu', _reliable(),
                                                    qos_overriding_options=overrides)
                           for o in outputs}
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Odometry, 'ecef/odom', self._on_odom, reliable,
+        self.create_subscription(Odometry, 'ecef/odom', self._on_odom, _reliable(),
                                  qos_overriding_options=overrides)
-        self.create_subscription(Imu, 'ecef/imu', self._on_imu, qos_profile_sensor_data,
+        self.create_subscription(Imu, 'ecef/imu', self._on_imu,
+                                 copy.copy(qos_profile_sensor_data),
                                  qos_overriding_options=overrides)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)

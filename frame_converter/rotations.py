@@ -10,11 +10,13 @@ with a leading N axis.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_float, as_matrices, as_scalars, as_vectors, FloatArray
+from ._arrays import as_float, as_matrices, as_scalars, as_vectors, FloatArray, \
+    matrices_from, vectors_from
 
 __all__ = [
     'skew', 'rot1', 'rot2', 'rot3', 'compose_rotations', 'quat2dcm', 'dcm2quat',
@@ -26,24 +28,20 @@ def skew(v: ArrayLike) -> FloatArray:
     """Skew-symmetric matrix [v x] of a vector (3,) or batch (N, 3) (Groves section 2.3.1)."""
     v_ = as_vectors(v, 'v')
     x, y, z = v_[..., 0], v_[..., 1], v_[..., 2]
-    zero = np.zeros_like(x)
-    return np.stack([
-        np.stack([zero, -z, y], axis=-1),
-        np.stack([z, zero, -x], axis=-1),
-        np.stack([-y, x, zero], axis=-1)], axis=-2)
+    return matrices_from([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def _elementary(angle: ArrayLike, axis: int) -> FloatArray:
     a = as_scalars(angle, 'angle')
     c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones_like(a), np.zeros_like(a)
+    rows: list[list[Any]]
     if axis == 1:
-        rows = [[one, zero, zero], [zero, c, s], [zero, -s, c]]
+        rows = [[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]]
     elif axis == 2:
-        rows = [[c, zero, -s], [zero, one, zero], [s, zero, c]]
+        rows = [[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]]
     else:
-        rows = [[c, s, zero], [-s, c, zero], [zero, zero, one]]
-    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+        rows = [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]
+    return matrices_from(rows)
 
 
 def rot1(angle: ArrayLike) -> FloatArray:
@@ -104,11 +102,10 @@ def quat2dcm(q: ArrayLike) -> FloatArray:
     """DCM C_b^a of a unit Hamilton quaternion q_b^a = (w, x, y, z) (Groves section 2.2.3)."""
     q_ = normalize_quaternion(q, 1e-6)
     w, x, y, z = q_[..., 0], q_[..., 1], q_[..., 2], q_[..., 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=-2)
+    return matrices_from([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def dcm2quat(dcm: ArrayLike) -> FloatArray:
@@ -124,17 +121,16 @@ def dcm2quat(dcm: ArrayLike) -> FloatArray:
         c[..., 1, 0] - c[..., 0, 1]
     s21, s13, s32 = c[..., 1, 0] + c[..., 0, 1], c[..., 0, 2] + c[..., 2, 0], \
         c[..., 2, 1] + c[..., 1, 2]
-    traces = np.stack([c11 + c22 + c33, c11 - c22 - c33, c22 - c11 - c33, c33 - c11 - c22],
-                      axis=-1)
+    traces = vectors_from(c11 + c22 + c33, c11 - c22 - c33, c22 - c11 - c33, c33 - c11 - c22)
     pick = np.argmax(traces, axis=-1)
     big = 0.5 * np.sqrt(np.maximum(1.0 + np.take_along_axis(
         traces, pick[..., None], axis=-1)[..., 0], 0.0))
     k = 0.25 / big
-    candidates = np.stack([
-        np.stack([big, d32 * k, d13 * k, d21 * k], axis=-1),
-        np.stack([d32 * k, big, s21 * k, s13 * k], axis=-1),
-        np.stack([d13 * k, s21 * k, big, s32 * k], axis=-1),
-        np.stack([d21 * k, s13 * k, s32 * k, big], axis=-1)], axis=-2)
+    candidates = matrices_from([
+        [big, d32 * k, d13 * k, d21 * k],
+        [d32 * k, big, s21 * k, s13 * k],
+        [d13 * k, s21 * k, big, s32 * k],
+        [d21 * k, s13 * k, s32 * k, big]])
     q = np.take_along_axis(candidates, pick[..., None, None], axis=-2)[..., 0, :]
     q = np.where(q[..., :1] < 0.0, -q, q)
     unit: FloatArray = q / np.linalg.norm(q, axis=-1, keepdims=True)

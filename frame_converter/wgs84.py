@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_scalars, as_vectors, check_batch, FloatArray
+from ._arrays import as_scalars, as_vectors, check_batch, FloatArray, vectors_from
 
 __all__ = ['Ellipsoid', 'WGS84', 'radii_of_curvature', 'geodetic2ecef', 'ecef2geodetic']
 
@@ -80,10 +80,9 @@ def geodetic2ecef(lat: ArrayLike, lon: ArrayLike, h: ArrayLike,
     sin_lat = np.sin(lat_)
     cos_lat = np.cos(lat_)
     r_e = ellipsoid.R0 / np.sqrt(1.0 - ellipsoid.e2 * sin_lat ** 2)
-    return np.stack(np.broadcast_arrays(
-        (r_e + h_) * cos_lat * np.cos(lon_),
-        (r_e + h_) * cos_lat * np.sin(lon_),
-        ((1.0 - ellipsoid.e2) * r_e + h_) * sin_lat), axis=-1)
+    return vectors_from((r_e + h_) * cos_lat * np.cos(lon_),
+                        (r_e + h_) * cos_lat * np.sin(lon_),
+                        ((1.0 - ellipsoid.e2) * r_e + h_) * sin_lat)
 
 
 def ecef2geodetic(r_eb_e: ArrayLike, ellipsoid: Ellipsoid = WGS84,

@@ -430,12 +430,13 @@ def test_diagnostics_topic(make_harness):
 def test_outputs_are_reliable_depth_10_and_imu_input_is_sensor_data(make_harness):
     h = make_harness({'outputs': ['eci']}, listen=[])
     from rclpy.qos import ReliabilityPolicy
-    pubs = h.node.get_publishers_info_by_topic('/eci/odom')
-    assert pubs and pubs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    pub = h.node._odom_pubs['eci']
+    assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     # Depth is not part of discovery: read it off the node's own publisher.
     assert h.node._odom_pubs['eci'].qos_profile.depth == 10
-    subs = h.node.get_subscriptions_info_by_topic('/ecef/imu')
-    assert subs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    # The node's own subscription: the graph may still list other tests' nodes.
+    imu_sub = next(s for s in h.node.subscriptions if s.topic_name == '/ecef/imu')
+    assert imu_sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
 
 
 def test_qos_override_parameter(make_harness):
@@ -443,10 +444,26 @@ def test_qos_override_parameter(make_harness):
                       'qos_overrides./ecef/imu.subscription.reliability': 'reliable'},
                      listen=[])
     from rclpy.qos import ReliabilityPolicy
-    subs = h.node.get_subscriptions_info_by_topic('/ecef/imu')
-    assert subs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    imu_sub = next(s for s in h.node.subscriptions if s.topic_name == '/ecef/imu')
+    assert imu_sub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
 
 
 def test_invalid_startup_parameters_raise(make_harness):
     with pytest.raises(ValueError, match='outputs'):
         make_harness({'outputs': ['eci', 'ecef']}, listen=[])
+
+
+def test_qos_override_stays_with_its_topic_and_node(make_harness):
+    # rclpy writes overrides into the profile it is handed: they must not leak to other
+    # topics of the node, nor to the next node in the process.
+    first = make_harness({'outputs': ['eci'],
+                          'qos_overrides./ecef/imu.subscription.reliability': 'reliable',
+                          'qos_overrides./ecef/odom.subscription.depth': 50}, listen=[])
+    assert first.node._odom_pubs['eci'].qos_profile.depth == 10
+    second = make_harness({'outputs': ['eci']}, listen=[], namespace='/second')
+    from rclpy.qos import ReliabilityPolicy
+    imu_sub = next(s for s in second.node.subscriptions if s.topic_name == '/second/ecef/imu')
+    assert imu_sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    odom_sub = next(s for s in second.node.subscriptions
+                    if s.topic_name == '/second/ecef/odom')
+    assert odom_sub.qos_profile.depth == 10
