@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_matrices, as_scalars, as_vectors, check_batch, FloatArray, \
+from ._arrays import as_matrices, as_scalars, as_vectors, batched, check_batch, FloatArray, \
     matrices_from, matvec, vectors_from
 from .rotations import compose_rotations
 from .wgs84 import Ellipsoid, geodetic2ecef, radii_of_curvature, WGS84
@@ -81,11 +81,23 @@ def _turn_z(v: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
     return vectors_from(c * x - s * y, s * x + c * y, v[..., 2])
 
 
+def _turn_z_rows(m: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
+    """C m for matrices m (…, 3, 3), C as in _turn_z: its rows mix, row 3 stays."""
+    out = np.empty(np.broadcast_shapes(m.shape, np.shape(c)[:len(np.shape(c))] + (1, 1)))
+    c_ = np.asarray(c)[..., None]
+    s_ = np.asarray(s)[..., None]
+    out[..., 0, :] = c_ * m[..., 0, :] - s_ * m[..., 1, :]
+    out[..., 1, :] = s_ * m[..., 0, :] + c_ * m[..., 1, :]
+    out[..., 2, :] = m[..., 2, :]
+    return out
+
+
 def _earth_rate_cross(v: FloatArray, omega_ie: float) -> FloatArray:
     """Omega_ie v = (0, 0, omega_ie) x v, the same in e and i axes."""
     return vectors_from(-omega_ie * v[..., 1], omega_ie * v[..., 0], 0.0)
 
 
+@batched(r_eb_e=1, dt=0)
 def ecef2eci(r_eb_e: ArrayLike, dt: ArrayLike,
              omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """r_ib^i = C_e^i r_eb^e (Groves eq. 2.146), metres."""
@@ -94,6 +106,7 @@ def ecef2eci(r_eb_e: ArrayLike, dt: ArrayLike,
     return _turn_z(r, *_earth_rotation(dt, omega_ie))
 
 
+@batched(r_eb_e=1, v_eb_e=1, dt=0)
 def ecef2eciv(r_eb_e: ArrayLike, v_eb_e: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """v_ib^i = C_e^i (v_eb^e + Omega_ie^e r_eb^e) (Groves eq. 2.147), m/s."""
@@ -103,6 +116,7 @@ def ecef2eciv(r_eb_e: ArrayLike, v_eb_e: ArrayLike, dt: ArrayLike,
     return _turn_z(v + _earth_rate_cross(r, omega_ie), *_earth_rotation(dt, omega_ie))
 
 
+@batched(r_eb_e=1, v_eb_e=1, a_eb_e=1, dt=0)
 def ecef2ecia(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """a_ib^i = C_e^i (a_eb^e + 2 Omega_ie v_eb^e + Omega_ie Omega_ie r_eb^e) (eq. 2.148)."""
@@ -115,6 +129,7 @@ def ecef2ecia(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike, dt: Array
     return _turn_z(total, *_earth_rotation(dt, omega_ie))
 
 
+@batched(omega_eb_e=1, dt=0)
 def ecef2eci_rate(omega_eb_e: ArrayLike, dt: ArrayLike,
                   omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """omega_ib^i = C_e^i (omega_eb^e + (0, 0, omega_ie)) (Groves eq. 2.149), rad/s."""
@@ -123,14 +138,16 @@ def ecef2eci_rate(omega_eb_e: ArrayLike, dt: ArrayLike,
     return _turn_z(w + np.array([0.0, 0.0, omega_ie]), *_earth_rotation(dt, omega_ie))
 
 
+@batched(c_b_e=2, dt=0)
 def ecef2eci_attitude(c_b_e: ArrayLike, dt: ArrayLike,
                       omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """C_b^i = C_e^i C_b^e (Groves section 2.5.1)."""
     c = as_matrices(c_b_e, 'c_b_e')
     check_batch((c, 2), (np.asarray(dt), 0))
-    return eci_dcm(dt, omega_ie) @ c
+    return _turn_z_rows(c, *_earth_rotation(dt, omega_ie))
 
 
+@batched(r_ib_i=1, dt=0)
 def eci2ecef(r_ib_i: ArrayLike, dt: ArrayLike,
              omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """r_eb^e = C_i^e r_ib^i (Groves eq. 2.146), metres."""
@@ -140,6 +157,7 @@ def eci2ecef(r_ib_i: ArrayLike, dt: ArrayLike,
     return _turn_z(r, c, -s)
 
 
+@batched(r_ib_i=1, v_ib_i=1, dt=0)
 def eci2ecefv(r_ib_i: ArrayLike, v_ib_i: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """v_eb^e = C_i^e (v_ib^i - Omega_ie^i r_ib^i) (Groves eq. 2.147), m/s."""
@@ -150,6 +168,7 @@ def eci2ecefv(r_ib_i: ArrayLike, v_ib_i: ArrayLike, dt: ArrayLike,
     return _turn_z(v - _earth_rate_cross(r, omega_ie), c, -s)
 
 
+@batched(r_ib_i=1, v_ib_i=1, a_ib_i=1, dt=0)
 def eci2ecefa(r_ib_i: ArrayLike, v_ib_i: ArrayLike, a_ib_i: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """a_eb^e = C_i^e (a_ib^i - 2 Omega_ie v_ib^i + Omega_ie Omega_ie r_ib^i) (eq. 2.148)."""
@@ -163,6 +182,7 @@ def eci2ecefa(r_ib_i: ArrayLike, v_ib_i: ArrayLike, a_ib_i: ArrayLike, dt: Array
     return _turn_z(total, c, -s)
 
 
+@batched(omega_ib_i=1, dt=0)
 def eci2ecef_rate(omega_ib_i: ArrayLike, dt: ArrayLike,
                   omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """omega_eb^e = C_i^e (omega_ib^i - (0, 0, omega_ie)) (Groves eq. 2.149), rad/s."""
@@ -172,12 +192,14 @@ def eci2ecef_rate(omega_ib_i: ArrayLike, dt: ArrayLike,
     return _turn_z(w - np.array([0.0, 0.0, omega_ie]), c, -s)
 
 
+@batched(c_b_i=2, dt=0)
 def eci2ecef_attitude(c_b_i: ArrayLike, dt: ArrayLike,
                       omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """C_b^e = C_i^e C_b^i (Groves section 2.5.1)."""
     c = as_matrices(c_b_i, 'c_b_i')
     check_batch((c, 2), (np.asarray(dt), 0))
-    return np.swapaxes(eci_dcm(dt, omega_ie), -1, -2) @ c
+    cos, sin = _earth_rotation(dt, omega_ie)
+    return _turn_z_rows(c, cos, -sin)
 
 
 # --- ECEF <-> NED ---------------------------------------------------------------------------
@@ -207,13 +229,20 @@ def ecef2ned(r_eb_e: ArrayLike, lat0: float, lon0: float, h0: float,
              ellipsoid: Ellipsoid = WGS84) -> FloatArray:
     """NED displacement (m) of ECEF position r_eb^e from the origin (lat0, lon0 rad, h0 m).
 
-    r^n = C_e^n(lat0, lon0) (r_eb^e - r_e0^e), resolved in the NED axes at the origin.
+    r^n = C_e^n(lat0, lon0) (r_eb^e - r_e0^e), resolved in the NED axes at the origin,
+    computed as C r - C r_e0 so that a batch is read once, with no temporary of its size;
+    the rounding this adds is an ulp of the geocentric distance (1e-9 m at the surface).
     """
     r = as_vectors(r_eb_e, 'r_eb_e')
-    origin = geodetic2ecef(lat0, lon0, h0, ellipsoid)
-    return matvec(ned_dcm(lat0, lon0), r - origin)
+    c_e_n = ned_dcm(lat0, lon0)
+    if c_e_n.ndim != 2:
+        raise ValueError('the origin must be one point')
+    out = matvec(c_e_n, r)
+    out -= c_e_n @ geodetic2ecef(lat0, lon0, h0, ellipsoid)
+    return out
 
 
+@batched(r_n=1)
 def ned2ecef(r_n: ArrayLike, lat0: float, lon0: float, h0: float,
              ellipsoid: Ellipsoid = WGS84) -> FloatArray:
     """ECEF position r_eb^e (m) of a NED displacement r^n (m) from (lat0, lon0 rad, h0 m)."""
@@ -222,6 +251,7 @@ def ned2ecef(r_n: ArrayLike, lat0: float, lon0: float, h0: float,
     return origin + matvec(np.swapaxes(ned_dcm(lat0, lon0), -1, -2), r)
 
 
+@batched(v_e=1, lat=0, lon=0)
 def ecef2nedv(v_e: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     """Resolve vectors (velocity, acceleration) in NED: v^n = C_e^n v^e (Groves eq. 2.152)."""
     v = as_vectors(v_e, 'v_e')
@@ -230,6 +260,7 @@ def ecef2nedv(v_e: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     return matvec(c, v)
 
 
+@batched(v_n=1, lat=0, lon=0)
 def ned2ecefv(v_n: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     """Resolve NED vectors in ECEF: v^e = C_n^e v^n (Groves eq. 2.152)."""
     v = as_vectors(v_n, 'v_n')

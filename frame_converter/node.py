@@ -41,11 +41,19 @@ INTERNAL_ERROR = 'internal_error'
 T = TypeVar('T')
 
 
-def _reliable() -> QoSProfile:
-    # A fresh profile per topic: rclpy writes qos_overrides into the profile object it is
-    # given, so a shared one (or the module-level qos_profile_sensor_data) would carry one
-    # topic's override to the next topic, and to other nodes in the process.
+def reliable_qos() -> QoSProfile:
+    """Return a fresh reliable, depth-10 profile, as every output and ecef/odom use.
+
+    Fresh per topic: rclpy writes qos_overrides into the profile object it is given, so a
+    shared one (or the module-level qos_profile_sensor_data) would carry one topic's
+    override to the next topic, and to other nodes in the process.
+    """
     return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def imu_input_qos() -> QoSProfile:
+    """Return a fresh copy of the sensor-data profile the Imu input uses (REP 2003)."""
+    return copy.copy(qos_profile_sensor_data)
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
@@ -136,17 +144,16 @@ class FrameConverterNode(Node):
 
         overrides = QoSOverridingOptions.with_default_policies()
         outputs = self._config.settings.outputs
-        self._odom_pubs = {o: self.create_publisher(Odometry, f'{o}/odom', _reliable(),
+        self._odom_pubs = {o: self.create_publisher(Odometry, f'{o}/odom', reliable_qos(),
                                                     qos_overriding_options=overrides)
                            for o in outputs}
-        self._imu_pubs = {o: self.create_publisher(Imu, f'{o}/imu', _reliable(),
+        self._imu_pubs = {o: self.create_publisher(Imu, f'{o}/imu', reliable_qos(),
                                                    qos_overriding_options=overrides)
                           for o in outputs}
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Odometry, 'ecef/odom', self._on_odom, _reliable(),
+        self.create_subscription(Odometry, 'ecef/odom', self._on_odom, reliable_qos(),
                                  qos_overriding_options=overrides)
-        self.create_subscription(Imu, 'ecef/imu', self._on_imu,
-                                 copy.copy(qos_profile_sensor_data),
+        self.create_subscription(Imu, 'ecef/imu', self._on_imu, imu_input_qos(),
                                  qos_overriding_options=overrides)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)

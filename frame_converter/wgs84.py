@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_scalars, as_vectors, check_batch, FloatArray, vectors_from
+from ._arrays import as_scalars, as_vectors, batched, check_batch, FloatArray, vectors_from
 
 __all__ = ['Ellipsoid', 'WGS84', 'radii_of_curvature', 'geodetic2ecef', 'ecef2geodetic']
 
@@ -65,6 +65,7 @@ def radii_of_curvature(lat: ArrayLike,
     return r_n, r_e
 
 
+@batched(lat=0, lon=0, h=0)
 def geodetic2ecef(lat: ArrayLike, lon: ArrayLike, h: ArrayLike,
                   ellipsoid: Ellipsoid = WGS84) -> FloatArray:
     """ECEF position r_eb^e (metres) of geodetic latitude, longitude (radians) and height (m).
@@ -85,37 +86,45 @@ def geodetic2ecef(lat: ArrayLike, lon: ArrayLike, h: ArrayLike,
                         ((1.0 - ellipsoid.e2) * r_e + h_) * sin_lat)
 
 
+@batched(r_eb_e=1)
 def ecef2geodetic(r_eb_e: ArrayLike, ellipsoid: Ellipsoid = WGS84,
                   iterations: int = 2) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Geodetic latitude, longitude (radians) and height (m) of ECEF position r_eb^e (m).
 
     Bowring's iteration on the reduced latitude (Bowring 1976, the method behind Groves'
-    section 2.4.2): each step is a closed form, two steps converge to well under a
-    micrometre for heights from -10 km to beyond 40,000 km, poles included, and the batch
-    needs no data-dependent loop. The height uses p cos L + z sin L - R0 sqrt(1 - e^2 sin^2 L),
-    which stays accurate at the poles where p / cos L does not.
+    section 2.4.2), written without trigonometric calls: each step is a closed form,
+    two steps converge to well under a micrometre for heights from -10 km to beyond
+    40,000 km, poles included, and the batch needs no data-dependent loop. The height uses
+    p cos L + z sin L - R0 sqrt(1 - e^2 sin^2 L), which stays accurate at the poles where
+    p / cos L does not.
 
     Raises ValueError for points within 100 km of the Earth's centre, where the geodetic
     latitude is not unique.
     """
     r = as_vectors(r_eb_e, 'r_eb_e')
     x, y, z = r[..., 0], r[..., 1], r[..., 2]
-    p = np.hypot(x, y)
-    if np.any(np.hypot(p, z) < MIN_GEOCENTRIC_RADIUS):
+    p = np.sqrt(x * x + y * y)
+    if np.any(p * p + z * z < MIN_GEOCENTRIC_RADIUS ** 2):
         raise ValueError('r_eb_e is within 100 km of the Earth centre: latitude is undefined')
     a = ellipsoid.R0
     e2 = ellipsoid.e2
-    b = ellipsoid.R_P
-    one_f = b / a
-    ep2_b = e2 / (1.0 - e2) * b
+    one_f = ellipsoid.R_P / a
+    ep2_b = e2 / (1.0 - e2) * ellipsoid.R_P
     e2_a = e2 * a
-    beta = np.arctan2(z, one_f * p)
+    # The reduced latitude beta is carried as (cos, sin) and each step's latitude as the
+    # (denominator, numerator) of its tangent, so the iteration needs no trigonometry.
+    cos_b, sin_b = one_f * p, z
+    inv = 1.0 / np.sqrt(cos_b * cos_b + sin_b * sin_b)
+    cos_b, sin_b = cos_b * inv, sin_b * inv
     for _ in range(iterations):
-        sin_b = np.sin(beta)
-        cos_b = np.cos(beta)
-        lat = np.arctan2(z + ep2_b * sin_b ** 3, p - e2_a * cos_b ** 3)
-        beta = np.arctan2(one_f * np.sin(lat), np.cos(lat))
-    sin_lat = np.sin(lat)
-    h = p * np.cos(lat) + z * sin_lat - a * np.sqrt(1.0 - e2 * sin_lat ** 2)
+        num = z + ep2_b * (sin_b * sin_b * sin_b)
+        den = p - e2_a * (cos_b * cos_b * cos_b)
+        fnum = one_f * num
+        inv = 1.0 / np.sqrt(den * den + fnum * fnum)
+        cos_b, sin_b = den * inv, fnum * inv
+    lat = np.arctan2(num, den)
+    inv = 1.0 / np.sqrt(num * num + den * den)
+    sin_lat, cos_lat = num * inv, den * inv
+    h = p * cos_lat + z * sin_lat - a * np.sqrt(1.0 - e2 * (sin_lat * sin_lat))
     lon = np.arctan2(y, x)
     return lat, lon, h

@@ -1,0 +1,70 @@
+"""The benchmark's baseline: a pass-through relay with the node's topics, QoS and publishers.
+
+It subscribes to ecef/odom and ecef/imu exactly as frame_converter does and republishes each
+message unchanged on as many output topics as the node publishes, so that the difference
+between the two is frame_converter's own work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from sensor_msgs.msg import Imu
+
+from frame_converter.node import reliable_qos, imu_input_qos
+
+
+class Relay(Node):
+    """Republish ecef/odom and ecef/imu unchanged on <output>/odom and <output>/imu."""
+
+    def __init__(self, outputs: list[str]) -> None:
+        super().__init__('relay')
+        overrides = QoSOverridingOptions.with_default_policies()
+        self.odom_pubs = [self.create_publisher(Odometry, f'{o}/odom', reliable_qos(),
+                                                qos_overriding_options=overrides)
+                          for o in outputs]
+        self.imu_pubs = [self.create_publisher(Imu, f'{o}/imu', reliable_qos(),
+                                               qos_overriding_options=overrides)
+                         for o in outputs]
+        self.create_subscription(Odometry, 'ecef/odom', self.on_odom, reliable_qos(),
+                                 qos_overriding_options=overrides)
+        self.create_subscription(Imu, 'ecef/imu', self.on_imu, imu_input_qos(),
+                                 qos_overriding_options=overrides)
+
+    def on_odom(self, msg: Odometry) -> None:
+        for pub in self.odom_pubs:
+            pub.publish(msg)
+
+    def on_imu(self, msg: Imu) -> None:
+        for pub in self.imu_pubs:
+            pub.publish(msg)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--outputs', default='eci,ned')
+    args, ros_args = parser.parse_known_args()
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    node = Relay(args.outputs.split(','))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
