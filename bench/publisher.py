@@ -74,14 +74,17 @@ def main() -> int:
             stamp_now(templates['odom'])
             pubs['odom'].publish(templates['odom'])
             time.sleep(0.2)
-        period = 1.0 / rate
+        # Paced in 0.5 ms steps: publish what is due, then sleep, so that the publisher
+        # does not spin a core the node and the subscriber need.
         start = time.perf_counter()
-        for k in range(n):
-            target = start + k * period
-            while time.perf_counter() < target:
-                pass
-            stamp_now(msg)
-            pub.publish(msg)
+        k = 0
+        while k < n:
+            due = min(n, int((time.perf_counter() - start) * rate) + 1)
+            while k < due:
+                stamp_now(msg)
+                pub.publish(msg)
+                k += 1
+            time.sleep(0.0005)
         print(f'sent {n} {time.perf_counter() - start:.6f}', flush=True)
     node.destroy_node()
     rclpy.try_shutdown()

@@ -130,6 +130,10 @@ class Rig:
         if ready != 'ready' or not self.sub.connected():
             self.close()
             raise RuntimeError(f'{target}: processes did not connect ({ready!r})')
+        # Matched is not yet acknowledged: a short warm-up, not counted, settles the
+        # reliable handshakes before the first measured trial.
+        for kind in KINDS:
+            self.send(kind, 100.0, 50)
 
     def cpu_seconds(self) -> float:
         fields = Path(f'/proc/{self.proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -381,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
         conv = conversion_cost()
         print(f"  odom {conv['odom']['median']:.1f} us, imu {conv['imu']['median']:.1f} us")
         print('5. memory')
-        mem = memory(install, rates)
+        mem = memory(install, {k: 0.9 * tp[f'node_{k}']['median'] for k in KINDS})
         results.update(throughput=tp, latency=lat, latency_rates=rates, conversion_us=conv,
                        peak_rss_kb=mem)
         for kind in KINDS:

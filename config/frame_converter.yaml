@@ -27,3 +27,10 @@
     max_odom_age: 0.5
     # Quaternions whose norm is within 1 +- this are renormalised; others are dropped.
     quaternion_tolerance: 0.001
+    # ECI model: groves (the frame that coincided with ECEF at t0, turning at earth_rate)
+    # or gcrs (IAU 2006/2000A through ERFA; header stamps are then read as UTC). For gcrs,
+    # UT1 - UTC (s) and the pole coordinates (arcsec) from IERS Bulletin A.
+    eci_model: groves
+    dut1: 0.0
+    polar_motion_x: 0.0
+    polar_motion_y: 0.0

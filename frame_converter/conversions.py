@@ -16,7 +16,7 @@ from ._arrays import FloatArray
 from .converter import ConversionError, ImuState, OdometryState
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
-           'covariance_from_msg', 'elapsed_from_stamp', 'odometry_to_state',
+           'covariance_from_msg', 'stamp_from_msg', 'odometry_to_state',
            'odometry_from_state', 'imu_to_state', 'imu_from_state', 'NOT_PROVIDED']
 
 # nav_msgs / sensor_msgs: a covariance whose element 0 is -1 marks its field as absent.
@@ -62,11 +62,11 @@ def _covariance_to_msg(cov: FloatArray | None, original: Any) -> Any:
     return original if cov is None else cov.ravel()
 
 
-def elapsed_from_stamp(stamp: Any, t0_split: tuple[int, int]) -> float:
-    """Return t - t0 (s) of a builtin_interfaces Time, in integers until the last step."""
+def stamp_from_msg(stamp: Any) -> tuple[int, int]:
+    """Return (sec, nanosec) of a builtin_interfaces Time, refusing nanosec >= 1e9."""
     if not 0 <= stamp.nanosec < _NS:
         raise ConversionError('bad_stamp', f'nanosec {stamp.nanosec} is outside [0, 1e9)')
-    return float(stamp.sec - t0_split[0]) + (stamp.nanosec - t0_split[1]) * 1e-9
+    return int(stamp.sec), int(stamp.nanosec)
 
 
 def odometry_to_state(msg: Odometry) -> OdometryState:

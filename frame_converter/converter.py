@@ -23,16 +23,20 @@ import numpy as np
 from ._arrays import FloatArray
 from .covariance import block_diag2, propagate_covariance, rotate_covariance, \
     rotate_covariance6
-from .frames import C_NED_ENU, ecef2eci, ecef2eci_rate, ecef2ecia, ecef2eciv, ecef2ned, \
-    ecef2ned_rate, eci_dcm, ned_dcm, split_seconds, transport_rate
+from .frames import C_NED_ENU, ecef2ned, ecef2ned_rate, elapsed_seconds, ned_dcm, \
+    split_seconds, transport_rate
+from .gcrs import EarthOrientation, gcrs_motion
+from .inertial import ecef2inertial, ecef2inertial_rate, ecef2inertiala, ecef2inertialv, \
+    FrameMotion, groves_motion
 from .rotations import dcm2quat, normalize_quaternion, quat2dcm, skew
 from .wgs84 import ecef2geodetic, geodetic2ecef, WGS84
 
-__all__ = ['TWIST_FRAMES', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS', 'ConversionError',
-           'Settings', 'OdometryState', 'ImuState', 'EcefFix', 'convert_odometry',
-           'convert_imu']
+__all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS',
+           'ConversionError', 'Settings', 'OdometryState', 'ImuState', 'EcefFix', 'eci_motion',
+           'convert_odometry', 'convert_imu']
 
 TWIST_FRAMES = ('child', 'parent')
+ECI_MODELS = ('groves', 'gcrs')
 NED_MODES = ('fixed', 'local_level')
 OUTPUT_FRAMES = ('eci', 'ned', 'enu')
 
@@ -68,7 +72,9 @@ class Settings:
     latitude, longitude: NED/ENU origin, degrees; altitude: metres above the ellipsoid;
     t0: seconds in the stamps' clock at which ECI and ECEF coincide; earth_rate: rad/s;
     max_odom_age: seconds; quaternion_tolerance: how far |q| may be from 1 and still be
-    renormalised. Raises ValueError naming the first bad value.
+    renormalised; eci_model: 'groves' (eq. 2.145, from t0 at earth_rate) or 'gcrs' (IAU
+    2006/2000A, stamps read as UTC) with dut1 (s) and polar motion (arcsec). Raises
+    ValueError naming the first bad value.
     """
 
     latitude: float = 0.0
@@ -81,7 +87,12 @@ class Settings:
     outputs: tuple[str, ...] = ('eci', 'ned')
     max_odom_age: float = 0.5
     quaternion_tolerance: float = 1e-3
+    eci_model: str = 'groves'
+    dut1: float = 0.0
+    polar_motion_x: float = 0.0
+    polar_motion_y: float = 0.0
     origin_ecef: FloatArray = field(init=False, repr=False, compare=False)
+    eop: EarthOrientation = field(init=False, repr=False, compare=False)
     t0_split: tuple[int, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -96,6 +107,10 @@ class Settings:
         if self.twist_frame not in TWIST_FRAMES:
             raise ValueError(f'twist_frame must be one of {TWIST_FRAMES}, '
                              f'got {self.twist_frame!r}')
+        if self.eci_model not in ECI_MODELS:
+            raise ValueError(f'eci_model must be one of {ECI_MODELS}, got {self.eci_model!r}')
+        object.__setattr__(self, 'eop', EarthOrientation(
+            self.dut1, self.polar_motion_x, self.polar_motion_y))
         if self.ned_mode not in NED_MODES:
             raise ValueError(f'ned_mode must be one of {NED_MODES}, got {self.ned_mode!r}')
         unknown = [o for o in self.outputs if o not in OUTPUT_FRAMES]
@@ -159,11 +174,10 @@ class ImuState:
 class EcefFix:
     """The latest Odometry's position and velocity in ECEF, kept for the Imu conversion.
 
-    dt: its t - t0 (s); r (m) and v_e (m/s, ECEF axes) with covariances (3, 3) or None;
-    lat, lon, h: its geodetic position (rad, rad, m), None if it has none.
+    r (m) and v_e (m/s, ECEF axes) with covariances (3, 3) or None; geodetic: its
+    latitude, longitude, height (rad, rad, m), None if not needed.
     """
 
-    dt: float
     r: FloatArray
     v_e: FloatArray
     r_cov: FloatArray | None
@@ -201,21 +215,20 @@ def _transport_jacobian(lat: float, h: float) -> FloatArray:
 
 
 def _pose_jacobian_eci(c_e_out: FloatArray, r: FloatArray, child: bool,
-                       earth_rate: float) -> FloatArray:
+                       motion: FrameMotion) -> FloatArray:
     """Return d(v_ib, omega_ib)/d(r, psi): how pose errors enter the inertial twist.
 
-    v_ib = C_e^out (v_eb^e + Omega_ie r) and omega_ib = C_e^out (omega_eb^e + omega_ie):
-    the position enters through Omega_ie r; in child axes, where C_e^out = C_e^b, an
+    v_ib = C_e^out C_i^e (C_e^i v_eb^e + C_e^i' r), with C_i^e C_e^i' = [omega_ie x]: the
+    position enters through omega_ie x r; in child axes, where C_e^out = C_e^b, an
     attitude error psi (about ECEF axes, C_b^e = (I + [psi x]) C_b^e) enters as
     C_e^b [u x] psi for each ECEF-resolved term u.
     """
-    w_ie = np.array([0.0, 0.0, earth_rate])
-    omega = skew(w_ie)
+    omega = motion.omega()
     jac = np.zeros((6, 6))
     jac[:3, :3] = c_e_out @ omega
     if child:
         jac[:3, 3:] = c_e_out @ skew(omega @ r)
-        jac[3:, 3:] = c_e_out @ omega
+        jac[3:, 3:] = c_e_out @ skew(motion.w_ie_e)
     return jac
 
 
@@ -261,12 +274,20 @@ def _overflow_is_a_drop(func: Callable[P, R]) -> Callable[P, R]:
     return wrapper
 
 
-@_overflow_is_a_drop
-def convert_odometry(settings: Settings, dt: float,
-                     odom: OdometryState) -> tuple[dict[str, OdometryState], EcefFix]:
-    """Convert one ECEF Odometry at t - t0 = dt (s) to each of settings.outputs.
+def eci_motion(settings: Settings, stamp: tuple[int, int]) -> FrameMotion:
+    """Return C_e^i and its derivatives at a header stamp (sec, nanosec), per eci_model."""
+    if settings.eci_model == 'gcrs':
+        return gcrs_motion(stamp[0], stamp[1], settings.eop)
+    dt = float(elapsed_seconds(stamp[0], stamp[1], *settings.t0_split))
+    return groves_motion(dt, settings.earth_rate)
 
-    ECI: eqs 2.145-2.147 and 2.149 with the inertial twist (v_ib, omega_ib). NED: the
+
+@_overflow_is_a_drop
+def convert_odometry(settings: Settings, stamp: tuple[int, int],
+                     odom: OdometryState) -> tuple[dict[str, OdometryState], EcefFix]:
+    """Convert one ECEF Odometry stamped (sec, nanosec) to each of settings.outputs.
+
+    ECI: eqs 2.145-2.147 and 2.149 (or GCRS) with the inertial twist (v_ib, omega_ib). NED: the
     position is the displacement from the origin in the origin's NED axes; attitude and
     twist use the origin's axes ('fixed') or the body's own ('local_level', with eq. 5.44's
     transport rate, giving omega_nb). Returns the outputs and the ECEF fix for the Imu.
@@ -283,20 +304,20 @@ def convert_odometry(settings: Settings, dt: float,
     outputs: dict[str, OdometryState] = {}
 
     if 'eci' in settings.outputs:
-        rate = settings.earth_rate
-        c_e_i = eci_dcm(dt, rate)
+        motion = eci_motion(settings, stamp)
+        c_e_i = motion.c
         c_b_i = c_e_i @ c_b_e
-        v_i = ecef2eciv(odom.r, v_e, dt, rate)
-        w_i = ecef2eci_rate(w_e, dt, rate)
+        v_i = ecef2inertialv(motion, odom.r, v_e)
+        w_i = ecef2inertial_rate(motion, w_e)
         c_e_out = c_b_i.T @ c_e_i if child else c_e_i
         r_twist = _I3 if child else c_e_i
         outputs['eci'] = OdometryState(
-            r=ecef2eci(odom.r, dt, rate), q=dcm2quat(c_b_i),
+            r=ecef2inertial(motion, odom.r), q=dcm2quat(c_b_i),
             v=c_b_i.T @ v_i if child else v_i, w=c_b_i.T @ w_i if child else w_i,
             pose_cov=None if odom.pose_cov is None
             else rotate_covariance6(c_e_i, c_e_i, odom.pose_cov),
             twist_cov=_twist_cov(block_diag2(r_twist, r_twist), odom.twist_cov,
-                                 _pose_jacobian_eci(c_e_out, odom.r, child, rate),
+                                 _pose_jacobian_eci(c_e_out, odom.r, child, motion),
                                  odom.pose_cov))
 
     if 'ned' in settings.outputs or 'enu' in settings.outputs:
@@ -337,7 +358,7 @@ def convert_odometry(settings: Settings, dt: float,
     if odom.twist_cov is not None:
         v_cov = rotate_covariance(c_b_e, odom.twist_cov[:3, :3]) if child \
             else odom.twist_cov[:3, :3]
-    fix = EcefFix(dt=dt, r=odom.r, v_e=v_e, r_cov=r_cov, v_cov=v_cov, geodetic=geodetic)
+    fix = EcefFix(r=odom.r, v_e=v_e, r_cov=r_cov, v_cov=v_cov, geodetic=geodetic)
     return outputs, fix
 
 
@@ -352,9 +373,9 @@ def _rotate_optional(c: FloatArray, cov: FloatArray | None) -> FloatArray | None
 
 
 @_overflow_is_a_drop
-def convert_imu(settings: Settings, dt: float, imu: ImuState, ecef_framed: bool,
+def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_framed: bool,
                 fix: EcefFix | None) -> tuple[dict[str, ImuState], list[str]]:
-    """Convert one Imu at t - t0 = dt (s); return the outputs and those that need a fix.
+    """Convert one Imu stamped (sec, nanosec); return the outputs and those needing a fix.
 
     ECEF-framed (`ecef_framed`): orientation q_b^e, angular rate omega_eb^e and acceleration
     a_eb^e, converted with eqs 2.148/2.149 (ECI) and 2.152/2.153 (NED). Otherwise (REP 145
@@ -377,21 +398,21 @@ def convert_imu(settings: Settings, dt: float, imu: ImuState, ecef_framed: bool,
         if a_e is not None and fix is None:
             missing.append('eci')
         else:
-            rate = settings.earth_rate
-            c_e_i = eci_dcm(dt, rate)
+            motion = eci_motion(settings, stamp)
+            c_e_i = motion.c
             a_i, a_cov = imu.a, imu.a_cov
             if a_e is not None and fix is not None:
-                omega = skew(np.array([0.0, 0.0, rate]))
-                a_i = ecef2ecia(fix.r, fix.v_e, a_e, dt, rate)
+                a_i = ecef2inertiala(motion, fix.r, fix.v_e, a_e)
                 if a_cov is not None:
+                    # a_ib^i = C a + 2 C' v + C'' r: the Odometry's r and v errors enter too.
                     a_cov = rotate_covariance(c_e_i, a_cov)
                     if fix.r_cov is not None:
-                        a_cov = a_cov + propagate_covariance(c_e_i @ omega @ omega, fix.r_cov)
+                        a_cov = a_cov + propagate_covariance(motion.c_ddot, fix.r_cov)
                     if fix.v_cov is not None:
-                        a_cov = a_cov + propagate_covariance(2.0 * c_e_i @ omega, fix.v_cov)
+                        a_cov = a_cov + propagate_covariance(2.0 * motion.c_dot, fix.v_cov)
             outputs['eci'] = ImuState(
                 q=imu.q if c_b_e is None else dcm2quat(c_e_i @ c_b_e),
-                w=imu.w if w_e is None else ecef2eci_rate(w_e, dt, rate),
+                w=imu.w if w_e is None else ecef2inertial_rate(motion, w_e),
                 a=a_i,
                 q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_i, imu.q_cov),
                 w_cov=imu.w_cov if w_e is None else _rotate_optional(c_e_i, imu.w_cov),

@@ -218,6 +218,17 @@ def installed_config(install: Path) -> Path:
         / 'frame_converter.yaml'
 
 
+def _die_with_parent() -> None:
+    # Linux: the node gets SIGTERM if this process dies first (a killed test run, say), so
+    # that no node outlives the program that started it. The flag survives the exec.
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def start_node(install: Path, *ros_args: str) -> subprocess.Popen[str]:
     """Start the installed executable as a user would: sourced workspace, shipped YAML."""
     command = '. "$1/setup.sh" && shift && exec frame_converter "$@"'
@@ -226,7 +237,8 @@ def start_node(install: Path, *ros_args: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         ['sh', '-c', command, 'sh', str(install), '--ros-args', '--params-file',
          str(installed_config(install)), *ros_args],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+        preexec_fn=_die_with_parent)
 
 
 def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0,
@@ -399,6 +411,9 @@ def main(argv: list[str] | None = None) -> int:
         code, output = stop_node(proc)
         print(f'demo FAILED: {exc}\n--- node output ---\n{output}')
         return 2
+    except BaseException:
+        stop_node(proc)   # Ctrl-C or a bug here: never leave the node behind
+        raise
     code, output = stop_node(proc)
     if code != 0:
         print(f'demo FAILED: the node exited with status {code}\n{output}')

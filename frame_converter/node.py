@@ -26,10 +26,10 @@ from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 
-from .conversions import elapsed_from_stamp, imu_from_state, imu_to_state, \
-    odometry_from_state, odometry_to_state
+from .conversions import imu_from_state, imu_to_state, \
+    odometry_from_state, odometry_to_state, stamp_from_msg
 from .converter import ConversionError, convert_imu, convert_odometry, EcefFix, \
-    NED_MODES, OUTPUT_FRAMES, REASONS, Settings, TWIST_FRAMES
+    ECI_MODELS, NED_MODES, OUTPUT_FRAMES, REASONS, Settings, TWIST_FRAMES
 from .wgs84 import WGS84
 
 __all__ = ['FrameConverterNode', 'NodeConfig', 'main']
@@ -87,6 +87,15 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
                      _range(0.0, 3600.0), False, ''),
     'quaternion_tolerance': (1e-3, 'largest | |q| - 1 | renormalised; beyond it, dropped',
                              _range(0.0, 0.5), False, ''),
+    'eci_model': ('groves', 'ECI frame: groves (eq. 2.145 from t0 at earth_rate) or gcrs '
+                  '(IAU 2006/2000A, stamps read as UTC)', None, False,
+                  'one of: ' + ', '.join(ECI_MODELS)),
+    'dut1': (0.0, 'UT1 - UTC for eci_model gcrs, seconds (IERS Bulletin A)',
+             _range(-1.0, 1.0), False, ''),
+    'polar_motion_x': (0.0, 'pole x coordinate for eci_model gcrs, arcseconds (IERS)',
+                       _range(-2.0, 2.0), False, ''),
+    'polar_motion_y': (0.0, 'pole y coordinate for eci_model gcrs, arcseconds (IERS)',
+                       _range(-2.0, 2.0), False, ''),
 }
 _FRAME_KEYS = {'eci': 'eci_frame_id', 'ned': 'ned_frame_id', 'enu': 'enu_frame_id'}
 
@@ -115,7 +124,10 @@ class NodeConfig:
             earth_rate=float(values['earth_rate']), twist_frame=str(values['twist_frame']),
             ned_mode=str(values['ned_mode']), outputs=tuple(values['outputs']),
             max_odom_age=float(values['max_odom_age']),
-            quaternion_tolerance=float(values['quaternion_tolerance']))
+            quaternion_tolerance=float(values['quaternion_tolerance']),
+            eci_model=str(values['eci_model']), dut1=float(values['dut1']),
+            polar_motion_x=float(values['polar_motion_x']),
+            polar_motion_y=float(values['polar_motion_y']))
         return cls(settings=settings, ecef_frame_id=ecef, frame_ids=frame_ids)
 
 
@@ -237,8 +249,8 @@ class FrameConverterNode(Node):
         if not msg.child_frame_id or msg.child_frame_id == msg.header.frame_id:
             raise ConversionError('wrong_frame_id',
                                   f'child_frame_id {msg.child_frame_id!r} names no body')
-        dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
-        outputs, fix = convert_odometry(config.settings, dt, odometry_to_state(msg))
+        stamp = stamp_from_msg(msg.header.stamp)
+        outputs, fix = convert_odometry(config.settings, stamp, odometry_to_state(msg))
         return [(o, odometry_from_state(msg, out, config.frame_ids[o]))
                 for o, out in outputs.items()], fix
 
@@ -257,12 +269,12 @@ class FrameConverterNode(Node):
         if not frame_id:
             raise ConversionError('wrong_frame_id', 'header.frame_id is empty')
         ecef_framed = frame_id == config.ecef_frame_id
-        dt = elapsed_from_stamp(msg.header.stamp, config.settings.t0_split)
+        stamp = stamp_from_msg(msg.header.stamp)
         fix = self._fix
         if fix is not None and abs(_stamp_ns(msg) - self._fix_stamp_ns) \
                 > config.settings.max_odom_age * 1e9:
             fix = None
-        outputs, missing = convert_imu(config.settings, dt, imu_to_state(msg), ecef_framed,
+        outputs, missing = convert_imu(config.settings, stamp, imu_to_state(msg), ecef_framed,
                                        fix)
         return [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed
                                    else frame_id)) for o, out in outputs.items()], missing

@@ -32,3 +32,36 @@ def install(tmp_path_factory):
     from frame_converter.demo import build_workspace
     root = Path(__file__).resolve().parents[1]
     return build_workspace(root, tmp_path_factory.mktemp('ws'))
+
+
+def _processes_of_this_run() -> list[tuple[int, str]]:
+    """Return (pid, command) of live processes started by this test run (its log dir)."""
+    marker = f"ROS_LOG_DIR={os.environ['ROS_LOG_DIR']}".encode()
+    found = []
+    for proc in Path('/proc').iterdir():
+        if not proc.name.isdigit() or int(proc.name) == os.getpid():
+            continue
+        try:
+            if marker not in (proc / 'environ').read_bytes().split(b'\0'):
+                continue
+            if (proc / 'stat').read_text().rsplit(')', 1)[1].split()[0] == 'Z':
+                continue
+            found.append((int(proc.name), (proc / 'cmdline').read_bytes().decode(
+                errors='replace').replace('\0', ' ')))
+        except OSError:
+            continue
+    return found
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Fail the run if a test left a process behind (and stop it)."""
+    import signal
+    left = _processes_of_this_run()
+    for pid, _ in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    if left:
+        print('\nprocesses left behind by the tests:\n' + '\n'.join(c for _, c in left))
+        session.exitstatus = 1

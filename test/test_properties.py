@@ -166,7 +166,7 @@ def test_converter_outputs_are_finite_unit_and_symmetric(lat, lon, h, v, q, twis
     state = OdometryState(r=ecef(lat, lon, h), q=np.asarray(q) / np.linalg.norm(q),
                           v=np.asarray(v), w=np.asarray(v) * 1e-4, pose_cov=cov,
                           twist_cov=cov)
-    outputs, _ = convert_odometry(settings, dt, state)
+    outputs, _ = convert_odometry(settings, fc.split_seconds(dt), state)
     assert set(outputs) == {'eci', 'ned', 'enu'}
     for out in outputs.values():
         assert abs(np.linalg.norm(out.q) - 1.0) < 1e-15

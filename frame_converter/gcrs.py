@@ -1,0 +1,140 @@
+"""ECEF (ITRS) <-> GCRS: the ECI everybody else means, IAU 2006/2000A through ERFA.
+
+GCRS is the Geocentric Celestial Reference System. The celestial-to-terrestrial matrix is
+ERFA's (the IAU SOFA routines): C_ITRS^GCRS = (W R3(ERA) Q)^T with Q = c2i06a (bias,
+precession and nutation, IAU 2006/2000A), ERA = era00(UT1) the Earth rotation angle and
+W = pom00(xp, yp, s') the polar motion. Its derivatives, which the velocity, acceleration and
+angular rate need, take the Earth rotation rate analytically and the precession-nutation
+rate by a central difference of Q. Time stamps are UTC, seconds and nanoseconds since the
+Unix epoch, with leap seconds as ERFA's tables have them; dUT1 = UT1 - UTC in seconds and
+polar motion xp, yp in arcseconds come from the IERS bulletins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import warnings
+
+import erfa
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._arrays import as_scalars, check_batch, FloatArray
+from .inertial import FrameMotion
+
+__all__ = ['EarthOrientation', 'ERA_RATE', 'utc_julian_date', 'gcrs_motion',
+           'celestial_to_terrestrial_equinox']
+
+ARCSEC = math.pi / (180.0 * 3600.0)   # rad
+# d ERA / d UT1: 2 pi 1.00273781191135448 rad per UT1 day (IERS Conventions 2010, eq. 5.15).
+ERA_RATE = 2.0 * math.pi * 1.00273781191135448 / 86400.0   # rad/s
+# Half-width of the central difference of Q: the fastest nutation terms (days) make its
+# truncation error negligible, and 1e-16 rounding over 2 minutes is 1e-18 rad/s.
+_DQ_STEP = 60.0   # s
+_DAY = 86400.0
+_UNIX_EPOCH_JD = 2440587.5
+_E3 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])   # [e3 x]
+
+
+@dataclass(frozen=True)
+class EarthOrientation:
+    """IERS Earth orientation parameters: dut1 = UT1 - UTC (s), xp, yp (arcsec)."""
+
+    dut1: float = 0.0
+    xp: float = 0.0
+    yp: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ('dut1', 'xp', 'yp'):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f'{name} must be finite')
+        if abs(self.dut1) > 1.0:
+            raise ValueError('dut1 = UT1 - UTC is kept within +-0.9 s by leap seconds')
+        if abs(self.xp) > 2.0 or abs(self.yp) > 2.0:
+            raise ValueError("polar motion beyond +-2 arcsec is not the Earth's")
+
+
+def utc_julian_date(sec: ArrayLike, nanosec: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Return ERFA's two-part UTC quasi Julian Date of Unix-epoch stamps (sec, nanosec).
+
+    Unix time counts 86400 s a day; ERFA's UTC dates stretch the days that end in a leap
+    second. The stamp is split into its day and its time of day, and erfa.dtf2d places that
+    time in the day the way ERFA does.
+    """
+    s = np.asarray(sec)
+    ns = np.asarray(nanosec)
+    if not (np.issubdtype(s.dtype, np.integer) and np.issubdtype(ns.dtype, np.integer)):
+        raise ValueError('sec and nanosec must be integers')
+    days, sod = np.divmod(s.astype(np.int64), 86400)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', erfa.ErfaWarning)
+        iy, im, iday, _ = erfa.jd2cal(_UNIX_EPOCH_JD + days.astype(np.float64), 0.0)
+        seconds = (sod % 60).astype(np.float64) + ns.astype(np.float64) * 1e-9
+        utc1, utc2 = erfa.dtf2d('UTC', iy, im, iday, sod // 3600, (sod % 3600) // 60,
+                                seconds)
+    return utc1, utc2
+
+
+def _time_scales(utc1: FloatArray, utc2: FloatArray,
+                 dut1: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    # ERFA warns of 'dubious years' beyond its leap-second table (the future): the
+    # conversion still uses the last known TAI - UTC, as ERFA does.
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', erfa.ErfaWarning)
+        tai1, tai2 = erfa.utctai(utc1, utc2)
+        tt1, tt2 = erfa.taitt(tai1, tai2)
+        ut11, ut12 = erfa.utcut1(utc1, utc2, dut1)
+    return tt1, tt2, ut11, ut12
+
+
+def _t(m: FloatArray) -> FloatArray:
+    return np.swapaxes(m, -1, -2)
+
+
+def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
+                eop: EarthOrientation = EarthOrientation()) -> FrameMotion:
+    """Return C_ITRS^GCRS at UTC stamps (sec, nanosec), with its time derivatives.
+
+    For one stamp or a batch (shapes () or (N,)). The result plugs into the
+    `frame_converter.inertial` conversions; omega_ie^e is the Earth's angular velocity
+    relative to GCRS, resolved in ITRS.
+    """
+    utc1, utc2 = utc_julian_date(sec, nanosec)
+    tt1, tt2, ut11, ut12 = _time_scales(utc1, utc2, eop.dut1)
+    q = erfa.c2i06a(tt1, tt2)
+    h = _DQ_STEP / _DAY
+    q_dot = (erfa.c2i06a(tt1, tt2 + h) - erfa.c2i06a(tt1, tt2 - h)) / (2.0 * _DQ_STEP)
+    era = erfa.era00(ut11, ut12)
+    w = erfa.pom00(eop.xp * ARCSEC, eop.yp * ARCSEC, erfa.sp00(tt1, tt2))
+    rq = erfa.rz(era, q)            # R3(ERA) Q
+    rq_dot = erfa.rz(era, q_dot)    # R3(ERA) Q'
+    # d/dt R3(ERA) = -[e3 x] R3(ERA) ERA'; the second derivative keeps the rotation term
+    # and its cross term with Q' (Q'' is below 1e-22 rad/s^2).
+    rc2t = w @ rq
+    rc2t_dot = w @ (rq_dot - ERA_RATE * (_E3 @ rq))
+    rc2t_ddot = w @ (ERA_RATE ** 2 * (_E3 @ (_E3 @ rq)) - 2.0 * ERA_RATE * (_E3 @ rq_dot))
+    c = _t(rc2t)
+    c_dot = _t(rc2t_dot)
+    omega = rc2t @ c_dot   # C_i^e C_e^i' = [omega_ie^e x]
+    w_ie = 0.5 * np.stack([omega[..., 2, 1] - omega[..., 1, 2],
+                           omega[..., 0, 2] - omega[..., 2, 0],
+                           omega[..., 1, 0] - omega[..., 0, 1]], axis=-1)
+    return FrameMotion(c=c, c_dot=c_dot, c_ddot=_t(rc2t_ddot), w_ie_e=w_ie)
+
+
+def celestial_to_terrestrial_equinox(sec: ArrayLike, nanosec: ArrayLike,
+                                     eop: EarthOrientation = EarthOrientation()) -> FloatArray:
+    """Return GCRS -> ITRS by the equinox route: W R3(GAST) NPB (pnm06a, gst06a).
+
+    An independent path through ERFA to the same matrix, for checking the CIO route that
+    `gcrs_motion` uses.
+    """
+    utc1, utc2 = utc_julian_date(sec, nanosec)
+    tt1, tt2, ut11, ut12 = _time_scales(utc1, utc2, eop.dut1)
+    npb = erfa.pnm06a(tt1, tt2)
+    gst = erfa.gst06a(ut11, ut12, tt1, tt2)
+    w = erfa.pom00(eop.xp * ARCSEC, eop.yp * ARCSEC, erfa.sp00(tt1, tt2))
+    out: FloatArray = erfa.c2teqx(npb, gst, w)
+    check_batch((out, 2), (as_scalars(np.asarray(sec, dtype=float), 'sec'), 0))
+    return out
