@@ -45,6 +45,7 @@ LATENCY_MESSAGES = 3000
 MEMORY_MESSAGES = 100_000
 CORE_STATES = 1_000_000
 CORE_REPEATS = 5
+GCRS_ASTROPY_STATES = 100_000   # astropy needs about 30 s for these; 1e6 with --full-astropy
 DRAIN = 1.0             # s to wait after the last publish for stragglers
 RELIABLE_IMU = ['-p', 'qos_overrides./ecef/imu.subscription.reliability:=reliable']
 NODE_ARGS = ['-p', f'outputs:=[{", ".join(OUTPUTS)}]', '-p', 'max_odom_age:=3600.0',
@@ -348,6 +349,37 @@ def core() -> dict[str, Any]:
     return out
 
 
+def gcrs(astropy_states: int) -> dict[str, Any]:
+    """GCRS: position and velocity of 1e6 states at distinct times (a day at 11.6 Hz)."""
+    sys.path.insert(0, str(ROOT / 'test'))
+    from test_gcrs import astropy_itrs_to_gcrs, EOP   # noqa: E402
+
+    from frame_converter.gcrs import gcrs_motion
+    from frame_converter.inertial import ecef2inertial, ecef2inertialv
+    rng = np.random.default_rng(2)
+    n = CORE_STATES
+    sec = 1_765_000_000 + np.sort(rng.integers(0, 86400, n))
+    ns = rng.integers(0, 10 ** 9, n)
+    # Distinct times: nanoseconds drawn per state (a repeat is one in 1e9 per pair).
+    r = rng.normal(size=(n, 3)) * 4e6
+    v = rng.normal(size=(n, 3)) * 1e3
+
+    def ours(k: int) -> Any:
+        m = gcrs_motion(sec[:k], ns[:k], EOP)
+        return ecef2inertial(m, r[:k]), ecef2inertialv(m, r[:k], v[:k])
+
+    times, (p_ours, v_ours) = timed(lambda: ours(n))
+    k = min(astropy_states, n)
+    start = time.perf_counter()
+    p_ref, v_ref = astropy_itrs_to_gcrs(sec[:k], ns[:k], r[:k], v[:k], EOP)
+    astropy_s = time.perf_counter() - start
+    per_ours = statistics.median(times) / n
+    return {'ours_s': summary(times), 'states': n, 'astropy_states': k,
+            'astropy_s': astropy_s, 'speedup': (astropy_s / k) / per_ours,
+            'max_position_difference_m': float(np.abs(p_ours[:k] - p_ref).max()),
+            'max_velocity_difference_m_s': float(np.abs(v_ours[:k] - v_ref).max())}
+
+
 def machine() -> dict[str, str]:
     cpu = 'unknown'
     for line in Path('/proc/cpuinfo').read_text().splitlines():
@@ -366,6 +398,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--output', type=Path, default=ROOT / 'bench_output')
     parser.add_argument('--skip-node', action='store_true', help='only the batch core')
+    parser.add_argument('--full-astropy', action='store_true',
+                        help='run astropy on all 1e6 GCRS states (about 5 minutes)')
     args = parser.parse_args(argv)
     isolate_ros()
     args.output.mkdir(parents=True, exist_ok=True)
@@ -426,9 +460,18 @@ def main(argv: list[str] | None = None) -> int:
     lines.append((f"full ECEF->ECI kinematics {e['states_per_s'] / 1e6:.2f} M states/s vs "
                   f"copy {e['copy_states_per_s'] / 1e6:.1f} M/s", f"{e['ratio']:.2f}",
                   '(reported)', ''))
+    print('6. GCRS on 1,000,000 states at distinct times, against astropy', flush=True)
+    gc = gcrs(CORE_STATES if args.full_astropy else GCRS_ASTROPY_STATES)
+    results['gcrs'] = gc
+    lines.append((f"GCRS speed-up over astropy per state ({gc['states']:,} ours, "
+                  f"{gc['astropy_states']:,} astropy; differences "
+                  f"{gc['max_position_difference_m']:.0e} m, "
+                  f"{gc['max_velocity_difference_m_s']:.0e} m/s)", f"{gc['speedup']:.0f}x",
+                  '>= 5x', verdict(gc['speedup'] >= 5)))
     print('\nfigure' + ' ' * 74 + 'value     target            result')
     for name, value, target, result in lines:
-        print(f'{name:80s}{value:10s}{target:18s}{result}')
+        print(f'{name:80s}{value:10s}{target:18s}{result}' if len(name) <= 80 else
+              f'{name}\n{"":80s}{value:10s}{target:18s}{result}')
     (args.output / 'results.json').write_text(json.dumps(results, indent=2))
     print(f"\nresults written to {args.output / 'results.json'}")
     return 0

@@ -1,8 +1,8 @@
 """ECEF (ITRS) <-> GCRS: the ECI everybody else means, IAU 2006/2000A through ERFA.
 
 GCRS is the Geocentric Celestial Reference System. The celestial-to-terrestrial matrix is
-ERFA's (the IAU SOFA routines): C_ITRS^GCRS = (W R3(ERA) Q)^T with Q = c2i06a (bias,
-precession and nutation, IAU 2006/2000A), ERA = era00(UT1) the Earth rotation angle and
+ERFA's (the IAU SOFA routines): C_ITRS^GCRS = (W R3(ERA) Q)^T with Q = c2ixys(xys06a) (bias,
+precession and nutation, IAU 2006/2000A, as c2i06a), ERA = era00(UT1) the Earth rotation angle and
 W = pom00(xp, yp, s') the polar motion. Its derivatives, which the velocity, acceleration and
 angular rate need, take the Earth rotation rate analytically and the precession-nutation
 rate by a central difference of Q. Time stamps are UTC, seconds and nanoseconds since the
@@ -92,6 +92,39 @@ def _t(m: FloatArray) -> FloatArray:
     return np.swapaxes(m, -1, -2)
 
 
+# The CIP coordinates X, Y and the CIO locator s are smooth in time: on a one-hour grid a
+# cubic interpolant is within 1e-14 rad of the full IAU 2006/2000A series (the fastest
+# nutation terms of note have periods of 5.6 and 13.7 days), so a long batch evaluates the
+# series once an hour instead of once a state.
+_GRID_STEP = 1.0 / 24.0   # days
+_GRID_MIN_STATES = 64
+_J2000 = 2451545.0
+
+
+def _cip(tt1: FloatArray, tt2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return X, Y, s (rad) at TT dates, interpolated from a grid for long batches."""
+    days = (np.asarray(tt1) - _J2000) + np.asarray(tt2)
+    n = days.size
+    span = float(days.max() - days.min()) if n else 0.0
+    nodes = int(span / _GRID_STEP) + 4
+    if n < _GRID_MIN_STATES or nodes * 4 > n:
+        x, y, s = erfa.xys06a(tt1, tt2)
+        return x, y, s
+    start = float(days.min()) - _GRID_STEP
+    grid = start + _GRID_STEP * np.arange(nodes)
+    gx, gy, gs = erfa.xys06a(_J2000, grid)
+    # Four-point (cubic) Lagrange interpolation, nodes k-1 .. k+2 around each date.
+    u = (days - start) / _GRID_STEP
+    k = np.clip(np.floor(u).astype(np.int64), 1, nodes - 3)
+    f = u - k
+    weights = (-f * (f - 1.0) * (f - 2.0) / 6.0, (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
+               -(f + 1.0) * f * (f - 2.0) / 2.0, (f + 1.0) * f * (f - 1.0) / 6.0)
+    out = []
+    for g in (gx, gy, gs):
+        out.append(sum(w * g[k + j - 1] for j, w in enumerate(weights)))
+    return out[0], out[1], out[2]
+
+
 def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
                 eop: EarthOrientation = EarthOrientation()) -> FrameMotion:
     """Return C_ITRS^GCRS at UTC stamps (sec, nanosec), with its time derivatives.
@@ -102,9 +135,10 @@ def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
     """
     utc1, utc2 = utc_julian_date(sec, nanosec)
     tt1, tt2, ut11, ut12 = _time_scales(utc1, utc2, eop.dut1)
-    q = erfa.c2i06a(tt1, tt2)
     h = _DQ_STEP / _DAY
-    q_dot = (erfa.c2i06a(tt1, tt2 + h) - erfa.c2i06a(tt1, tt2 - h)) / (2.0 * _DQ_STEP)
+    q = erfa.c2ixys(*_cip(tt1, tt2))
+    q_dot = (erfa.c2ixys(*_cip(tt1, tt2 + h))
+             - erfa.c2ixys(*_cip(tt1, tt2 - h))) / (2.0 * _DQ_STEP)
     era = erfa.era00(ut11, ut12)
     w = erfa.pom00(eop.xp * ARCSEC, eop.yp * ARCSEC, erfa.sp00(tt1, tt2))
     rq = erfa.rz(era, q)            # R3(ERA) Q

@@ -467,3 +467,31 @@ def test_qos_override_stays_with_its_topic_and_node(make_harness):
     odom_sub = next(s for s in second.node.subscriptions
                     if s.topic_name == '/second/ecef/odom')
     assert odom_sub.qos_profile.depth == 10
+
+
+def test_gcrs_model_through_the_node(make_harness):
+    from frame_converter.gcrs import EarthOrientation, gcrs_motion
+    from frame_converter.inertial import ecef2inertial, ecef2inertiala, ecef2inertialv
+    h = make_harness({'outputs': ['eci'], 'eci_model': 'gcrs', 'twist_frame': 'parent',
+                      'dut1': -0.2, 'polar_motion_x': 0.1, 'polar_motion_y': 0.3},
+                     listen=[('eci/odom', Odometry), ('eci/imu', Imu)])
+    stamp = (1_765_000_000, 123_456_789)   # read as UTC
+    v = [10.0, -20.0, 5.0]
+    got = h.exchange([make_odom(R_24, v=v, t=stamp), make_imu(a=[1.0, 2.0, 3.0], t=stamp)],
+                     {'eci/odom': 1, 'eci/imu': 1})
+    motion = gcrs_motion(stamp[0], stamp[1], EarthOrientation(-0.2, 0.1, 0.3))
+    out = odom_arrays(got['eci/odom'][0])
+    np.testing.assert_allclose(out['r'], ecef2inertial(motion, R_24), atol=1e-6)     # m
+    np.testing.assert_allclose(out['v'], ecef2inertialv(motion, R_24, v), atol=1e-9)  # m/s
+    np.testing.assert_allclose(vec(got['eci/imu'][0].linear_acceleration),
+                               ecef2inertiala(motion, R_24, v, [1.0, 2.0, 3.0]), atol=1e-12)
+    # It is not Groves' frame: the Earth has turned since J2000, not since t0 = 0.
+    assert np.abs(out['r'] - fc.ecef2eci(R_24, float(stamp[0]))).max() > 1e3
+    # dUT1 changes at run time; a value beyond the leap-second bound is refused.
+    assert h.node.set_parameters_atomically([Parameter('dut1', value=0.3)]).successful
+    moved = h.exchange([make_odom(R_24, v=v, t=stamp)], {'eci/odom': 1})
+    shift = np.linalg.norm(vec(moved['eci/odom'][0].pose.pose.position) - out['r'])
+    assert shift == pytest.approx(0.5 * 7.292115e-5 * np.hypot(R_24[0], R_24[1]), rel=1e-3)
+    assert not h.node.set_parameters_atomically([Parameter('dut1', value=3.0)]).successful
+    assert not h.node.set_parameters_atomically(
+        [Parameter('eci_model', value='j2000')]).successful
