@@ -407,6 +407,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f"frame_converter benchmark on {results['machine']['cpu']}, "
           f"{results['machine']['cores']} cores", flush=True)
     lines = []
+    print('4. the batch core on 1,000,000 states')
+    cr = core()
+    results['core'] = cr
+    lines.append(('ecef2ned speed-up over pymap3d '
+                  f"(max difference {cr['ecef2ned']['max_difference_m']:.1e} m)",
+                  f"{cr['ecef2ned']['speedup']:.1f}x", '>= 3x, <= 1e-6 m',
+                  verdict(cr['ecef2ned']['speedup'] >= 3
+                          and cr['ecef2ned']['max_difference_m'] <= 1e-6)))
+    g = cr['ecef2geodetic']
+    lines.append((f"ecef2geodetic speed-up over pymap3d (error {g['our_error_m']:.1e} m vs "
+                  f"{g['pymap3d_error_m']:.1e} m)", f"{g['speedup']:.1f}x",
+                  '>= 2x, error no larger',
+                  verdict(g['speedup'] >= 2 and g['our_error_m'] <= g['pymap3d_error_m'])))
+    e = cr['ecef2eci_full']
+    lines.append((f"full ECEF->ECI kinematics {e['states_per_s'] / 1e6:.2f} M states/s vs "
+                  f"copy {e['copy_states_per_s'] / 1e6:.1f} M/s", f"{e['ratio']:.2f}",
+                  '(reported)', ''))
+    print('6. GCRS on 1,000,000 states at distinct times, against astropy', flush=True)
+    gc = gcrs(CORE_STATES if args.full_astropy else GCRS_ASTROPY_STATES)
+    results['gcrs'] = gc
+    lines.append((f"GCRS speed-up over astropy per state ({gc['states']:,} ours, "
+                  f"{gc['astropy_states']:,} astropy; differences "
+                  f"{gc['max_position_difference_m']:.0e} m, "
+                  f"{gc['max_velocity_difference_m_s']:.0e} m/s)", f"{gc['speedup']:.0f}x",
+                  '>= 5x', verdict(gc['speedup'] >= 5)))
     if not args.skip_node:
         install = build_workspace(ROOT, args.output / 'ws')
         print('1. throughput, reliable QoS, publisher -> node/relay -> subscriber processes')
@@ -443,31 +468,6 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(('peak RSS node/relay after 100,000 messages',
                       f"{mem['node'] / mem['relay']:.2f}", '(reported)',
                       f"{mem['node'] / 1024:.0f} / {mem['relay'] / 1024:.0f} MB"))
-    print('4. the batch core on 1,000,000 states')
-    cr = core()
-    results['core'] = cr
-    lines.append(('ecef2ned speed-up over pymap3d '
-                  f"(max difference {cr['ecef2ned']['max_difference_m']:.1e} m)",
-                  f"{cr['ecef2ned']['speedup']:.1f}x", '>= 3x, <= 1e-6 m',
-                  verdict(cr['ecef2ned']['speedup'] >= 3
-                          and cr['ecef2ned']['max_difference_m'] <= 1e-6)))
-    g = cr['ecef2geodetic']
-    lines.append((f"ecef2geodetic speed-up over pymap3d (error {g['our_error_m']:.1e} m vs "
-                  f"{g['pymap3d_error_m']:.1e} m)", f"{g['speedup']:.1f}x",
-                  '>= 2x, error no larger',
-                  verdict(g['speedup'] >= 2 and g['our_error_m'] <= g['pymap3d_error_m'])))
-    e = cr['ecef2eci_full']
-    lines.append((f"full ECEF->ECI kinematics {e['states_per_s'] / 1e6:.2f} M states/s vs "
-                  f"copy {e['copy_states_per_s'] / 1e6:.1f} M/s", f"{e['ratio']:.2f}",
-                  '(reported)', ''))
-    print('6. GCRS on 1,000,000 states at distinct times, against astropy', flush=True)
-    gc = gcrs(CORE_STATES if args.full_astropy else GCRS_ASTROPY_STATES)
-    results['gcrs'] = gc
-    lines.append((f"GCRS speed-up over astropy per state ({gc['states']:,} ours, "
-                  f"{gc['astropy_states']:,} astropy; differences "
-                  f"{gc['max_position_difference_m']:.0e} m, "
-                  f"{gc['max_velocity_difference_m_s']:.0e} m/s)", f"{gc['speedup']:.0f}x",
-                  '>= 5x', verdict(gc['speedup'] >= 5)))
     print('\nfigure' + ' ' * 74 + 'value     target            result')
     for name, value, target, result in lines:
         print(f'{name:80s}{value:10s}{target:18s}{result}' if len(name) <= 80 else

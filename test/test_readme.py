@@ -13,11 +13,13 @@ README = (ROOT / 'README.md').read_text()
 
 def test_python_example_runs():
     blocks = re.findall(r'```python\n(.*?)```', README, flags=re.S)
-    assert blocks
+    assert len(blocks) == 2
     namespace: dict = {}
-    exec(compile(blocks[0], 'README.md', 'exec'), namespace)   # noqa: S102
+    for block in blocks:   # the second continues the first
+        exec(compile(block, 'README.md', 'exec'), namespace)   # noqa: S102
     assert namespace['r_i'].shape == (2, 3)
     assert abs(namespace['h2'] - namespace['h']).max() < 1e-6   # m
+    assert namespace['v_gcrs'].shape == (2, 3)
 
 
 def test_make_targets_exist():
