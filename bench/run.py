@@ -44,7 +44,7 @@ BISECTIONS = 4
 LATENCY_MESSAGES = 3000
 MEMORY_MESSAGES = 100_000
 CORE_STATES = 1_000_000
-CORE_REPEATS = 5
+CORE_REPEATS = 11
 GCRS_ASTROPY_STATES = 100_000   # astropy needs about 30 s for these; 1e6 with --full-astropy
 DRAIN = 1.0             # s to wait after the last publish for stragglers
 RELIABLE_IMU = ['-p', 'qos_overrides./ecef/imu.subscription.reliability:=reliable']
@@ -264,12 +264,15 @@ def conversion_cost() -> dict[str, Any]:
         # The node's own conversion methods, without a running rclpy node.
         _fix = None
         _fix_stamp_ns = 0
+        _odom_out: dict[str, Any] = {}
+        _imu_out: dict[str, Any] = {}
         _convert_imu = FrameConverterNode._convert_imu
+        _convert_odom = FrameConverterNode._convert_odom
 
     bare = Bare()
-    _, bare._fix = FrameConverterNode._convert_odom(odom, config)
+    _, bare._fix = bare._convert_odom(odom, config)
     result = {}
-    for kind, call in (('odom', lambda: FrameConverterNode._convert_odom(odom, config)),
+    for kind, call in (('odom', lambda: bare._convert_odom(odom, config)),
                        ('imu', lambda: bare._convert_imu(imu_msg, config))):
         times = []
         for _ in range(CORE_REPEATS):

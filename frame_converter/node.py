@@ -153,6 +153,9 @@ class FrameConverterNode(Node):
         self._last_warning: dict[str, float] = {}
         self._fix: EcefFix | None = None
         self._fix_stamp_ns = 0
+        # One output message per topic, refilled for each input (publish() serialises).
+        self._odom_out: dict[str, Odometry] = {}
+        self._imu_out: dict[str, Imu] = {}
 
         overrides = QoSOverridingOptions.with_default_policies()
         outputs = self._config.settings.outputs
@@ -240,8 +243,7 @@ class FrameConverterNode(Node):
             publishers[output].publish(out_msg)
             self.published[f'{output}/{kind}'] += 1
 
-    @staticmethod
-    def _convert_odom(msg: Odometry,
+    def _convert_odom(self, msg: Odometry,
                       config: NodeConfig) -> tuple[list[tuple[str, Odometry]], EcefFix]:
         if msg.header.frame_id != config.ecef_frame_id:
             raise ConversionError('wrong_frame_id', f'header.frame_id '
@@ -251,7 +253,8 @@ class FrameConverterNode(Node):
                                   f'child_frame_id {msg.child_frame_id!r} names no body')
         stamp = stamp_from_msg(msg.header.stamp)
         outputs, fix = convert_odometry(config.settings, stamp, odometry_to_state(msg))
-        return [(o, odometry_from_state(msg, out, config.frame_ids[o]))
+        return [(o, odometry_from_state(msg, out, config.frame_ids[o],
+                                        self._odom_out.setdefault(o, Odometry())))
                 for o, out in outputs.items()], fix
 
     def _on_odom(self, msg: Odometry) -> None:
@@ -276,8 +279,9 @@ class FrameConverterNode(Node):
             fix = None
         outputs, missing = convert_imu(config.settings, stamp, imu_to_state(msg), ecef_framed,
                                        fix)
-        return [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed
-                                   else frame_id)) for o, out in outputs.items()], missing
+        return [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed else frame_id,
+                                   self._imu_out.setdefault(o, Imu())))
+                for o, out in outputs.items()], missing
 
     def _on_imu(self, msg: Imu) -> None:
         self.received['imu'] += 1
