@@ -12,13 +12,11 @@ import sys
 
 from nav_msgs.msg import Odometry
 import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 
-from frame_converter.node import reliable_qos, imu_input_qos
+from frame_converter.node import imu_input_qos, reliable_qos, spin_until_shutdown
 
 
 class Relay(Node):
@@ -54,12 +52,7 @@ def main() -> int:
     rclpy.init(args=[sys.argv[0], *ros_args])
     node = Relay(args.outputs.split(','))
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
+        spin_until_shutdown(node)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -15,7 +15,6 @@ import platform
 import statistics
 import subprocess
 import sys
-import threading
 import time
 from typing import Any, Callable
 
@@ -25,13 +24,12 @@ sys.path.insert(0, str(ROOT))
 from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
 import pymap3d  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 import frame_converter as fc  # noqa: E402
-from frame_converter.demo import build_workspace, isolate_ros, start_node, stop_node  # noqa
+from frame_converter.processes import build_workspace, isolate_ros, SpinningNode, \
+    start_node, stop_node  # noqa: E402
 from frame_converter.node import FrameConverterNode, NodeConfig, PARAMETERS  # noqa: E402
 
 OUTPUTS = ['eci', 'ned']
@@ -58,13 +56,11 @@ def summary(values: list[float]) -> dict[str, float]:
 
 # --- processes ------------------------------------------------------------------------------
 
-class Subscriber:
+class Subscriber(SpinningNode):
     """The subscriber process's side (this process): counts arrivals and latencies."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('bench_subscriber', context=self.context)
+        super().__init__('bench_subscriber')
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.counts = dict.fromkeys(KINDS, 0)
         self.latencies: list[int] = []
@@ -73,11 +69,7 @@ class Subscriber:
             for out in OUTPUTS:
                 self.subs.append(self.node.create_subscription(
                     msg_type, f'{out}/{kind}', self._callback(kind), qos))
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        self.start()
 
     def _callback(self, kind: str) -> Callable[[Any], None]:
         def store(msg: Any) -> None:
@@ -87,23 +79,12 @@ class Subscriber:
             self.latencies.append(now - stamp)
         return store
 
-    def _spin(self) -> None:
-        while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.02)
-
     def connected(self) -> bool:
         return all(s.get_publisher_count() > 0 for s in self.subs)
 
     def reset(self) -> None:
         self.counts = dict.fromkeys(KINDS, 0)
         self.latencies = []
-
-    def close(self) -> None:
-        self._stop.set()
-        self.thread.join(timeout=5.0)
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
 
 
 class Rig:
@@ -175,6 +156,12 @@ class Rig:
                 bad = mid
         return good
 
+    def __enter__(self) -> Rig:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def close(self) -> str:
         if self.pub.poll() is None and self.pub.stdin is not None:
             self.pub.stdin.write('quit\n')
@@ -192,61 +179,57 @@ class Rig:
 
 # --- the figures ----------------------------------------------------------------------------
 
-def throughput(install: Path) -> dict[str, Any]:
+def each_rig(install: Path,
+             measure: Callable[[Rig, str], tuple[Any, str]]) -> dict[str, Any]:
+    """Run measure(rig, kind) for the relay, then the node, on each message kind."""
     result: dict[str, Any] = {}
     for target in ('relay', 'node'):
-        rig = Rig(target, install)
-        try:
+        with Rig(target, install) as rig:
             for kind in KINDS:
-                rates = [rig.max_rate(kind) for _ in range(REPEATS)]
-                result[f'{target}_{kind}'] = summary(rates)
-                print(f'  {target:5s} {kind:4s}: highest rate with no loss '
-                      f'{statistics.median(rates):7.0f}/s (min {min(rates):.0f}, '
-                      f'max {max(rates):.0f})', flush=True)
-        finally:
-            rig.close()
+                value, text = measure(rig, kind)
+                result[f'{target}_{kind}'] = value
+                print(f'  {target:5s} {kind:4s}{text}', flush=True)
     return result
+
+
+def throughput(install: Path) -> dict[str, Any]:
+    def measure(rig: Rig, kind: str) -> tuple[Any, str]:
+        rates = [rig.max_rate(kind) for _ in range(REPEATS)]
+        return summary(rates), (f': highest rate with no loss {statistics.median(rates):7.0f}/s'
+                                f' (min {min(rates):.0f}, max {max(rates):.0f})')
+    return each_rig(install, measure)
 
 
 def latency_and_cpu(install: Path, rates: dict[str, float]) -> dict[str, Any]:
-    result: dict[str, Any] = {}
-    for target in ('relay', 'node'):
-        rig = Rig(target, install)
-        try:
-            for kind in KINDS:
-                p50s, p99s, cpus = [], [], []
-                for _ in range(REPEATS):
-                    before = rig.cpu_seconds()
-                    complete = rig.send(kind, rates[kind], LATENCY_MESSAGES)
-                    cpus.append((rig.cpu_seconds() - before) / LATENCY_MESSAGES)
-                    lat = np.array(rig.sub.latencies) / 1e3   # us
-                    p50s.append(float(np.percentile(lat, 50)))
-                    p99s.append(float(np.percentile(lat, 99)))
-                    if not complete:
-                        print(f'  note: {target} lost {kind} messages at {rates[kind]:.0f}/s')
-                result[f'{target}_{kind}'] = {'p50_us': summary(p50s), 'p99_us': summary(p99s),
-                                              'cpu_us_per_msg': summary([c * 1e6 for c in cpus])}
-                print(f'  {target:5s} {kind:4s} at {rates[kind]:.0f}/s: p50 '
-                      f'{statistics.median(p50s):7.1f} us, p99 {statistics.median(p99s):7.1f} us,'
-                      f' CPU {statistics.median(cpus) * 1e6:6.1f} us/message', flush=True)
-        finally:
-            rig.close()
-    return result
+    def measure(rig: Rig, kind: str) -> tuple[Any, str]:
+        p50s, p99s, cpus = [], [], []
+        for _ in range(REPEATS):
+            before = rig.cpu_seconds()
+            complete = rig.send(kind, rates[kind], LATENCY_MESSAGES)
+            cpus.append((rig.cpu_seconds() - before) / LATENCY_MESSAGES * 1e6)   # us
+            lat = np.array(rig.sub.latencies) / 1e3   # us
+            p50s.append(float(np.percentile(lat, 50)))
+            p99s.append(float(np.percentile(lat, 99)))
+            if not complete:
+                print(f'  note: {rig.name} lost {kind} messages at {rates[kind]:.0f}/s')
+        value = {'p50_us': summary(p50s), 'p99_us': summary(p99s),
+                 'cpu_us_per_msg': summary(cpus)}
+        return value, (f' at {rates[kind]:.0f}/s: p50 {statistics.median(p50s):7.1f} us, '
+                       f'p99 {statistics.median(p99s):7.1f} us, '
+                       f'CPU {statistics.median(cpus):6.1f} us/message')
+    return each_rig(install, measure)
 
 
 def memory(install: Path, rates: dict[str, float]) -> dict[str, Any]:
     result: dict[str, Any] = {}
     for target in ('relay', 'node'):
-        rig = Rig(target, install)
-        try:
+        with Rig(target, install) as rig:
             half = MEMORY_MESSAGES // 2
             rig.send('odom', rates['odom'], half)
             rig.send('imu', rates['imu'], MEMORY_MESSAGES - half)
             result[target] = rig.peak_rss_kb()
             print(f'  {target:5s}: peak RSS {result[target]} kB after {MEMORY_MESSAGES} '
                   'messages', flush=True)
-        finally:
-            rig.close()
     return result
 
 

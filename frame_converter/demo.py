@@ -15,14 +15,9 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 import math
-import os
 from pathlib import Path
-import random
-import shutil
-import signal
 import subprocess
 import sys
-import tempfile
 import time
 from typing import Any, Callable
 
@@ -38,9 +33,8 @@ import yaml
 from . import frames, rotations, wgs84
 from .conversions import quaternion_from_msg, quaternion_to_msg, vector_from_msg, \
     vector_to_msg
+from .processes import build_workspace, installed_config, isolate_ros, start_node, stop_node
 
-PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
-                 'config', 'README.md']
 OUTPUT_TOPICS = ['eci/odom', 'ned/odom', 'enu/odom', 'eci/imu', 'ned/imu', 'enu/imu']
 TOLERANCE = 1e-3         # m, NED output against the analytic track
 STEP = 0.1               # s of simulated time between samples
@@ -191,76 +185,6 @@ class Recorder(Node):
 
 
 # --- the installed node ---------------------------------------------------------------------
-
-def build_workspace(source: Path, workspace: Path) -> Path:
-    """Copy the package into workspace/src, `colcon build` it; return the install prefix."""
-    src = workspace / 'src' / 'frame_converter'
-    if src.exists():
-        shutil.rmtree(src)
-    src.mkdir(parents=True)
-    for name in PACKAGE_FILES:
-        path = source / name
-        if path.is_dir():
-            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
-        elif path.exists():
-            shutil.copy2(path, src / name)
-    colcon = Path(sys.executable).parent / 'colcon'
-    result = subprocess.run([str(colcon), 'build', '--event-handlers', 'console_direct-'],
-                            cwd=workspace, capture_output=True, text=True, timeout=300)
-    if result.returncode != 0:
-        raise RuntimeError('colcon build failed:\n' + result.stdout + result.stderr)
-    return workspace / 'install'
-
-
-def installed_config(install: Path) -> Path:
-    """Return the shipped parameter file as installed."""
-    return install / 'frame_converter' / 'share' / 'frame_converter' / 'config' \
-        / 'frame_converter.yaml'
-
-
-def _die_with_parent() -> None:
-    # Linux: the node gets SIGTERM if this process dies first (a killed test run, say), so
-    # that no node outlives the program that started it. The flag survives the exec.
-    try:
-        import ctypes
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
-def start_node(install: Path, *ros_args: str) -> subprocess.Popen[str]:
-    """Start the installed executable as a user would: sourced workspace, shipped YAML."""
-    command = '. "$1/setup.sh" && shift && exec frame_converter "$@"'
-    env = {**os.environ,
-           'PATH': f'{install}/frame_converter/lib/frame_converter:' + os.environ['PATH']}
-    return subprocess.Popen(
-        ['sh', '-c', command, 'sh', str(install), '--ros-args', '--params-file',
-         str(installed_config(install)), *ros_args],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-        preexec_fn=_die_with_parent)
-
-
-def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0,
-              sig: int = signal.SIGINT) -> tuple[int, str]:
-    """Signal the node and return its exit status and output; kill it if it hangs (-9)."""
-    if proc.poll() is None:
-        proc.send_signal(sig)
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate()
-        return -9, out
-    return proc.returncode, out
-
-
-def isolate_ros() -> None:
-    """Keep the demo's traffic on loopback, in a domain of its own unless one is chosen."""
-    os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='frame_converter_demo_'))
-
 
 # --- the run --------------------------------------------------------------------------------
 

@@ -32,12 +32,14 @@ from .converter import ConversionError, convert_imu, convert_odometry, EcefFix, 
     ECI_MODELS, NED_MODES, OUTPUT_FRAMES, REASONS, Settings, TWIST_FRAMES
 from .wgs84 import WGS84
 
-__all__ = ['FrameConverterNode', 'NodeConfig', 'main']
+__all__ = ['FrameConverterNode', 'NodeConfig', 'spin_until_shutdown', 'main']
 
 # A dropped message is warned about at most this often per reason, seconds.
 WARN_PERIOD = 5.0
 DIAGNOSTICS_PERIOD = 1.0
 INTERNAL_ERROR = 'internal_error'
+# How long an executor error may precede the context's shutdown and still be one, s.
+SHUTDOWN_GRACE = 1.0
 T = TypeVar('T')
 
 
@@ -326,6 +328,32 @@ def _stamp_ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
+def _shut_down_within(seconds: float) -> bool:
+    deadline = time.monotonic() + seconds
+    while rclpy.ok():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def spin_until_shutdown(node: Node) -> None:
+    """Spin `node` until SIGINT or SIGTERM shuts rclpy down; a clean stop returns."""
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (_rclpy.RCLError, RuntimeError):
+        # A signal shuts the context down from rclpy's signal handler. If that lands while
+        # the executor builds its wait set, rclpy raises RCLError (ros2/rclpy#398,
+        # ros2/ros2cli#854); while it takes a message, a RuntimeError from pybind11 (seen
+        # in our SIGINT-mid-burst test), sometimes a moment before the context reports
+        # the shutdown. Once the context is down either is a clean stop; otherwise it is a
+        # real error.
+        if not _shut_down_within(SHUTDOWN_GRACE):
+            raise
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; return the process exit status."""
     rclpy.init(args=args)
@@ -333,16 +361,7 @@ def main(args: list[str] | None = None) -> int:
     status = 0
     try:
         node = FrameConverterNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        # A signal shuts the context down from rclpy's signal handler; if that lands while
-        # the executor builds its wait set, rclpy raises RCLError instead of
-        # ExternalShutdownException (ros2/rclpy#398, ros2/ros2cli#854). Only then is it
-        # a clean stop.
-        if rclpy.ok():
-            raise
+        spin_until_shutdown(node)
     except ValueError as exc:
         # An invalid configuration at start-up: say why, and fail.
         print(f'frame_converter: invalid parameters: {exc}', file=sys.stderr)

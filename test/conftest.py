@@ -29,7 +29,7 @@ settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'frame_converter'))
 @pytest.fixture(scope='session')
 def install(tmp_path_factory):
     """Return the install prefix of a colcon workspace holding this checkout's package."""
-    from frame_converter.demo import build_workspace
+    from frame_converter.processes import build_workspace
     root = Path(__file__).resolve().parents[1]
     return build_workspace(root, tmp_path_factory.mktemp('ws'))
 

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import frame_converter as fc
 from frame_converter import demo
+from frame_converter.processes import processes_using
 
 
 def test_track_derivatives_match_finite_differences():
@@ -33,15 +32,7 @@ def test_demo_runs_and_passes(tmp_path, capsys):
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert str(png) in out
     # No process is left behind: nothing still runs from the demo's workspace.
-    left = []
-    for proc in Path('/proc').iterdir():
-        try:
-            cmdline = (proc / 'cmdline').read_bytes().decode(errors='replace')
-        except OSError:
-            continue
-        if str(tmp_path) in cmdline:
-            left.append(cmdline)
-    assert not left
+    assert processes_using(tmp_path) == []
 
 
 def test_demo_check_can_fail(tmp_path, monkeypatch, capsys):

@@ -60,25 +60,22 @@ def random_states(rng, n, r_min, r_max):
     return sec, ns, r, v
 
 
-@pytest.mark.parametrize('eop', [EarthOrientation(), EOP, EarthOrientation(0.9, -0.5, 0.6)])
-def test_against_astropy_vehicles_and_low_orbits(eop):
-    rng = np.random.default_rng(7)
-    sec, ns, r, v = random_states(rng, 300, 6.3e6, 1.0e7)
+# Vehicles and low orbits to 10,000 km: 1e-6 m/s. Beyond, to geostationary distance, astropy
+# itself is the limit: it differentiates positions over +-0.5 s, |omega x r| (omega 0.5 s)^2
+# / 6 = 7e-7 m/s at 42,000 km, plus the rounding of its dates; our derivative is analytic.
+@pytest.mark.parametrize('seed, eop, r_min, r_max, v_tol', [
+    (1, EarthOrientation(), 6.3e6, 1.0e7, 1e-6),
+    (2, EOP, 6.3e6, 1.0e7, 1e-6),
+    (3, EarthOrientation(0.9, -0.5, 0.6), 6.3e6, 1.0e7, 1e-6),
+    (4, EOP, 1.0e7, 4.3e7, 4e-6),
+])
+def test_against_astropy(seed, eop, r_min, r_max, v_tol):
+    rng = np.random.default_rng(seed)
+    sec, ns, r, v = random_states(rng, 300, r_min, r_max)
     pos, vel = astropy_itrs_to_gcrs(sec, ns, r, v, eop)
     motion = gcrs_motion(sec, ns, eop)
-    assert np.abs(ecef2inertial(motion, r) - pos).max() < 1e-3      # m
-    assert np.abs(ecef2inertialv(motion, r, v) - vel).max() < 1e-6  # m/s
-
-
-def test_against_astropy_to_geostationary_distance():
-    rng = np.random.default_rng(8)
-    sec, ns, r, v = random_states(rng, 300, 1.0e7, 4.3e7)
-    pos, vel = astropy_itrs_to_gcrs(sec, ns, r, v, EOP)
-    motion = gcrs_motion(sec, ns, EOP)
-    assert np.abs(ecef2inertial(motion, r) - pos).max() < 1e-3      # m
-    # astropy differentiates positions over +-0.5 s: |omega x r| (omega 0.5 s)^2 / 6 is
-    # 7e-7 m/s at 42,000 km, plus the rounding of its dates; our derivative is analytic.
-    assert np.abs(ecef2inertialv(motion, r, v) - vel).max() < 4e-6  # m/s
+    assert np.abs(ecef2inertial(motion, r) - pos).max() < 1e-3        # m
+    assert np.abs(ecef2inertialv(motion, r, v) - vel).max() < v_tol   # m/s
 
 
 def test_cio_and_equinox_routes_agree():

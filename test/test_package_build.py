@@ -19,7 +19,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 import frame_converter as fc
-from frame_converter.demo import start_node, stop_node
+from frame_converter.processes import start_node, stop_node
 from messages import make_odom, vec
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,15 +16,13 @@ from typing import Any
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
 import frame_converter as fc
-from frame_converter.demo import start_node, stop_node
+from frame_converter.processes import processes_using, SpinningNode, start_node, stop_node
 from frame_converter.node import FrameConverterNode
 from messages import all_finite, make_imu, make_odom, vec
 from node_harness import Harness
@@ -47,27 +45,17 @@ def burst_qos_args(*topics: str) -> list[str]:
     return args
 
 
-class ExternalProbe:
+class ExternalProbe(SpinningNode):
     """A probe in this process, spun by a thread, talking to a node in another process."""
 
     def __init__(self, out_topic: str, msg_type: Any, in_topic: str) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('burst_probe', context=self.context)
+        super().__init__('burst_probe')
         qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.received: list[Any] = []
         self.sub = self.node.create_subscription(msg_type, out_topic, self.received.append, qos)
         self.pub = self.node.create_publisher(
             Imu if in_topic.endswith('imu') else Odometry, in_topic, qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.02)
+        self.start()
 
     def wait(self, done: Any, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -80,31 +68,12 @@ class ExternalProbe:
                          and self.sub.get_publisher_count() > 0, CONNECT_TIMEOUT), \
             'discovery timed out'
 
-    def close(self) -> None:
-        self._stop.set()
-        self.thread.join(timeout=5.0)
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
-
 
 def node_rss_kb(pid: int) -> int:
     for line in Path(f'/proc/{pid}/status').read_text().splitlines():
         if line.startswith('VmRSS:'):
             return int(line.split()[1])
     raise AssertionError('no VmRSS')
-
-
-def processes_using(path: Path) -> list[str]:
-    found = []
-    for proc in Path('/proc').iterdir():
-        try:
-            cmdline = (proc / 'cmdline').read_bytes().decode(errors='replace')
-        except OSError:
-            continue
-        if str(path) in cmdline:
-            found.append(cmdline)
-    return found
 
 
 def imu_stream(n: int, start: int = 0) -> list[Imu]:

@@ -1,0 +1,144 @@
+"""Processes for the demo, the tests and the benchmark: build, start, stop, spin.
+
+Starting the node the way a user does (a colcon-built workspace, its setup script, the
+installed executable with the shipped parameter file), stopping it by signal, keeping ROS
+traffic on loopback, and spinning a probe node in a thread of its own.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+__all__ = ['PACKAGE_FILES', 'build_workspace', 'installed_config', 'start_node', 'stop_node',
+           'isolate_ros', 'processes_using', 'SpinningNode']
+
+PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
+                 'config', 'README.md']
+
+
+def build_workspace(source: Path, workspace: Path) -> Path:
+    """Copy the package into workspace/src, `colcon build` it; return the install prefix."""
+    src = workspace / 'src' / 'frame_converter'
+    if src.exists():
+        shutil.rmtree(src)
+    src.mkdir(parents=True)
+    for name in PACKAGE_FILES:
+        path = source / name
+        if path.is_dir():
+            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
+        elif path.exists():
+            shutil.copy2(path, src / name)
+    colcon = Path(sys.executable).parent / 'colcon'
+    result = subprocess.run([str(colcon), 'build', '--event-handlers', 'console_direct-'],
+                            cwd=workspace, capture_output=True, text=True, timeout=300)
+    if result.returncode != 0:
+        raise RuntimeError('colcon build failed:\n' + result.stdout + result.stderr)
+    return workspace / 'install'
+
+
+def installed_config(install: Path) -> Path:
+    """Return the shipped parameter file as installed."""
+    return install / 'frame_converter' / 'share' / 'frame_converter' / 'config' \
+        / 'frame_converter.yaml'
+
+
+def _die_with_parent() -> None:
+    # Linux: the node gets SIGTERM if this process dies first (a killed test run, say), so
+    # that no node outlives the program that started it. The flag survives the exec.
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def start_node(install: Path, *ros_args: str) -> subprocess.Popen[str]:
+    """Start the installed executable as a user would: sourced workspace, shipped YAML."""
+    command = '. "$1/setup.sh" && shift && exec frame_converter "$@"'
+    env = {**os.environ,
+           'PATH': f'{install}/frame_converter/lib/frame_converter:' + os.environ['PATH']}
+    return subprocess.Popen(
+        ['sh', '-c', command, 'sh', str(install), '--ros-args', '--params-file',
+         str(installed_config(install)), *ros_args],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+        preexec_fn=_die_with_parent)
+
+
+def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0,
+              sig: int = signal.SIGINT) -> tuple[int, str]:
+    """Signal the node and return its exit status and output; kill it if it hangs (-9)."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        return -9, out
+    return proc.returncode, out
+
+
+def isolate_ros() -> None:
+    """Keep the demo's traffic on loopback, in a domain of its own unless one is chosen."""
+    os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='frame_converter_demo_'))
+
+
+def processes_using(path: Path) -> list[str]:
+    """Return the command lines of live processes that name `path`."""
+    found = []
+    for proc in Path('/proc').iterdir():
+        if not proc.name.isdigit() or int(proc.name) == os.getpid():
+            continue
+        try:
+            if (proc / 'stat').read_text().rsplit(')', 1)[1].split()[0] == 'Z':
+                continue
+            cmdline = (proc / 'cmdline').read_bytes().decode(errors='replace')
+        except OSError:
+            continue
+        if str(path) in cmdline:
+            found.append(cmdline.replace('\0', ' '))
+    return found
+
+
+class SpinningNode:
+    """A node on a Context of its own, spun by a background thread until close()."""
+
+    def __init__(self, name: str) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+
+    def start(self) -> None:
+        """Start spinning, once the node's entities are created."""
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def close(self) -> None:
+        """Stop the thread, destroy the node and shut the context down."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
