@@ -23,7 +23,7 @@ import numpy as np
 from ._arrays import FloatArray
 from .covariance import block_diag2, propagate_covariance, rotate_covariance, \
     rotate_covariance6
-from .frames import C_NED_ENU, ecef2ned, ecef2ned_rate, elapsed_seconds, ned_dcm, \
+from .frames import C_NED_ENU, ecef2ned_rate, elapsed_seconds, ned_dcm, ned_displacement, \
     split_seconds, transport_rate
 from .gcrs import EarthOrientation, gcrs_motion
 from .inertial import ecef2inertial, ecef2inertial_rate, ecef2inertiala, ecef2inertialv, \
@@ -92,6 +92,7 @@ class Settings:
     polar_motion_x: float = 0.0
     polar_motion_y: float = 0.0
     origin_ecef: FloatArray = field(init=False, repr=False, compare=False)
+    c_e_n0: FloatArray = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
     t0_split: tuple[int, int] = field(init=False, repr=False, compare=False)
 
@@ -126,6 +127,7 @@ class Settings:
         if np.linalg.norm(origin) < 100e3:
             raise ValueError('altitude puts the origin at the Earth centre')
         object.__setattr__(self, 'origin_ecef', origin)
+        object.__setattr__(self, 'c_e_n0', ned_dcm(self.lat0, self.lon0))
         object.__setattr__(self, 't0_split', split_seconds(self.t0))
 
     @property
@@ -322,7 +324,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
 
     if 'ned' in settings.outputs or 'enu' in settings.outputs:
         lat, lon = (geodetic[0], geodetic[1]) if geodetic else (settings.lat0, settings.lon0)
-        c_e_n = ned_dcm(lat, lon)
+        c_e_n = ned_dcm(lat, lon) if geodetic else settings.c_e_n0
         c_b_n = c_e_n @ c_b_e
         jac = block_diag2(_I3, _I3) if child else block_diag2(c_e_n, c_e_n)
         if geodetic is None:
@@ -339,10 +341,10 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
             v_out = odom.v if child else v_n
             w_out = c_b_n.T @ w_nb if child else w_nb
         ned = OdometryState(
-            r=ecef2ned(odom.r, settings.lat0, settings.lon0, settings.altitude),
+            r=ned_displacement(odom.r, settings.origin_ecef, settings.c_e_n0),
             q=dcm2quat(c_b_n), v=v_out, w=w_out,
             pose_cov=None if odom.pose_cov is None
-            else rotate_covariance6(ned_dcm(settings.lat0, settings.lon0), c_e_n,
+            else rotate_covariance6(settings.c_e_n0, c_e_n,
                                     odom.pose_cov),
             twist_cov=_twist_cov(jac, odom.twist_cov))
         if 'ned' in settings.outputs:
@@ -426,9 +428,10 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
     elif wants_ned:
         if local and fix is not None and fix.geodetic is not None:
             lat, lon, h = fix.geodetic
+            c_e_n = ned_dcm(lat, lon)
         else:
             lat, lon, h = settings.lat0, settings.lon0, settings.altitude
-        c_e_n = ned_dcm(lat, lon)
+            c_e_n = settings.c_e_n0
         w_n, w_cov = imu.w, imu.w_cov
         if w_e is not None:
             w_en = None

@@ -23,7 +23,8 @@ __all__ = [
     'elapsed_seconds', 'split_seconds',
     'eci_dcm', 'ecef2eci', 'ecef2eciv', 'ecef2ecia', 'ecef2eci_rate', 'ecef2eci_attitude',
     'eci2ecef', 'eci2ecefv', 'eci2ecefa', 'eci2ecef_rate', 'eci2ecef_attitude',
-    'ned_dcm', 'ecef2ned', 'ned2ecef', 'ecef2nedv', 'ned2ecefv', 'transport_rate',
+    'ned_dcm', 'ecef2ned', 'ned_displacement', 'ned2ecef', 'ecef2nedv', 'ned2ecefv',
+    'transport_rate',
     'ecef2ned_rate', 'ned2ecef_rate', 'ecef2ned_attitude', 'C_NED_ENU', 'ned2enu', 'enu2ned',
     'tracking_dcm_enu', 'tracking2enu',
 ]
@@ -233,12 +234,20 @@ def ecef2ned(r_eb_e: ArrayLike, lat0: float, lon0: float, h0: float,
     computed as C r - C r_e0 so that a batch is read once, with no temporary of its size;
     the rounding this adds is an ulp of the geocentric distance (1e-9 m at the surface).
     """
-    r = as_vectors(r_eb_e, 'r_eb_e')
     c_e_n = ned_dcm(lat0, lon0)
     if c_e_n.ndim != 2:
         raise ValueError('the origin must be one point')
+    return ned_displacement(r_eb_e, geodetic2ecef(lat0, lon0, h0, ellipsoid), c_e_n)
+
+
+def ned_displacement(r_eb_e: ArrayLike, r_e0_e: FloatArray, c_e_n: FloatArray) -> FloatArray:
+    """Return C_e^n (r_eb^e - r_e0^e), m, for an origin already in ECEF with its C_e^n.
+
+    The body of ecef2ned, for callers that convert many positions against one origin.
+    """
+    r = as_vectors(r_eb_e, 'r_eb_e')
     out = matvec(c_e_n, r)
-    out -= c_e_n @ geodetic2ecef(lat0, lon0, h0, ellipsoid)
+    out -= c_e_n @ r_e0_e
     return out
 
 
