@@ -247,8 +247,8 @@ def conversion_cost() -> dict[str, Any]:
         # The node's own conversion methods, without a running rclpy node.
         _fix = None
         _fix_stamp_ns = 0
-        _odom_out: dict[str, Any] = {}
-        _imu_out: dict[str, Any] = {}
+        _odom_out = {o: Odometry() for o in OUTPUTS}
+        _imu_out = {o: Imu() for o in OUTPUTS}
         _convert_imu = FrameConverterNode._convert_imu
         _convert_odom = FrameConverterNode._convert_odom
 

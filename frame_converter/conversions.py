@@ -47,15 +47,19 @@ def vector_to_msg(v: FloatArray, out: Any) -> None:
 def covariance_from_msg(values: Any, size: int, name: str) -> FloatArray | None:
     """Return a row-major covariance as (size, size), or None if marked not provided.
 
-    Raises ConversionError for a non-finite element, marked or not, as a marked covariance
-    is passed through to the outputs as it is.
+    A marked covariance is passed through to the outputs as it is, so it is checked here
+    (ConversionError if not finite); one that is converted is checked by the converter.
     """
     arr = np.asarray(values, dtype=np.float64)
-    if not np.isfinite(arr).all():
-        raise ConversionError('non_finite', f'{name} is not finite')
     if arr[0] == NOT_PROVIDED:
+        _check_passed_through(arr, name)
         return None
     return arr.reshape(size, size)
+
+
+def _check_passed_through(value: FloatArray, name: str) -> None:
+    if not np.isfinite(value).all():
+        raise ConversionError('non_finite', f'{name} is not finite')
 
 
 def _covariance_to_msg(cov: FloatArray | None, original: Any) -> Any:
@@ -108,8 +112,8 @@ def odometry_from_state(source: Odometry, state: OdometryState, frame_id: str,
 def imu_to_state(msg: Imu) -> ImuState:
     """Return the arrays of an Imu; a field whose covariance is marked absent is None.
 
-    Raises ConversionError if any number is not finite, absent fields included, since those
-    are passed through to the outputs as they are.
+    Absent fields are passed through to the outputs as they are, so their numbers are
+    checked here (ConversionError); the converter checks the ones it converts.
     """
     q_cov = covariance_from_msg(msg.orientation_covariance, 3, 'orientation covariance')
     w_cov = covariance_from_msg(msg.angular_velocity_covariance, 3,
@@ -119,10 +123,10 @@ def imu_to_state(msg: Imu) -> ImuState:
     q = quaternion_from_msg(msg.orientation)
     w = vector_from_msg(msg.angular_velocity)
     a = vector_from_msg(msg.linear_acceleration)
-    for name, value in (('orientation', q), ('angular velocity', w),
-                        ('linear acceleration', a)):
-        if not np.isfinite(value).all():
-            raise ConversionError('non_finite', f'{name} is not finite')
+    for name, value, cov in (('orientation', q, q_cov), ('angular velocity', w, w_cov),
+                             ('linear acceleration', a, a_cov)):
+        if cov is None:
+            _check_passed_through(value, name)
     return ImuState(q=None if q_cov is None else q, w=None if w_cov is None else w,
                     a=None if a_cov is None else a, q_cov=q_cov, w_cov=w_cov, a_cov=a_cov)
 

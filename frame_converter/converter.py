@@ -23,7 +23,7 @@ import numpy as np
 from ._arrays import FloatArray
 from .covariance import block_diag2, propagate_covariance, rotate_covariance, \
     rotate_covariance6
-from .frames import C_NED_ENU, ecef2ned_rate, elapsed_seconds, ned_dcm, ned_displacement, \
+from .frames import C_NED_ENU, elapsed_seconds, ned_dcm, ned_displacement, \
     split_seconds, transport_rate
 from .gcrs import EarthOrientation, gcrs_motion
 from .inertial import ecef2inertial, ecef2inertial_rate, ecef2inertiala, ecef2inertialv, \
@@ -245,13 +245,13 @@ def _twist_cov(jac_twist: FloatArray, twist_cov: FloatArray | None,
     return out
 
 
-def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
+def _enu_odometry(ned: OdometryState, c_b_n: FloatArray, child: bool) -> OdometryState:
     c = C_NED_ENU
     twist_cov = ned.twist_cov
     if not child and twist_cov is not None:
         twist_cov = rotate_covariance6(c, c, twist_cov)
     return OdometryState(
-        r=c @ ned.r, q=dcm2quat(c @ quat2dcm(ned.q)),
+        r=c @ ned.r, q=dcm2quat(c @ c_b_n),
         v=ned.v if child else c @ ned.v, w=ned.w if child else c @ ned.w,
         pose_cov=None if ned.pose_cov is None else rotate_covariance6(c, c, ned.pose_cov),
         twist_cov=twist_cov)
@@ -323,18 +323,18 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
                                  odom.pose_cov))
 
     if 'ned' in settings.outputs or 'enu' in settings.outputs:
-        lat, lon = (geodetic[0], geodetic[1]) if geodetic else (settings.lat0, settings.lon0)
-        c_e_n = ned_dcm(lat, lon) if geodetic else settings.c_e_n0
+        c_e_n = ned_dcm(geodetic[0], geodetic[1]) if geodetic else settings.c_e_n0
         c_b_n = c_e_n @ c_b_e
         jac = block_diag2(_I3, _I3) if child else block_diag2(c_e_n, c_e_n)
+        # Eqs 2.152/2.153 with the C_e^n already at hand (cached for the fixed origin).
         if geodetic is None:
             v_out = odom.v if child else c_e_n @ v_e
-            w_out = odom.w if child else ecef2ned_rate(w_e, lat, lon)
+            w_out = odom.w if child else c_e_n @ w_e
         else:
             k = _transport_jacobian(geodetic[0], geodetic[2])
             v_n = c_e_n @ v_e
             w_en = transport_rate(v_n, geodetic[0], geodetic[2])
-            w_nb = ecef2ned_rate(w_e, lat, lon, w_en)
+            w_nb = c_e_n @ w_e - w_en
             c_in_n = c_b_n if child else c_e_n
             c_n_out = c_b_n.T if child else _I3
             jac[3:, :3] = -c_n_out @ k @ c_in_n
@@ -350,7 +350,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
         if 'ned' in settings.outputs:
             outputs['ned'] = ned
         if 'enu' in settings.outputs:
-            outputs['enu'] = _enu_odometry(ned, child)
+            outputs['enu'] = _enu_odometry(ned, c_b_n, child)
 
     for name, out in outputs.items():
         _check_result(name, out.r, out.q, out.v, out.w, out.pose_cov, out.twist_cov)
@@ -432,19 +432,21 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
         else:
             lat, lon, h = settings.lat0, settings.lon0, settings.altitude
             c_e_n = settings.c_e_n0
+        c_b_n = None if c_b_e is None else c_e_n @ c_b_e
         w_n, w_cov = imu.w, imu.w_cov
         if w_e is not None:
             w_en = None
+            w_n = c_e_n @ w_e   # eq. 2.153
             if local and fix is not None:
                 w_en = transport_rate(c_e_n @ fix.v_e, lat, h)
-            w_n = ecef2ned_rate(w_e, lat, lon, w_en)
+                w_n = w_n - w_en
             if w_cov is not None:
                 w_cov = rotate_covariance(c_e_n, w_cov)
                 if w_en is not None and fix is not None and fix.v_cov is not None:
                     w_cov = w_cov + propagate_covariance(
                         _transport_jacobian(lat, h) @ c_e_n, fix.v_cov)
         ned = ImuState(
-            q=imu.q if c_b_e is None else dcm2quat(c_e_n @ c_b_e),
+            q=imu.q if c_b_n is None else dcm2quat(c_b_n),
             w=w_n,
             a=imu.a if a_e is None else c_e_n @ a_e,
             q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_n, imu.q_cov),
@@ -455,10 +457,9 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
         if 'enu' in settings.outputs:
             c = C_NED_ENU
             outputs['enu'] = ImuState(
-                q=dcm2quat(c @ quat2dcm(ned.q)) if c_b_e is not None and ned.q is not None
-                else ned.q,
-                w=c @ ned.w if w_e is not None and ned.w is not None else ned.w,
-                a=c @ ned.a if a_e is not None and ned.a is not None else ned.a,
+                q=ned.q if c_b_n is None else dcm2quat(c @ c_b_n),
+                w=c @ w_n if w_e is not None else w_n,
+                a=c @ ned.a if a_e is not None else ned.a,
                 q_cov=ned.q_cov if c_b_e is None else _rotate_optional(c, ned.q_cov),
                 w_cov=ned.w_cov if w_e is None else _rotate_optional(c, ned.w_cov),
                 a_cov=ned.a_cov if a_e is None else _rotate_optional(c, ned.a_cov))

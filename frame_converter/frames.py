@@ -84,7 +84,7 @@ def _turn_z(v: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
 
 def _turn_z_rows(m: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
     """C m for matrices m (…, 3, 3), C as in _turn_z: its rows mix, row 3 stays."""
-    out = np.empty(np.broadcast_shapes(m.shape, np.shape(c)[:len(np.shape(c))] + (1, 1)))
+    out = np.empty(np.broadcast_shapes(m.shape, np.shape(c) + (1, 1)))
     c_ = np.asarray(c)[..., None]
     s_ = np.asarray(s)[..., None]
     out[..., 0, :] = c_ * m[..., 0, :] - s_ * m[..., 1, :]

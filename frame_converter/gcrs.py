@@ -20,7 +20,7 @@ import erfa
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_scalars, check_batch, FloatArray
+from ._arrays import FloatArray
 from .inertial import FrameMotion
 
 __all__ = ['EarthOrientation', 'ERA_RATE', 'utc_julian_date', 'gcrs_motion',
@@ -170,5 +170,4 @@ def celestial_to_terrestrial_equinox(sec: ArrayLike, nanosec: ArrayLike,
     gst = erfa.gst06a(ut11, ut12, tt1, tt2)
     w = erfa.pom00(eop.xp * ARCSEC, eop.yp * ARCSEC, erfa.sp00(tt1, tt2))
     out: FloatArray = erfa.c2teqx(npb, gst, w)
-    check_batch((out, 2), (as_scalars(np.asarray(sec, dtype=float), 'sec'), 0))
     return out

@@ -155,12 +155,12 @@ class FrameConverterNode(Node):
         self._last_warning: dict[str, float] = {}
         self._fix: EcefFix | None = None
         self._fix_stamp_ns = 0
-        # One output message per topic, refilled for each input (publish() serialises).
-        self._odom_out: dict[str, Odometry] = {}
-        self._imu_out: dict[str, Imu] = {}
 
         overrides = QoSOverridingOptions.with_default_policies()
         outputs = self._config.settings.outputs
+        # One output message per topic, refilled for each input (publish() serialises).
+        self._odom_out = {o: Odometry() for o in outputs}
+        self._imu_out = {o: Imu() for o in outputs}
         self._odom_pubs = {o: self.create_publisher(Odometry, f'{o}/odom', reliable_qos(),
                                                     qos_overriding_options=overrides)
                            for o in outputs}
@@ -256,7 +256,7 @@ class FrameConverterNode(Node):
         stamp = stamp_from_msg(msg.header.stamp)
         outputs, fix = convert_odometry(config.settings, stamp, odometry_to_state(msg))
         return [(o, odometry_from_state(msg, out, config.frame_ids[o],
-                                        self._odom_out.setdefault(o, Odometry())))
+                                        self._odom_out[o]))
                 for o, out in outputs.items()], fix
 
     def _on_odom(self, msg: Odometry) -> None:
@@ -282,7 +282,7 @@ class FrameConverterNode(Node):
         outputs, missing = convert_imu(config.settings, stamp, imu_to_state(msg), ecef_framed,
                                        fix)
         return [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed else frame_id,
-                                   self._imu_out.setdefault(o, Imu())))
+                                   self._imu_out[o]))
                 for o, out in outputs.items()], missing
 
     def _on_imu(self, msg: Imu) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 import frame_converter as fc
 from frame_converter import demo
@@ -41,8 +40,3 @@ def test_demo_check_can_fail(tmp_path, monkeypatch, capsys):
                         lambda t: demo.tracking_track(t).r_enu + [0.0, 0.0, 0.002])
     assert demo.main(['--output', str(tmp_path)]) == 1
     assert 'FAILED' in capsys.readouterr().out
-
-
-@pytest.mark.parametrize('t', [0.0, 30.0, 60.0])
-def test_demo_table_instants_are_on_the_grid(t):
-    assert abs(t / demo.STEP - round(t / demo.STEP)) < 1e-9

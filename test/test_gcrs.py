@@ -155,7 +155,8 @@ def test_long_batch_interpolation_matches_one_at_a_time():
     assert batch.c.shape == (5000, 3, 3)
     for k in (0, 1234, 4999):
         single = gcrs_motion(sec[k:k + 1], ns[k:k + 1], EOP)   # the full series
-        np.testing.assert_allclose(batch.c[k] @ r, single.c[0] @ r, atol=1e-5)   # m, GEO
+        # 3.6e-15 rad of interpolation error is 1.5e-7 m at geostationary distance.
+        np.testing.assert_allclose(batch.c[k] @ r, single.c[0] @ r, atol=1e-6)   # m
         np.testing.assert_allclose(batch.c_dot[k] @ r, single.c_dot[0] @ r, atol=1e-9)
 
 

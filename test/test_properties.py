@@ -10,7 +10,7 @@ from __future__ import annotations
 from fractions import Fraction
 import math
 
-from hypothesis import assume, example, given, strategies as st
+from hypothesis import example, given, strategies as st
 import numpy as np
 
 import frame_converter as fc
@@ -159,7 +159,6 @@ def test_tracking_vector_keeps_its_length(d, phi_deg, theta_deg):
        vectors, quaternions, st.sampled_from(['child', 'parent']),
        st.sampled_from(['fixed', 'local_level']), st.floats(-1e9, 1e9))
 def test_converter_outputs_are_finite_unit_and_symmetric(lat, lon, h, v, q, twist, mode, dt):
-    assume(abs(lat) < 89.9)
     settings = Settings(latitude=0.0, longitude=0.0, twist_frame=twist, ned_mode=mode,
                         outputs=('eci', 'ned', 'enu'))
     cov = np.diag([1.0, 2.0, 3.0, 1e-3, 2e-3, 3e-3])
