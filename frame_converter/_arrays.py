@@ -17,6 +17,7 @@ F = TypeVar('F', bound=Callable[..., Any])
 # States per chunk of a large batch: the temporaries of one chunk stay in the CPU caches,
 # where a whole million-state batch would spill every intermediate array to memory.
 CHUNK = 1 << 14
+_SMALL = 64
 
 
 def as_float(value: ArrayLike, name: str) -> FloatArray:
@@ -25,12 +26,19 @@ def as_float(value: ArrayLike, name: str) -> FloatArray:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f'{name} must be numeric: {exc}') from None
-    # The sum is finite when every element is, barring an overflow of the sum itself, which
-    # the exact test then settles: one pass and no temporary in the usual case, where
-    # isfinite(arr).all() writes a mask of arr's size.
-    if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
+    if not all_finite(arr):
         raise ValueError(f'{name} must be finite')
     return arr
+
+
+def all_finite(arr: FloatArray) -> bool:
+    """Return whether every element of a float array is finite."""
+    # The sum is finite when every element is, barring an overflow of the sum itself, which
+    # the exact test then settles: one pass and no temporary in the usual case, where
+    # isfinite(arr).all() writes a mask of arr's size. A small array is summed as Python
+    # floats, which costs a quarter of a numpy reduction's call overhead.
+    total = sum(arr.ravel().tolist()) if arr.size <= _SMALL else arr.sum()
+    return math.isfinite(total) or bool(np.isfinite(arr).all())
 
 
 def as_vectors(value: ArrayLike, name: str) -> FloatArray:

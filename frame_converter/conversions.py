@@ -12,7 +12,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import Imu
 
-from ._arrays import FloatArray
+from ._arrays import all_finite, FloatArray
 from .converter import ConversionError, ImuState, OdometryState
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
@@ -58,7 +58,7 @@ def covariance_from_msg(values: Any, size: int, name: str) -> FloatArray | None:
 
 
 def _check_passed_through(value: FloatArray, name: str) -> None:
-    if not np.isfinite(value).all():
+    if not all_finite(value):
         raise ConversionError('non_finite', f'{name} is not finite')
 
 

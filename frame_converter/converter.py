@@ -20,9 +20,9 @@ from typing import ParamSpec, TypeVar
 
 import numpy as np
 
-from ._arrays import FloatArray
+from ._arrays import all_finite, FloatArray
 from .covariance import block_diag2, propagate_covariance, rotate_covariance, \
-    rotate_covariance6
+    rotate_covariance6, symmetrize
 from .frames import C_NED_ENU, elapsed_seconds, ned_dcm, ned_displacement, \
     split_seconds, transport_rate
 from .gcrs import EarthOrientation, gcrs_motion
@@ -176,15 +176,25 @@ class ImuState:
 class EcefFix:
     """The latest Odometry's position and velocity in ECEF, kept for the Imu conversion.
 
-    r (m) and v_e (m/s, ECEF axes) with covariances (3, 3) or None; geodetic: its
-    latitude, longitude, height (rad, rad, m), None if not needed.
+    r (m) and v_e (m/s, ECEF axes), r_cov (3, 3) or None; geodetic: its latitude,
+    longitude, height (rad, rad, m), None if not needed. The velocity covariance in ECEF
+    axes, v_cov, is worked out from the twist's (c_twist_e v_twist_cov c_twist_e^T, no
+    rotation when c_twist_e is None) only if an Imu conversion asks for it.
     """
 
     r: FloatArray
     v_e: FloatArray
     r_cov: FloatArray | None
-    v_cov: FloatArray | None
     geodetic: tuple[float, float, float] | None
+    v_twist_cov: FloatArray | None = None
+    c_twist_e: FloatArray | None = None
+
+    @functools.cached_property
+    def v_cov(self) -> FloatArray | None:
+        """Covariance of v_e, (m/s)^2, ECEF axes, or None."""
+        if self.v_twist_cov is None or self.c_twist_e is None:
+            return self.v_twist_cov
+        return rotate_covariance(self.c_twist_e, self.v_twist_cov)
 
 
 def _unit_quaternion(q: FloatArray, tolerance: float) -> FloatArray:
@@ -196,7 +206,7 @@ def _unit_quaternion(q: FloatArray, tolerance: float) -> FloatArray:
 
 def _check_finite(**arrays: FloatArray | None) -> None:
     for name, arr in arrays.items():
-        if arr is not None and not np.isfinite(arr).all():
+        if arr is not None and not all_finite(arr):
             raise ConversionError('non_finite', f'{name} is not finite')
 
 
@@ -234,24 +244,34 @@ def _pose_jacobian_eci(c_e_out: FloatArray, r: FloatArray, child: bool,
     return jac
 
 
-def _twist_cov(jac_twist: FloatArray, twist_cov: FloatArray | None,
+def _twist_cov(jac_twist: FloatArray | None, twist_cov: FloatArray | None,
                jac_pose: FloatArray | None = None,
                pose_cov: FloatArray | None = None) -> FloatArray | None:
+    """J_t Sigma_twist J_t^T (+ J_p Sigma_pose J_p^T); a None J_t is the identity."""
     if twist_cov is None:
         return None
-    out = propagate_covariance(jac_twist, twist_cov)
+    out = symmetrize(twist_cov) if jac_twist is None \
+        else propagate_covariance(jac_twist, twist_cov)
     if jac_pose is not None and pose_cov is not None:
         out = out + propagate_covariance(jac_pose, pose_cov)
     return out
 
 
-def _enu_odometry(ned: OdometryState, c_b_n: FloatArray, child: bool) -> OdometryState:
+def _quaternions(attitudes: dict[str, FloatArray]) -> dict[str, FloatArray]:
+    """Quaternions of each output's C_b^out, from one batched dcm2quat call."""
+    names = list(attitudes)
+    quats = dcm2quat(np.stack([attitudes[n] for n in names]))
+    return dict(zip(names, quats))
+
+
+def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
+    """The NED output with its axes relabelled ENU; the caller sets its attitude."""
     c = C_NED_ENU
     twist_cov = ned.twist_cov
     if not child and twist_cov is not None:
         twist_cov = rotate_covariance6(c, c, twist_cov)
     return OdometryState(
-        r=c @ ned.r, q=dcm2quat(c @ c_b_n),
+        r=c @ ned.r, q=ned.q,
         v=ned.v if child else c @ ned.v, w=ned.w if child else c @ ned.w,
         pose_cov=None if ned.pose_cov is None else rotate_covariance6(c, c, ned.pose_cov),
         twist_cov=twist_cov)
@@ -304,28 +324,30 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
     w_e = c_b_e @ odom.w if child else odom.w
     geodetic = _geodetic(odom.r) if settings.ned_mode == 'local_level' else None
     outputs: dict[str, OdometryState] = {}
+    # Each output's C_b^out, turned into quaternions together at the end.
+    attitudes: dict[str, FloatArray] = {}
 
     if 'eci' in settings.outputs:
         motion = eci_motion(settings, stamp)
         c_e_i = motion.c
-        c_b_i = c_e_i @ c_b_e
+        c_b_i = attitudes['eci'] = c_e_i @ c_b_e
         v_i = ecef2inertialv(motion, odom.r, v_e)
         w_i = ecef2inertial_rate(motion, w_e)
         c_e_out = c_b_i.T @ c_e_i if child else c_e_i
-        r_twist = _I3 if child else c_e_i
         outputs['eci'] = OdometryState(
-            r=ecef2inertial(motion, odom.r), q=dcm2quat(c_b_i),
+            r=ecef2inertial(motion, odom.r), q=q,
             v=c_b_i.T @ v_i if child else v_i, w=c_b_i.T @ w_i if child else w_i,
             pose_cov=None if odom.pose_cov is None
             else rotate_covariance6(c_e_i, c_e_i, odom.pose_cov),
-            twist_cov=_twist_cov(block_diag2(r_twist, r_twist), odom.twist_cov,
+            twist_cov=_twist_cov(None if child else block_diag2(c_e_i, c_e_i),
+                                 odom.twist_cov,
                                  _pose_jacobian_eci(c_e_out, odom.r, child, motion),
                                  odom.pose_cov))
 
     if 'ned' in settings.outputs or 'enu' in settings.outputs:
         c_e_n = ned_dcm(geodetic[0], geodetic[1]) if geodetic else settings.c_e_n0
-        c_b_n = c_e_n @ c_b_e
-        jac = block_diag2(_I3, _I3) if child else block_diag2(c_e_n, c_e_n)
+        c_b_n = attitudes['ned'] = c_e_n @ c_b_e
+        jac = None if child else block_diag2(c_e_n, c_e_n)
         # Eqs 2.152/2.153 with the C_e^n already at hand (cached for the fixed origin).
         if geodetic is None:
             v_out = odom.v if child else c_e_n @ v_e
@@ -337,36 +359,39 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
             w_nb = c_e_n @ w_e - w_en
             c_in_n = c_b_n if child else c_e_n
             c_n_out = c_b_n.T if child else _I3
+            jac = block_diag2(_I3, _I3) if jac is None else jac
             jac[3:, :3] = -c_n_out @ k @ c_in_n
             v_out = odom.v if child else v_n
             w_out = c_b_n.T @ w_nb if child else w_nb
         ned = OdometryState(
             r=ned_displacement(odom.r, settings.origin_ecef, settings.c_e_n0),
-            q=dcm2quat(c_b_n), v=v_out, w=w_out,
+            q=q, v=v_out, w=w_out,
             pose_cov=None if odom.pose_cov is None
-            else rotate_covariance6(settings.c_e_n0, c_e_n,
-                                    odom.pose_cov),
+            else rotate_covariance6(settings.c_e_n0, c_e_n, odom.pose_cov),
             twist_cov=_twist_cov(jac, odom.twist_cov))
         if 'ned' in settings.outputs:
             outputs['ned'] = ned
         if 'enu' in settings.outputs:
-            outputs['enu'] = _enu_odometry(ned, c_b_n, child)
+            attitudes['enu'] = C_NED_ENU @ c_b_n
+            outputs['enu'] = _enu_odometry(ned, child)
 
+    for name, quaternion in _quaternions(attitudes).items():
+        if name in outputs:
+            outputs[name].q = quaternion
     for name, out in outputs.items():
         _check_result(name, out.r, out.q, out.v, out.w, out.pose_cov, out.twist_cov)
 
-    r_cov = None if odom.pose_cov is None else odom.pose_cov[:3, :3]
-    v_cov = None
-    if odom.twist_cov is not None:
-        v_cov = rotate_covariance(c_b_e, odom.twist_cov[:3, :3]) if child \
-            else odom.twist_cov[:3, :3]
-    fix = EcefFix(r=odom.r, v_e=v_e, r_cov=r_cov, v_cov=v_cov, geodetic=geodetic)
+    fix = EcefFix(r=odom.r, v_e=v_e,
+                  r_cov=None if odom.pose_cov is None else odom.pose_cov[:3, :3],
+                  geodetic=geodetic,
+                  v_twist_cov=None if odom.twist_cov is None else odom.twist_cov[:3, :3],
+                  c_twist_e=c_b_e if child else None)
     return outputs, fix
 
 
 def _check_result(name: str, *arrays: FloatArray | None) -> None:
     for arr in arrays:
-        if arr is not None and not np.isfinite(arr).all():
+        if arr is not None and not all_finite(arr):
             raise ConversionError('non_finite_result', f'the {name} output overflows')
 
 

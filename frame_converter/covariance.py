@@ -28,7 +28,8 @@ def propagate_covariance(jacobian: ArrayLike, cov: ArrayLike) -> FloatArray:
     if j.ndim not in (2, 3) or c.ndim not in (2, 3) or j.shape[-1] != c.shape[-1] \
             or c.shape[-1] != c.shape[-2]:
         raise ValueError(f'cannot propagate a {c.shape} covariance through {j.shape}')
-    check_batch((j, 2), (c, 2))
+    if j.ndim == 3 or c.ndim == 3:
+        check_batch((j, 2), (c, 2))
     return symmetrize(j @ c @ np.swapaxes(j, -1, -2))
 
 
@@ -41,7 +42,8 @@ def rotate_covariance(rotation: ArrayLike, cov: ArrayLike) -> FloatArray:
 
 def block_diag2(upper: FloatArray, lower: FloatArray) -> FloatArray:
     """Return the 6x6 block-diagonal matrix diag(upper, lower) of two (…, 3, 3) blocks."""
-    shape = np.broadcast_shapes(upper.shape[:-2], lower.shape[:-2])
+    shape = upper.shape[:-2] if upper.ndim == lower.ndim == 2 \
+        else np.broadcast_shapes(upper.shape[:-2], lower.shape[:-2])
     out = np.zeros(shape + (6, 6))
     out[..., :3, :3] = upper
     out[..., 3:, 3:] = lower

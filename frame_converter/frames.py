@@ -53,6 +53,10 @@ def elapsed_seconds(sec: ArrayLike, nanosec: ArrayLike,
     stamp keeps nanosecond precision: a float of the stamp itself (about 1.7e9 s) would
     round it to 0.24 microseconds before the difference.
     """
+    if type(sec) is int and type(nanosec) is int:
+        # One stamp, as the node has it: Python integers are exact, and the float
+        # arithmetic below is the same, without a dozen numpy calls.
+        return np.asarray(float(sec - t0_sec) + float(nanosec - t0_nanosec) * 1e-9)
     s = np.asarray(sec)
     ns = np.asarray(nanosec)
     if not (np.issubdtype(s.dtype, np.integer) and np.issubdtype(ns.dtype, np.integer)):

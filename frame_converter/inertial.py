@@ -12,6 +12,7 @@ precession-nutation, the Earth rotation angle and polar motion.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -47,10 +48,21 @@ class FrameMotion:
 def groves_motion(dt: ArrayLike, omega_ie: float = WGS84.omega_ie) -> FrameMotion:
     """Return the motion of Groves' ECI at t - t0 = dt (s): eq. 2.145 and its derivatives."""
     c = eci_dcm(dt, omega_ie)
+    w, om, om2 = _earth_rate(omega_ie)
+    return FrameMotion(c=c, c_dot=c @ om, c_ddot=c @ om2,
+                       w_ie_e=w if c.ndim == 2 else np.broadcast_to(w, c.shape[:-1]).copy())
+
+
+@functools.lru_cache(maxsize=8)
+def _earth_rate(omega_ie: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    # omega_ie^e, Omega_ie and Omega_ie^2 depend on the rate only: built once per rate,
+    # read-only since they are shared.
     w = np.array([0.0, 0.0, omega_ie])
     om = skew(w)
-    return FrameMotion(c=c, c_dot=c @ om, c_ddot=c @ (om @ om),
-                       w_ie_e=np.broadcast_to(w, c.shape[:-1]).copy())
+    om2 = om @ om
+    for arr in (w, om, om2):
+        arr.setflags(write=False)
+    return w, om, om2
 
 
 def _t(m: FloatArray) -> FloatArray:

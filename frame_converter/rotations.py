@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._arrays import as_float, as_matrices, as_scalars, as_vectors, FloatArray, \
-    matrices_from, vectors_from
+    vectors_from
 
 __all__ = [
     'skew', 'rot1', 'rot2', 'rot3', 'compose_rotations', 'quat2dcm', 'dcm2quat',
@@ -27,21 +27,47 @@ __all__ = [
 def skew(v: ArrayLike) -> FloatArray:
     """Skew-symmetric matrix [v x] of a vector (3,) or batch (N, 3) (Groves section 2.3.1)."""
     v_ = as_vectors(v, 'v')
-    x, y, z = v_[..., 0], v_[..., 1], v_[..., 2]
-    return matrices_from([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return _linear_matrices(v_, _SKEW)
+
+
+def _linear_matrices(coefficients: FloatArray, basis: FloatArray) -> FloatArray:
+    """(…, k) coefficients times a (k, 9) basis of matrices, as (…, 3, 3): one product.
+
+    One matrix product serves one state and a batch alike; assembling nine components one
+    by one costs more than the arithmetic for a single state.
+    """
+    out: FloatArray = (coefficients @ basis).reshape(coefficients.shape[:-1] + (3, 3))
+    return out
+
+
+# [v x] = x E_x + y E_y + z E_z, each row one generator, flattened row-major.
+_SKEW = np.array([[0, 0, 0, 0, 0, -1, 0, 1, 0],
+                  [0, 0, 1, 0, 0, 0, -1, 0, 0],
+                  [0, -1, 0, 1, 0, 0, 0, 0, 0]], dtype=np.float64)
+_SKEW.setflags(write=False)
 
 
 def _elementary(angle: ArrayLike, axis: int) -> FloatArray:
     a = as_scalars(angle, 'angle')
-    c, s = np.cos(a), np.sin(a)
-    rows: list[list[Any]]
-    if axis == 1:
-        rows = [[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]]
-    elif axis == 2:
-        rows = [[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]]
-    else:
-        rows = [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]
-    return matrices_from(rows)
+    return _linear_matrices(vectors_from(np.cos(a), np.sin(a), 1.0), _ELEMENTARY[axis])
+
+
+def _elementary_basis(axis: int) -> FloatArray:
+    # The rotation about `axis` is linear in (cos, sin, 1): R1 = [[1, 0, 0], [0, c, s],
+    # [0, -s, c]] and likewise R2, R3 (Groves section 2.2.1).
+    i, j = [k for k in range(3) if k != axis - 1]
+    if axis == 2:
+        i, j = j, i
+    basis = np.zeros((3, 3, 3))
+    basis[0, i, i] = basis[0, j, j] = 1.0
+    basis[1, i, j], basis[1, j, i] = 1.0, -1.0
+    basis[2, axis - 1, axis - 1] = 1.0
+    flat = basis.reshape(3, 9)
+    flat.setflags(write=False)
+    return flat
+
+
+_ELEMENTARY = {axis: _elementary_basis(axis) for axis in (1, 2, 3)}
 
 
 def rot1(angle: ArrayLike) -> FloatArray:
@@ -90,22 +116,45 @@ def normalize_quaternion(q: ArrayLike, tolerance: float) -> FloatArray:
     q_ = as_float(q, 'q')
     if q_.ndim not in (1, 2) or q_.shape[-1] != 4:
         raise ValueError(f'q must have shape (4,) or (N, 4), got {q_.shape}')
-    norm = np.linalg.norm(q_, axis=-1)
-    if np.any(np.abs(norm - 1.0) > tolerance):
-        raise ValueError(f'quaternion norm {np.max(np.abs(norm - 1.0)):.3g} away from 1 '
+    norm = np.sqrt((q_ * q_).sum(axis=-1, keepdims=True))
+    off = float(np.abs(norm - 1.0).max())
+    if off > tolerance:
+        raise ValueError(f'quaternion norm {off:.3g} away from 1 '
                          f'exceeds the tolerance {tolerance:g}')
-    unit: FloatArray = q_ / norm[..., None]
+    unit: FloatArray = q_ / norm
     return unit
 
 
 def quat2dcm(q: ArrayLike) -> FloatArray:
-    """DCM C_b^a of a unit Hamilton quaternion q_b^a = (w, x, y, z) (Groves section 2.2.3)."""
+    """DCM C_b^a of a unit Hamilton quaternion q_b^a = (w, x, y, z) (Groves section 2.2.3).
+
+    Every element is a quadratic form in q, e.g. C_11 = w^2 + x^2 - y^2 - z^2 and
+    C_12 = 2 (x y - w z), so C is the products q_i q_j times a fixed (16, 9) matrix.
+    """
     q_ = normalize_quaternion(q, 1e-6)
-    w, x, y, z = q_[..., 0], q_[..., 1], q_[..., 2], q_[..., 3]
-    return matrices_from([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    products = (q_[..., :, None] * q_[..., None, :]).reshape(q_.shape[:-1] + (16,))
+    return _linear_matrices(products, _QUAT_PRODUCTS)
+
+
+def _quat_products() -> FloatArray:
+    w, x, y, z = range(4)
+    terms = {  # (row, column): [(sign, i, j), ...] of q_i q_j
+        (0, 0): [(1, w, w), (1, x, x), (-1, y, y), (-1, z, z)],
+        (0, 1): [(2, x, y), (-2, w, z)], (0, 2): [(2, x, z), (2, w, y)],
+        (1, 0): [(2, x, y), (2, w, z)],
+        (1, 1): [(1, w, w), (-1, x, x), (1, y, y), (-1, z, z)],
+        (1, 2): [(2, y, z), (-2, w, x)], (2, 0): [(2, x, z), (-2, w, y)],
+        (2, 1): [(2, y, z), (2, w, x)],
+        (2, 2): [(1, w, w), (-1, x, x), (-1, y, y), (1, z, z)]}
+    m = np.zeros((16, 9))
+    for (row, col), entries in terms.items():
+        for sign, i, j in entries:
+            m[4 * i + j, 3 * row + col] += sign
+    m.setflags(write=False)
+    return m
+
+
+_QUAT_PRODUCTS = _quat_products()
 
 
 def dcm2quat(dcm: ArrayLike) -> FloatArray:
@@ -113,28 +162,42 @@ def dcm2quat(dcm: ArrayLike) -> FloatArray:
 
     Groves section 2.2.3, in Shepperd's form: the component of largest magnitude is taken
     from the diagonal and the others from the off-diagonal terms, which keeps full precision
-    for rotations near 180 degrees where w -> 0.
+    for rotations near 180 degrees where w -> 0. All ten sums the four candidate rows need
+    (1 + each of the four signed traces, the three antisymmetric and three symmetric
+    off-diagonal pairs) are one linear map of C.
     """
     c = as_matrices(dcm, 'dcm')
-    c11, c22, c33 = c[..., 0, 0], c[..., 1, 1], c[..., 2, 2]
-    d32, d13, d21 = c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0], \
-        c[..., 1, 0] - c[..., 0, 1]
-    s21, s13, s32 = c[..., 1, 0] + c[..., 0, 1], c[..., 0, 2] + c[..., 2, 0], \
-        c[..., 2, 1] + c[..., 1, 2]
-    traces = vectors_from(c11 + c22 + c33, c11 - c22 - c33, c22 - c11 - c33, c33 - c11 - c22)
-    pick = np.argmax(traces, axis=-1)
-    big = 0.5 * np.sqrt(np.maximum(1.0 + np.take_along_axis(
-        traces, pick[..., None], axis=-1)[..., 0], 0.0))
-    k = 0.25 / big
-    candidates = matrices_from([
-        [big, d32 * k, d13 * k, d21 * k],
-        [d32 * k, big, s21 * k, s13 * k],
-        [d13 * k, s21 * k, big, s32 * k],
-        [d21 * k, s13 * k, s32 * k, big]])
-    q = np.take_along_axis(candidates, pick[..., None, None], axis=-2)[..., 0, :]
-    q = np.where(q[..., :1] < 0.0, -q, q)
-    unit: FloatArray = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return unit
+    sums = c.reshape(c.shape[:-2] + (9,)) @ _SHEPPERD_SUMS + _SHEPPERD_ONES
+    pick = np.argmax(sums[..., 6:], axis=-1)
+    rows = np.take_along_axis(sums, _SHEPPERD_ROWS[pick], axis=-1)
+    # Row k is 4 q_k q (4 q_k^2 >= 1 on its diagonal), so normalising it gives q; the sign
+    # then makes w >= 0.
+    sign = np.where(rows[..., :1] < 0.0, -1.0, 1.0)
+    q: FloatArray = rows * (sign / np.sqrt((rows * rows).sum(axis=-1, keepdims=True)))
+    return q
+
+
+def _shepperd_sums() -> tuple[FloatArray, FloatArray, FloatArray]:
+    c = {(i, j): 3 * i + j for i in range(3) for j in range(3)}
+    sums = np.zeros((9, 10))
+    for col, (sign, a, b) in enumerate([(-1, (1, 2), (2, 1)), (-1, (2, 0), (0, 2)),
+                                        (-1, (0, 1), (1, 0)), (1, (1, 0), (0, 1)),
+                                        (1, (0, 2), (2, 0)), (1, (2, 1), (1, 2))]):
+        sums[c[a], col] += sign
+        sums[c[b], col] += 1.0
+    for col, signs in enumerate([(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)], start=6):
+        for k, sign in enumerate(signs):
+            sums[c[k, k], col] = sign
+    ones = np.array([0.0] * 6 + [1.0] * 4)
+    # Row k of the 4 q q^T matrix, as indices into the sums: 6 + k is 4 q_k^2, the rest
+    # 4 q_k q_m from the (d32, d13, d21, s21, s13, s32) pairs.
+    rows = np.array([[6, 0, 1, 2], [0, 7, 3, 4], [1, 3, 8, 5], [2, 4, 5, 9]])
+    for arr in (sums, ones, rows):
+        arr.setflags(write=False)
+    return sums, ones, rows
+
+
+_SHEPPERD_SUMS, _SHEPPERD_ONES, _SHEPPERD_ROWS = _shepperd_sums()
 
 
 def euler2dcm(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> FloatArray:
