@@ -31,7 +31,7 @@ def quaternion_from_msg(q: Any) -> FloatArray:
 
 def quaternion_to_msg(q: FloatArray, out: Any) -> None:
     """Write the core's (w, x, y, z) into a geometry_msgs Quaternion's x, y, z, w."""
-    out.w, out.x, out.y, out.z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    out.w, out.x, out.y, out.z = q.tolist()
 
 
 def vector_from_msg(v: Any) -> FloatArray:
@@ -41,7 +41,7 @@ def vector_from_msg(v: Any) -> FloatArray:
 
 def vector_to_msg(v: FloatArray, out: Any) -> None:
     """Write (x, y, z) into a Vector3 or Point."""
-    out.x, out.y, out.z = float(v[0]), float(v[1]), float(v[2])
+    out.x, out.y, out.z = v.tolist()
 
 
 def covariance_from_msg(values: Any, size: int, name: str) -> FloatArray | None:
@@ -84,8 +84,9 @@ def odometry_to_state(msg: Odometry) -> OdometryState:
 
 
 def _copy_stamp(source: Any, out: Any) -> None:
-    out.header.stamp.sec = source.header.stamp.sec
-    out.header.stamp.nanosec = source.header.stamp.nanosec
+    # The Time object is shared, not copied: neither message is changed before publish()
+    # has serialised `out`, and the node never writes into a received message.
+    out.header.stamp = source.header.stamp
 
 
 def odometry_from_state(source: Odometry, state: OdometryState, frame_id: str,

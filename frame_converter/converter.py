@@ -21,14 +21,15 @@ from typing import ParamSpec, TypeVar
 import numpy as np
 
 from ._arrays import all_finite, FloatArray
-from .covariance import block_diag2, propagate_covariance, rotate_covariance, \
-    rotate_covariance6, symmetrize
+# The per-message path calls the core's unchecked kernels (leading underscore): the
+# message's numbers are checked once, on the way in, and the results on the way out.
+from .covariance import _propagate, _rotate6, block_diag2, symmetrize
 from .frames import C_NED_ENU, elapsed_seconds, ned_dcm, ned_displacement, \
     split_seconds, transport_rate
 from .gcrs import EarthOrientation, gcrs_motion
-from .inertial import ecef2inertial, ecef2inertial_rate, ecef2inertiala, ecef2inertialv, \
-    FrameMotion, groves_motion
-from .rotations import dcm2quat, normalize_quaternion, quat2dcm, skew
+from .inertial import _ecef2inertial, _ecef2inertial_rate, _ecef2inertiala, \
+    _ecef2inertialv, FrameMotion, groves_motion
+from .rotations import _dcm2quat, _normalize, _quat2dcm, _skew
 from .wgs84 import ecef2geodetic, geodetic2ecef, WGS84
 
 __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS',
@@ -194,12 +195,12 @@ class EcefFix:
         """Covariance of v_e, (m/s)^2, ECEF axes, or None."""
         if self.v_twist_cov is None or self.c_twist_e is None:
             return self.v_twist_cov
-        return rotate_covariance(self.c_twist_e, self.v_twist_cov)
+        return _propagate(self.c_twist_e, self.v_twist_cov)
 
 
 def _unit_quaternion(q: FloatArray, tolerance: float) -> FloatArray:
     try:
-        return normalize_quaternion(q, tolerance)
+        return _normalize(q, tolerance)
     except ValueError as exc:
         raise ConversionError('bad_quaternion', str(exc)) from None
 
@@ -239,8 +240,8 @@ def _pose_jacobian_eci(c_e_out: FloatArray, r: FloatArray, child: bool,
     jac = np.zeros((6, 6))
     jac[:3, :3] = c_e_out @ omega
     if child:
-        jac[:3, 3:] = c_e_out @ skew(omega @ r)
-        jac[3:, 3:] = c_e_out @ skew(motion.w_ie_e)
+        jac[:3, 3:] = c_e_out @ _skew(omega @ r)
+        jac[3:, 3:] = c_e_out @ _skew(motion.w_ie_e)
     return jac
 
 
@@ -251,16 +252,16 @@ def _twist_cov(jac_twist: FloatArray | None, twist_cov: FloatArray | None,
     if twist_cov is None:
         return None
     out = symmetrize(twist_cov) if jac_twist is None \
-        else propagate_covariance(jac_twist, twist_cov)
+        else _propagate(jac_twist, twist_cov)
     if jac_pose is not None and pose_cov is not None:
-        out = out + propagate_covariance(jac_pose, pose_cov)
+        out = out + _propagate(jac_pose, pose_cov)
     return out
 
 
 def _quaternions(attitudes: dict[str, FloatArray]) -> dict[str, FloatArray]:
     """Quaternions of each output's C_b^out, from one batched dcm2quat call."""
     names = list(attitudes)
-    quats = dcm2quat(np.stack([attitudes[n] for n in names]))
+    quats = _dcm2quat(np.stack([attitudes[n] for n in names]))
     return dict(zip(names, quats))
 
 
@@ -269,11 +270,11 @@ def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
     c = C_NED_ENU
     twist_cov = ned.twist_cov
     if not child and twist_cov is not None:
-        twist_cov = rotate_covariance6(c, c, twist_cov)
+        twist_cov = _rotate6(c, c, twist_cov)
     return OdometryState(
         r=c @ ned.r, q=ned.q,
         v=ned.v if child else c @ ned.v, w=ned.w if child else c @ ned.w,
-        pose_cov=None if ned.pose_cov is None else rotate_covariance6(c, c, ned.pose_cov),
+        pose_cov=None if ned.pose_cov is None else _rotate6(c, c, ned.pose_cov),
         twist_cov=twist_cov)
 
 
@@ -319,7 +320,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
                   twist_covariance=odom.twist_cov)
     child = settings.twist_frame == 'child'
     q = _unit_quaternion(odom.q, settings.quaternion_tolerance)
-    c_b_e = quat2dcm(q)
+    c_b_e = _quat2dcm(q)
     v_e = c_b_e @ odom.v if child else odom.v
     w_e = c_b_e @ odom.w if child else odom.w
     geodetic = _geodetic(odom.r) if settings.ned_mode == 'local_level' else None
@@ -331,14 +332,14 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
         motion = eci_motion(settings, stamp)
         c_e_i = motion.c
         c_b_i = attitudes['eci'] = c_e_i @ c_b_e
-        v_i = ecef2inertialv(motion, odom.r, v_e)
-        w_i = ecef2inertial_rate(motion, w_e)
+        v_i = _ecef2inertialv(motion, odom.r, v_e)
+        w_i = _ecef2inertial_rate(motion, w_e)
         c_e_out = c_b_i.T @ c_e_i if child else c_e_i
         outputs['eci'] = OdometryState(
-            r=ecef2inertial(motion, odom.r), q=q,
+            r=_ecef2inertial(motion, odom.r), q=q,
             v=c_b_i.T @ v_i if child else v_i, w=c_b_i.T @ w_i if child else w_i,
             pose_cov=None if odom.pose_cov is None
-            else rotate_covariance6(c_e_i, c_e_i, odom.pose_cov),
+            else _rotate6(c_e_i, c_e_i, odom.pose_cov),
             twist_cov=_twist_cov(None if child else block_diag2(c_e_i, c_e_i),
                                  odom.twist_cov,
                                  _pose_jacobian_eci(c_e_out, odom.r, child, motion),
@@ -367,7 +368,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
             r=ned_displacement(odom.r, settings.origin_ecef, settings.c_e_n0),
             q=q, v=v_out, w=w_out,
             pose_cov=None if odom.pose_cov is None
-            else rotate_covariance6(settings.c_e_n0, c_e_n, odom.pose_cov),
+            else _rotate6(settings.c_e_n0, c_e_n, odom.pose_cov),
             twist_cov=_twist_cov(jac, odom.twist_cov))
         if 'ned' in settings.outputs:
             outputs['ned'] = ned
@@ -396,7 +397,7 @@ def _check_result(name: str, *arrays: FloatArray | None) -> None:
 
 
 def _rotate_optional(c: FloatArray, cov: FloatArray | None) -> FloatArray | None:
-    return None if cov is None else rotate_covariance(c, cov)
+    return None if cov is None else _propagate(c, cov)
 
 
 @_overflow_is_a_drop
@@ -415,7 +416,7 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
                   orientation_covariance=imu.q_cov, angular_velocity_covariance=imu.w_cov,
                   linear_acceleration_covariance=imu.a_cov)
     c_b_e = None if imu.q is None \
-        else quat2dcm(_unit_quaternion(imu.q, settings.quaternion_tolerance))
+        else _quat2dcm(_unit_quaternion(imu.q, settings.quaternion_tolerance))
     w_e = imu.w if ecef_framed else None
     a_e = imu.a if ecef_framed else None
     outputs: dict[str, ImuState] = {}
@@ -429,17 +430,17 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
             c_e_i = motion.c
             a_i, a_cov = imu.a, imu.a_cov
             if a_e is not None and fix is not None:
-                a_i = ecef2inertiala(motion, fix.r, fix.v_e, a_e)
+                a_i = _ecef2inertiala(motion, fix.r, fix.v_e, a_e)
                 if a_cov is not None:
                     # a_ib^i = C a + 2 C' v + C'' r: the Odometry's r and v errors enter too.
-                    a_cov = rotate_covariance(c_e_i, a_cov)
+                    a_cov = _propagate(c_e_i, a_cov)
                     if fix.r_cov is not None:
-                        a_cov = a_cov + propagate_covariance(motion.c_ddot, fix.r_cov)
+                        a_cov = a_cov + _propagate(motion.c_ddot, fix.r_cov)
                     if fix.v_cov is not None:
-                        a_cov = a_cov + propagate_covariance(2.0 * motion.c_dot, fix.v_cov)
+                        a_cov = a_cov + _propagate(2.0 * motion.c_dot, fix.v_cov)
             outputs['eci'] = ImuState(
-                q=imu.q if c_b_e is None else dcm2quat(c_e_i @ c_b_e),
-                w=imu.w if w_e is None else ecef2inertial_rate(motion, w_e),
+                q=imu.q if c_b_e is None else _dcm2quat(c_e_i @ c_b_e),
+                w=imu.w if w_e is None else _ecef2inertial_rate(motion, w_e),
                 a=a_i,
                 q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_i, imu.q_cov),
                 w_cov=imu.w_cov if w_e is None else _rotate_optional(c_e_i, imu.w_cov),
@@ -466,12 +467,12 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
                 w_en = transport_rate(c_e_n @ fix.v_e, lat, h)
                 w_n = w_n - w_en
             if w_cov is not None:
-                w_cov = rotate_covariance(c_e_n, w_cov)
+                w_cov = _propagate(c_e_n, w_cov)
                 if w_en is not None and fix is not None and fix.v_cov is not None:
-                    w_cov = w_cov + propagate_covariance(
+                    w_cov = w_cov + _propagate(
                         _transport_jacobian(lat, h) @ c_e_n, fix.v_cov)
         ned = ImuState(
-            q=imu.q if c_b_n is None else dcm2quat(c_b_n),
+            q=imu.q if c_b_n is None else _dcm2quat(c_b_n),
             w=w_n,
             a=imu.a if a_e is None else c_e_n @ a_e,
             q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_n, imu.q_cov),
@@ -482,7 +483,7 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
         if 'enu' in settings.outputs:
             c = C_NED_ENU
             outputs['enu'] = ImuState(
-                q=ned.q if c_b_n is None else dcm2quat(c @ c_b_n),
+                q=ned.q if c_b_n is None else _dcm2quat(c @ c_b_n),
                 w=c @ w_n if w_e is not None else w_n,
                 a=c @ ned.a if a_e is not None else ned.a,
                 q_cov=ned.q_cov if c_b_e is None else _rotate_optional(c, ned.q_cov),

@@ -3,6 +3,10 @@
 A covariance of a vector x maps to that of y = J x as J Sigma J^T. Every result is made
 exactly symmetric, (A + A^T) / 2, since a later Cholesky factorisation or a consumer's
 symmetry check would otherwise trip on rounding.
+
+The functions with a leading underscore are the unchecked kernels of the public ones, for
+callers inside the package whose arrays are already float64 of the right shape and finite
+(the per-message converter, where the checks would cost more than the arithmetic).
 """
 
 from __future__ import annotations
@@ -30,6 +34,10 @@ def propagate_covariance(jacobian: ArrayLike, cov: ArrayLike) -> FloatArray:
         raise ValueError(f'cannot propagate a {c.shape} covariance through {j.shape}')
     if j.ndim == 3 or c.ndim == 3:
         check_batch((j, 2), (c, 2))
+    return _propagate(j, c)
+
+
+def _propagate(j: FloatArray, c: FloatArray) -> FloatArray:
     return symmetrize(j @ c @ np.swapaxes(j, -1, -2))
 
 
@@ -63,6 +71,12 @@ def rotate_covariance6(r_linear: ArrayLike, r_angular: ArrayLike,
         c = c.reshape(c.shape[:-1] + (6, 6))
     elif c.ndim not in (2, 3) or c.shape[-2:] != (6, 6):
         raise ValueError(f'cov must have 36 elements or shape (6, 6), got {c.shape}')
-    t = block_diag2(as_matrices(r_linear, 'r_linear'), as_matrices(r_angular, 'r_angular'))
-    out = propagate_covariance(t, c)
+    r_l = as_matrices(r_linear, 'r_linear')
+    r_a = as_matrices(r_angular, 'r_angular')
+    check_batch((r_l, 2), (r_a, 2), (c, 2))
+    out = _rotate6(r_l, r_a, c)
     return out.reshape(out.shape[:-2] + (36,)) if flat else out
+
+
+def _rotate6(r_linear: FloatArray, r_angular: FloatArray, cov: FloatArray) -> FloatArray:
+    return _propagate(block_diag2(r_linear, r_angular), cov)

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from ._arrays import as_matrices, as_scalars, as_vectors, batched, check_batch, FloatArray, \
     matrices_from, matvec, vectors_from
-from .rotations import compose_rotations
+from .rotations import _elementary, compose_rotations
 from .wgs84 import Ellipsoid, geodetic2ecef, radii_of_curvature, WGS84
 
 __all__ = [
@@ -70,8 +70,7 @@ def elapsed_seconds(sec: ArrayLike, nanosec: ArrayLike,
 
 def eci_dcm(dt: ArrayLike, omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """C_e^i at t - t0 = `dt` seconds (Groves eq. 2.145); its transpose is C_i^e."""
-    dt_ = as_scalars(dt, 'dt')
-    return compose_rotations([(3, -omega_ie * dt_)])
+    return _elementary(-omega_ie * as_scalars(dt, 'dt'), 3)
 
 
 def _earth_rotation(dt: ArrayLike, omega_ie: float) -> tuple[FloatArray, FloatArray]:

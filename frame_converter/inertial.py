@@ -6,7 +6,8 @@ R'' r^e (Groves eqs 2.146-2.148 when R = C_e^i of eq. 2.145, where R' = R Omega_
 R'' = R Omega_ie Omega_ie), and omega_ib = R (omega_eb^e + omega_ie^e) (eq. 2.149).
 `FrameMotion` holds R, R', R'' and omega_ie^e for one instant or a batch; `groves_motion`
 builds them from eq. 2.145, `frame_converter.gcrs.gcrs_motion` from the IAU 2006/2000A
-precession-nutation, the Earth rotation angle and polar motion.
+precession-nutation, the Earth rotation angle and polar motion. The functions with a
+leading underscore are unchecked kernels of the public ones, for the per-message converter.
 """
 
 from __future__ import annotations
@@ -77,6 +78,10 @@ def ecef2inertial(motion: FrameMotion, r_eb_e: ArrayLike) -> FloatArray:
     """r_ib^i = C_e^i r_eb^e, metres."""
     r = as_vectors(r_eb_e, 'r_eb_e')
     _check(motion, r)
+    return _ecef2inertial(motion, r)
+
+
+def _ecef2inertial(motion: FrameMotion, r: FloatArray) -> FloatArray:
     return matvec(motion.c, r)
 
 
@@ -85,6 +90,10 @@ def ecef2inertialv(motion: FrameMotion, r_eb_e: ArrayLike, v_eb_e: ArrayLike) ->
     r = as_vectors(r_eb_e, 'r_eb_e')
     v = as_vectors(v_eb_e, 'v_eb_e')
     _check(motion, r, v)
+    return _ecef2inertialv(motion, r, v)
+
+
+def _ecef2inertialv(motion: FrameMotion, r: FloatArray, v: FloatArray) -> FloatArray:
     return matvec(motion.c, v) + matvec(motion.c_dot, r)
 
 
@@ -95,6 +104,11 @@ def ecef2inertiala(motion: FrameMotion, r_eb_e: ArrayLike, v_eb_e: ArrayLike,
     v = as_vectors(v_eb_e, 'v_eb_e')
     a = as_vectors(a_eb_e, 'a_eb_e')
     _check(motion, r, v, a)
+    return _ecef2inertiala(motion, r, v, a)
+
+
+def _ecef2inertiala(motion: FrameMotion, r: FloatArray, v: FloatArray,
+                    a: FloatArray) -> FloatArray:
     return matvec(motion.c, a) + 2.0 * matvec(motion.c_dot, v) + matvec(motion.c_ddot, r)
 
 
@@ -102,6 +116,10 @@ def ecef2inertial_rate(motion: FrameMotion, omega_eb_e: ArrayLike) -> FloatArray
     """omega_ib^i = C_e^i (omega_eb^e + omega_ie^e), rad/s."""
     w = as_vectors(omega_eb_e, 'omega_eb_e')
     _check(motion, w)
+    return _ecef2inertial_rate(motion, w)
+
+
+def _ecef2inertial_rate(motion: FrameMotion, w: FloatArray) -> FloatArray:
     return matvec(motion.c, w + motion.w_ie_e)
 
 

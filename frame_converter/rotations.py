@@ -4,7 +4,8 @@ A coordinate transformation matrix (DCM) C_b^a resolves a vector's b-frame compo
 frame a: x^a = C_b^a x^b (Groves section 2.2.2). Quaternions are Hamilton, scalar first inside
 this package, q = (w, x, y, z), and q_b^a has the DCM C_b^a; the ROS scalar-last order is
 produced only by `frame_converter.conversions`. Every function takes one item or a batch
-with a leading N axis.
+with a leading N axis. The functions with a leading underscore are unchecked kernels of the
+public ones, for callers inside the package whose arrays are already checked.
 """
 
 from __future__ import annotations
@@ -26,8 +27,11 @@ __all__ = [
 
 def skew(v: ArrayLike) -> FloatArray:
     """Skew-symmetric matrix [v x] of a vector (3,) or batch (N, 3) (Groves section 2.3.1)."""
-    v_ = as_vectors(v, 'v')
-    return _linear_matrices(v_, _SKEW)
+    return _skew(as_vectors(v, 'v'))
+
+
+def _skew(v: FloatArray) -> FloatArray:
+    return _linear_matrices(v, _SKEW)
 
 
 def _linear_matrices(coefficients: FloatArray, basis: FloatArray) -> FloatArray:
@@ -47,8 +51,7 @@ _SKEW = np.array([[0, 0, 0, 0, 0, -1, 0, 1, 0],
 _SKEW.setflags(write=False)
 
 
-def _elementary(angle: ArrayLike, axis: int) -> FloatArray:
-    a = as_scalars(angle, 'angle')
+def _elementary(a: FloatArray, axis: int) -> FloatArray:
     return _linear_matrices(vectors_from(np.cos(a), np.sin(a), 1.0), _ELEMENTARY[axis])
 
 
@@ -76,17 +79,17 @@ def rot1(angle: ArrayLike) -> FloatArray:
     Right-handed: the new frame is the old one turned positively about x, so a fixed
     vector's components turn the other way (Groves section 2.2.1, roll).
     """
-    return _elementary(angle, 1)
+    return _elementary(as_scalars(angle, 'angle'), 1)
 
 
 def rot2(angle: ArrayLike) -> FloatArray:
     """Frame rotation by `angle` (rad) about axis 2: C_old^new (Groves section 2.2.1, pitch)."""
-    return _elementary(angle, 2)
+    return _elementary(as_scalars(angle, 'angle'), 2)
 
 
 def rot3(angle: ArrayLike) -> FloatArray:
     """Frame rotation by `angle` (rad) about axis 3: C_old^new (Groves section 2.2.1, yaw)."""
-    return _elementary(angle, 3)
+    return _elementary(as_scalars(angle, 'angle'), 3)
 
 
 def compose_rotations(sequence: Sequence[tuple[int, ArrayLike]]) -> FloatArray:
@@ -101,7 +104,7 @@ def compose_rotations(sequence: Sequence[tuple[int, ArrayLike]]) -> FloatArray:
     for axis, angle in sequence:
         if axis not in (1, 2, 3):
             raise ValueError(f'axis must be 1, 2 or 3, got {axis!r}')
-        step = _elementary(angle, axis)
+        step = _elementary(as_scalars(angle, 'angle'), axis)
         result = step if result is None else step @ result
     assert result is not None
     return result
@@ -116,6 +119,10 @@ def normalize_quaternion(q: ArrayLike, tolerance: float) -> FloatArray:
     q_ = as_float(q, 'q')
     if q_.ndim not in (1, 2) or q_.shape[-1] != 4:
         raise ValueError(f'q must have shape (4,) or (N, 4), got {q_.shape}')
+    return _normalize(q_, tolerance)
+
+
+def _normalize(q_: FloatArray, tolerance: float) -> FloatArray:
     norm = np.sqrt((q_ * q_).sum(axis=-1, keepdims=True))
     off = float(np.abs(norm - 1.0).max())
     if off > tolerance:
@@ -131,7 +138,10 @@ def quat2dcm(q: ArrayLike) -> FloatArray:
     Every element is a quadratic form in q, e.g. C_11 = w^2 + x^2 - y^2 - z^2 and
     C_12 = 2 (x y - w z), so C is the products q_i q_j times a fixed (16, 9) matrix.
     """
-    q_ = normalize_quaternion(q, 1e-6)
+    return _quat2dcm(normalize_quaternion(q, 1e-6))
+
+
+def _quat2dcm(q_: FloatArray) -> FloatArray:
     products = (q_[..., :, None] * q_[..., None, :]).reshape(q_.shape[:-1] + (16,))
     return _linear_matrices(products, _QUAT_PRODUCTS)
 
@@ -166,7 +176,10 @@ def dcm2quat(dcm: ArrayLike) -> FloatArray:
     (1 + each of the four signed traces, the three antisymmetric and three symmetric
     off-diagonal pairs) are one linear map of C.
     """
-    c = as_matrices(dcm, 'dcm')
+    return _dcm2quat(as_matrices(dcm, 'dcm'))
+
+
+def _dcm2quat(c: FloatArray) -> FloatArray:
     sums = c.reshape(c.shape[:-2] + (9,)) @ _SHEPPERD_SUMS + _SHEPPERD_ONES
     pick = np.argmax(sums[..., 6:], axis=-1)
     rows = np.take_along_axis(sums, _SHEPPERD_ROWS[pick], axis=-1)
