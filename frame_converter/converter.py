@@ -266,7 +266,7 @@ def _quaternions(attitudes: dict[str, FloatArray]) -> dict[str, FloatArray]:
 
 
 def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
-    """The NED output with its axes relabelled ENU; the caller sets its attitude."""
+    """Return the NED output with its axes relabelled ENU; the caller sets its attitude."""
     c = C_NED_ENU
     twist_cov = ned.twist_cov
     if not child and twist_cov is not None:

@@ -11,7 +11,6 @@ public ones, for callers inside the package whose arrays are already checked.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
