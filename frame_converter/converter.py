@@ -258,11 +258,14 @@ def _twist_cov(jac_twist: FloatArray | None, twist_cov: FloatArray | None,
     return out
 
 
-def _quaternions(attitudes: dict[str, FloatArray]) -> dict[str, FloatArray]:
-    """Quaternions of each output's C_b^out, from one batched dcm2quat call."""
-    names = list(attitudes)
-    quats = _dcm2quat(np.stack([attitudes[n] for n in names]))
-    return dict(zip(names, quats))
+def _set_quaternions(outputs: dict[str, OdometryState] | dict[str, ImuState],
+                     attitudes: dict[str, FloatArray]) -> None:
+    """Set each output's q from its C_b^out, all in one batched dcm2quat call."""
+    names = [n for n in attitudes if n in outputs]
+    if names:
+        quats = _dcm2quat(np.stack([attitudes[n] for n in names]))
+        for name, q in zip(names, quats):
+            outputs[name].q = q
 
 
 def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
@@ -376,9 +379,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
             attitudes['enu'] = C_NED_ENU @ c_b_n
             outputs['enu'] = _enu_odometry(ned, child)
 
-    for name, quaternion in _quaternions(attitudes).items():
-        if name in outputs:
-            outputs[name].q = quaternion
+    _set_quaternions(outputs, attitudes)
     for name, out in outputs.items():
         _check_result(name, out.r, out.q, out.v, out.w, out.pose_cov, out.twist_cov)
 
@@ -421,6 +422,7 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
     a_e = imu.a if ecef_framed else None
     outputs: dict[str, ImuState] = {}
     missing: list[str] = []
+    attitudes: dict[str, FloatArray] = {}
 
     if 'eci' in settings.outputs:
         if a_e is not None and fix is None:
@@ -438,8 +440,10 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
                         a_cov = a_cov + _propagate(motion.c_ddot, fix.r_cov)
                     if fix.v_cov is not None:
                         a_cov = a_cov + _propagate(2.0 * motion.c_dot, fix.v_cov)
+            if c_b_e is not None:
+                attitudes['eci'] = c_e_i @ c_b_e
             outputs['eci'] = ImuState(
-                q=imu.q if c_b_e is None else _dcm2quat(c_e_i @ c_b_e),
+                q=imu.q,
                 w=imu.w if w_e is None else _ecef2inertial_rate(motion, w_e),
                 a=a_i,
                 q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_i, imu.q_cov),
@@ -459,6 +463,8 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
             lat, lon, h = settings.lat0, settings.lon0, settings.altitude
             c_e_n = settings.c_e_n0
         c_b_n = None if c_b_e is None else c_e_n @ c_b_e
+        if c_b_n is not None:
+            attitudes['ned'] = c_b_n
         w_n, w_cov = imu.w, imu.w_cov
         if w_e is not None:
             w_en = None
@@ -472,7 +478,7 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
                     w_cov = w_cov + _propagate(
                         _transport_jacobian(lat, h) @ c_e_n, fix.v_cov)
         ned = ImuState(
-            q=imu.q if c_b_n is None else _dcm2quat(c_b_n),
+            q=imu.q,
             w=w_n,
             a=imu.a if a_e is None else c_e_n @ a_e,
             q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_n, imu.q_cov),
@@ -482,14 +488,17 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
             outputs['ned'] = ned
         if 'enu' in settings.outputs:
             c = C_NED_ENU
+            if c_b_n is not None:
+                attitudes['enu'] = c @ c_b_n
             outputs['enu'] = ImuState(
-                q=ned.q if c_b_n is None else _dcm2quat(c @ c_b_n),
+                q=imu.q,
                 w=c @ w_n if w_e is not None else w_n,
                 a=c @ ned.a if a_e is not None else ned.a,
                 q_cov=ned.q_cov if c_b_e is None else _rotate_optional(c, ned.q_cov),
                 w_cov=ned.w_cov if w_e is None else _rotate_optional(c, ned.w_cov),
                 a_cov=ned.a_cov if a_e is None else _rotate_optional(c, ned.a_cov))
 
+    _set_quaternions(outputs, attitudes)
     for name, out in outputs.items():
         _check_result(name, out.q, out.w, out.a, out.q_cov, out.w_cov, out.a_cov)
     return outputs, missing
