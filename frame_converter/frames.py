@@ -249,9 +249,15 @@ def ned_displacement(r_eb_e: ArrayLike, r_e0_e: FloatArray, c_e_n: FloatArray) -
     The body of ecef2ned, for callers that convert many positions against one origin.
     """
     r = as_vectors(r_eb_e, 'r_eb_e')
-    out = matvec(c_e_n, r)
-    out -= c_e_n @ r_e0_e
-    return out
+    offset = c_e_n @ r_e0_e
+    if r.ndim == 1:
+        one: FloatArray = c_e_n @ r - offset
+        return one
+    # C r^T is (3, N) with contiguous rows: the offset is taken off there, and the
+    # transpose hands back (N, 3) without a copy, as matvec does.
+    rows: FloatArray = c_e_n @ r.T
+    rows -= offset[:, None]
+    return rows.T
 
 
 @batched(r_n=1)
