@@ -37,7 +37,11 @@ def all_finite(arr: FloatArray) -> bool:
     # the exact test then settles: one pass and no temporary in the usual case, where
     # isfinite(arr).all() writes a mask of arr's size. A small array is summed as Python
     # floats, which costs a quarter of a numpy reduction's call overhead.
-    total = sum(arr.ravel().tolist()) if arr.size <= _SMALL else arr.sum()
+    if arr.size <= _SMALL:
+        total = sum(arr.ravel().tolist())
+    else:
+        with np.errstate(over='ignore', invalid='ignore'):   # an overflowing sum is no error
+            total = arr.sum()
     return math.isfinite(total) or bool(np.isfinite(arr).all())
 
 

@@ -132,3 +132,41 @@ def test_normalize_quaternion_within_tolerance():
 def test_rotations_refuse(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+# Each of Shepperd's four branches: the rotation's largest quaternion component is w, x, y
+# or z in turn, with the sign of w chosen negative on input to check w >= 0 on output.
+@pytest.mark.parametrize('q', [
+    [-0.9, 0.3, -0.2, 0.1], [0.1, -0.9, 0.3, 0.2], [0.2, 0.1, 0.9, -0.3],
+    [-0.1, 0.2, -0.3, 0.9], [0.0, 0.0, 0.0, 1.0], [0.0, 0.6, -0.8, 0.0]])
+def test_dcm2quat_each_branch_one_and_batched(q):
+    q = np.asarray(q) / np.linalg.norm(q)
+    want = q if q[0] >= 0 else -q
+    c = fc.quat2dcm(q)
+    one = fc.dcm2quat(c)
+    assert one[0] >= 0.0
+    if q[0] == 0.0:      # q and -q both have w = 0: either is right
+        want = want if want @ one > 0 else -want
+    np.testing.assert_allclose(one, want, rtol=0, atol=1e-15)
+    # A batch mixing this branch with the others gives each state the single answer.
+    batch = fc.dcm2quat(np.stack([c, np.eye(3), fc.rot1(3.0), c]))
+    np.testing.assert_allclose(batch[0], one, rtol=0, atol=1e-16)
+    np.testing.assert_allclose(batch[3], one, rtol=0, atol=1e-16)
+    np.testing.assert_allclose(batch[1], [1.0, 0.0, 0.0, 0.0], rtol=0, atol=1e-16)
+
+
+def test_linear_map_forms_match_the_written_out_formulas():
+    # quat2dcm, skew and the elementary rotations are matrix products with fixed bases;
+    # compare them with Groves' element-by-element formulas.
+    w, x, y, z = np.array([0.3, -0.5, 0.7, 0.4]) / np.linalg.norm([0.3, -0.5, 0.7, 0.4])
+    c = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    np.testing.assert_allclose(fc.quat2dcm([w, x, y, z]), c, rtol=0, atol=1e-15)  # a few ulp
+    np.testing.assert_array_equal(fc.skew([1.0, 2.0, 3.0]),
+                                  [[0.0, -3.0, 2.0], [3.0, 0.0, -1.0], [-2.0, 1.0, 0.0]])
+    a = 0.4
+    ca, sa = math.cos(a), math.sin(a)
+    np.testing.assert_array_equal(fc.rot1(a), [[1, 0, 0], [0, ca, sa], [0, -sa, ca]])
+    np.testing.assert_array_equal(fc.rot2(a), [[ca, 0, -sa], [0, 1, 0], [sa, 0, ca]])
+    np.testing.assert_array_equal(fc.rot3(a), [[ca, sa, 0], [-sa, ca, 0], [0, 0, 1]])
