@@ -28,8 +28,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 import frame_converter as fc  # noqa: E402
-from frame_converter.processes import build_workspace, isolate_ros, SpinningNode, \
-    start_node, stop_node  # noqa: E402
+from frame_converter.processes import build_workspace, installed_config, isolate_ros, \
+    SpinningNode, start_node, stop_node  # noqa: E402
 from frame_converter.node import FrameConverterNode, NodeConfig, PARAMETERS  # noqa: E402
 
 OUTPUTS = ['eci', 'ned']
@@ -94,6 +94,13 @@ class Rig:
         self.name = target
         if target == 'node':
             self.proc = start_node(install, *NODE_ARGS)
+        elif target == 'timed':
+            # The same node, from the same parameter file, with its conversion timed.
+            self.proc = subprocess.Popen(
+                [sys.executable, str(ROOT / 'bench' / 'timed_node.py'), '--ros-args',
+                 '--params-file', str(installed_config(install)), *NODE_ARGS],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                text=True, env={**os.environ, 'PYTHONPATH': str(ROOT)})
         else:
             self.proc = subprocess.Popen(
                 [sys.executable, str(ROOT / 'bench' / 'relay.py'), '--outputs',
@@ -116,6 +123,20 @@ class Rig:
         # reliable handshakes before the first measured trial.
         for kind in KINDS:
             self.send(kind, 100.0, 50)
+
+    def conversion_seconds(self) -> dict[str, tuple[int, float]]:
+        """Ask the timed node for its conversion totals since the last request."""
+        assert self.name == 'timed' and self.proc.stdin and self.proc.stdout
+        self.proc.stdin.write('\n')
+        self.proc.stdin.flush()
+        totals: dict[str, tuple[int, float]] = {}
+        while len(totals) < len(KINDS):
+            words = self.proc.stdout.readline().split()
+            if not words:
+                raise RuntimeError('the timed node stopped')
+            if words[0] == 'conversion':
+                totals[words[1]] = (int(words[2]), float(words[3]))
+        return totals
 
     def cpu_seconds(self) -> float:
         fields = Path(f'/proc/{self.proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -233,8 +254,29 @@ def memory(install: Path, rates: dict[str, float]) -> dict[str, Any]:
     return result
 
 
-def conversion_cost() -> dict[str, Any]:
-    """Return the node's callback work without rclpy: math and message filling, us."""
+def conversion_cost(install: Path, rates: dict[str, float]) -> dict[str, Any]:
+    """Return the node's conversion work per message, us: in the running node, and warm.
+
+    `in_node` is the figure: the callback's reading, math and filling, timed inside the
+    node while it runs at the latency rate. `warm_loop` is the same code called back to
+    back in this process, with caches kept hot; the difference is what the executor and
+    DDS, running between two messages, cost the conversion.
+    """
+    result: dict[str, Any] = {'in_node': {}, 'warm_loop': warm_conversion_cost()}
+    with Rig('timed', install) as rig:
+        for kind in KINDS:
+            times = []
+            for _ in range(REPEATS):
+                rig.conversion_seconds()
+                rig.send(kind, rates[kind], LATENCY_MESSAGES)
+                count, seconds = rig.conversion_seconds()[kind]
+                times.append(seconds / max(count, 1) * 1e6)
+            result['in_node'][kind] = summary(times)
+    return result
+
+
+def warm_conversion_cost() -> dict[str, Any]:
+    """Return the node's callback work without rclpy, called in a loop here, us."""
     sys.path.insert(0, str(ROOT / 'bench'))
     from publisher import imu, odometry   # noqa: E402
 
@@ -427,8 +469,12 @@ def main(argv: list[str] | None = None) -> int:
         print('2. latency and CPU per message at a rate both sustain')
         lat = latency_and_cpu(install, rates)
         print('3. conversion cost inside the callback (math and message filling)')
-        conv = conversion_cost()
-        print(f"  odom {conv['odom']['median']:.1f} us, imu {conv['imu']['median']:.1f} us")
+        conv = conversion_cost(install, rates)
+        for kind in KINDS:
+            print(f"  {kind:4s} {conv['in_node'][kind]['median']:6.1f} us in the running node "
+                  f"(min {conv['in_node'][kind]['min']:.1f}, max "
+                  f"{conv['in_node'][kind]['max']:.1f}), "
+                  f"{conv['warm_loop'][kind]['median']:6.1f} us in a warm loop", flush=True)
         print('5. memory')
         mem = memory(install, {k: 0.9 * tp[f'node_{k}']['median'] for k in KINDS})
         results.update(throughput=tp, latency=lat, latency_rates=rates, conversion_us=conv,
@@ -447,9 +493,11 @@ def main(argv: list[str] | None = None) -> int:
                           verdict(ratio <= 1.2)))
         for kind in KINDS:
             rclpy_cost = lat[f'relay_{kind}']['cpu_us_per_msg']['median']
-            ratio = conv[kind]['median'] / rclpy_cost
-            lines.append((f'conversion / rclpy per-message cost, {kind} '
-                          f"({conv[kind]['median']:.0f} / {rclpy_cost:.0f} us)",
+            in_node = conv['in_node'][kind]['median']
+            ratio = in_node / rclpy_cost
+            lines.append((f'conversion in the node / rclpy per-message cost, {kind} '
+                          f"({in_node:.0f} / {rclpy_cost:.0f} us; warm loop "
+                          f"{conv['warm_loop'][kind]['median']:.0f} us)",
                           f'{ratio:.2f}', '<= 0.15', verdict(ratio <= 0.15)))
         lines.append(('peak RSS node/relay after 100,000 messages',
                       f"{mem['node'] / mem['relay']:.2f}", '(reported)',
