@@ -42,7 +42,7 @@ class FrameMotion:
 
     def omega(self) -> FloatArray:
         """Return C_i^e C_e^i', the Earth-rate cross-product matrix [omega_ie^e x] it implies."""
-        out: FloatArray = np.swapaxes(self.c, -1, -2) @ self.c_dot
+        out: FloatArray = self.c.swapaxes(-1, -2) @ self.c_dot
         return out
 
 
