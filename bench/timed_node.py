@@ -2,10 +2,11 @@
 
 The node's own `_convert_odom` and `_convert_imu` (reading the message, the math, filling
 the outputs: everything of the callback but rclpy's take and publish) are wrapped in a
-perf_counter; each line `conversion <kind> <count> <seconds>` on stdin's request or at exit
-gives the totals. Measured here, inside the running node, rather than in a loop of its own:
-between two messages the executor and DDS run and take the caches, and a loop that keeps
-numpy's code and data hot reports less than half of what a message costs in the node.
+perf_counter; a line on stdin asks for the totals since the last request, answered with
+one line `conversion <kind> <count> <seconds>` per kind on stdout. Measured inside the
+running node rather than in a loop of its own: between two messages the executor and DDS
+run and take the caches, and a loop that keeps numpy's code and data hot reports less than
+half of what a message costs in the node.
 """
 
 from __future__ import annotations
