@@ -31,18 +31,23 @@ def as_float(value: ArrayLike, name: str) -> FloatArray:
     return arr
 
 
-def all_finite(arr: FloatArray) -> bool:
-    """Return whether every element of a float array is finite."""
+def all_finite(*arrays: FloatArray | None) -> bool:
+    """Return whether every element of the float arrays given (None skipped) is finite."""
     # The sum is finite when every element is, barring an overflow of the sum itself, which
     # the exact test then settles: one pass and no temporary in the usual case, where
     # isfinite(arr).all() writes a mask of arr's size. A small array is summed as Python
     # floats, which costs a quarter of a numpy reduction's call overhead.
-    if arr.size <= _SMALL:
-        total = sum(arr.ravel().tolist())
-    else:
-        with np.errstate(over='ignore', invalid='ignore'):   # an overflowing sum is no error
-            total = arr.sum()
-    return math.isfinite(total) or bool(np.isfinite(arr).all())
+    total = 0.0
+    for arr in arrays:
+        if arr is None:
+            continue
+        if arr.size <= _SMALL:
+            total += sum(arr.ravel().tolist())
+        else:
+            with np.errstate(over='ignore', invalid='ignore'):   # an overflow is no error
+                total += float(arr.sum())
+    return math.isfinite(total) or all(
+        arr is None or bool(np.isfinite(arr).all()) for arr in arrays)
 
 
 def as_vectors(value: ArrayLike, name: str) -> FloatArray:

@@ -206,6 +206,8 @@ def _unit_quaternion(q: FloatArray, tolerance: float) -> FloatArray:
 
 
 def _check_finite(**arrays: FloatArray | None) -> None:
+    if all_finite(*arrays.values()):
+        return
     for name, arr in arrays.items():
         if arr is not None and not all_finite(arr):
             raise ConversionError('non_finite', f'{name} is not finite')
@@ -392,13 +394,27 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
 
 
 def _check_result(name: str, *arrays: FloatArray | None) -> None:
-    for arr in arrays:
-        if arr is not None and not all_finite(arr):
-            raise ConversionError('non_finite_result', f'the {name} output overflows')
+    if not all_finite(*arrays):
+        raise ConversionError('non_finite_result', f'the {name} output overflows')
 
 
-def _rotate_optional(c: FloatArray, cov: FloatArray | None) -> FloatArray | None:
-    return None if cov is None else _propagate(c, cov)
+Covariances3 = tuple[FloatArray | None, FloatArray | None, FloatArray | None]
+
+
+def _rotate_covariances(c: FloatArray, covs: Covariances3,
+                        rotate: tuple[bool, bool, bool]) -> Covariances3:
+    """C Sigma C^T for each covariance flagged and present, in one stacked product.
+
+    The others (not converted, or marked absent) are returned as they are.
+    """
+    picked = [(k, cov) for k, cov in enumerate(covs) if rotate[k] and cov is not None]
+    if not picked:
+        return covs
+    rotated = _propagate(c, np.stack([cov for _, cov in picked]))
+    out = list(covs)
+    for (k, _), cov in zip(picked, rotated):
+        out[k] = cov
+    return out[0], out[1], out[2]
 
 
 @_overflow_is_a_drop
@@ -430,12 +446,14 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
         else:
             motion = eci_motion(settings, stamp)
             c_e_i = motion.c
-            a_i, a_cov = imu.a, imu.a_cov
+            a_i = imu.a
+            q_cov, w_cov, a_cov = _rotate_covariances(
+                c_e_i, (imu.q_cov, imu.w_cov, imu.a_cov),
+                (c_b_e is not None, w_e is not None, a_e is not None))
             if a_e is not None and fix is not None:
                 a_i = _ecef2inertiala(motion, fix.r, fix.v_e, a_e)
                 if a_cov is not None:
                     # a_ib^i = C a + 2 C' v + C'' r: the Odometry's r and v errors enter too.
-                    a_cov = _propagate(c_e_i, a_cov)
                     if fix.r_cov is not None:
                         a_cov = a_cov + _propagate(motion.c_ddot, fix.r_cov)
                     if fix.v_cov is not None:
@@ -445,10 +463,7 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
             outputs['eci'] = ImuState(
                 q=imu.q,
                 w=imu.w if w_e is None else _ecef2inertial_rate(motion, w_e),
-                a=a_i,
-                q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_i, imu.q_cov),
-                w_cov=imu.w_cov if w_e is None else _rotate_optional(c_e_i, imu.w_cov),
-                a_cov=a_cov)
+                a=a_i, q_cov=q_cov, w_cov=w_cov, a_cov=a_cov)
 
     local = settings.ned_mode == 'local_level'
     wants_ned = 'ned' in settings.outputs or 'enu' in settings.outputs
@@ -465,38 +480,36 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
         c_b_n = None if c_b_e is None else c_e_n @ c_b_e
         if c_b_n is not None:
             attitudes['ned'] = c_b_n
-        w_n, w_cov = imu.w, imu.w_cov
+        flags = (c_b_e is not None, w_e is not None, a_e is not None)
+        q_cov, w_cov, a_cov = _rotate_covariances(
+            c_e_n, (imu.q_cov, imu.w_cov, imu.a_cov), flags)
+        w_n = imu.w
         if w_e is not None:
             w_en = None
             w_n = c_e_n @ w_e   # eq. 2.153
             if local and fix is not None:
                 w_en = transport_rate(c_e_n @ fix.v_e, lat, h)
                 w_n = w_n - w_en
-            if w_cov is not None:
-                w_cov = _propagate(c_e_n, w_cov)
-                if w_en is not None and fix is not None and fix.v_cov is not None:
-                    w_cov = w_cov + _propagate(
-                        _transport_jacobian(lat, h) @ c_e_n, fix.v_cov)
+            if w_cov is not None and w_en is not None and fix is not None \
+                    and fix.v_cov is not None:
+                w_cov = w_cov + _propagate(_transport_jacobian(lat, h) @ c_e_n, fix.v_cov)
         ned = ImuState(
             q=imu.q,
             w=w_n,
             a=imu.a if a_e is None else c_e_n @ a_e,
-            q_cov=imu.q_cov if c_b_e is None else _rotate_optional(c_e_n, imu.q_cov),
-            w_cov=w_cov,
-            a_cov=imu.a_cov if a_e is None else _rotate_optional(c_e_n, imu.a_cov))
+            q_cov=q_cov, w_cov=w_cov, a_cov=a_cov)
         if 'ned' in settings.outputs:
             outputs['ned'] = ned
         if 'enu' in settings.outputs:
             c = C_NED_ENU
             if c_b_n is not None:
                 attitudes['enu'] = c @ c_b_n
+            enu_covs = _rotate_covariances(c, (ned.q_cov, ned.w_cov, ned.a_cov), flags)
             outputs['enu'] = ImuState(
                 q=imu.q,
                 w=c @ w_n if w_e is not None else w_n,
                 a=c @ ned.a if a_e is not None else ned.a,
-                q_cov=ned.q_cov if c_b_e is None else _rotate_optional(c, ned.q_cov),
-                w_cov=ned.w_cov if w_e is None else _rotate_optional(c, ned.w_cov),
-                a_cov=ned.a_cov if a_e is None else _rotate_optional(c, ned.a_cov))
+                q_cov=enu_covs[0], w_cov=enu_covs[1], a_cov=enu_covs[2])
 
     _set_quaternions(outputs, attitudes)
     for name, out in outputs.items():
