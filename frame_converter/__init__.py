@@ -46,6 +46,7 @@ from .rotations import (
     rot2,
     rot3,
     skew,
+    unskew,
 )
 from .wgs84 import ecef2geodetic, Ellipsoid, geodetic2ecef, radii_of_curvature, WGS84
 
@@ -57,5 +58,6 @@ __all__ = [
     'geodetic2ecef', 'ned2ecef', 'ned2ecef_rate', 'ned2ecefv', 'ned2enu', 'ned_dcm',
     'normalize_quaternion', 'orthonormalize', 'propagate_covariance', 'quat2dcm',
     'radii_of_curvature', 'rot1', 'rot2', 'rot3', 'rotate_covariance', 'rotate_covariance6',
-    'skew', 'split_seconds', 'tracking2enu', 'tracking_dcm_enu', 'transport_rate', 'WGS84',
+    'skew', 'split_seconds', 'tracking2enu', 'tracking_dcm_enu', 'transport_rate', 'unskew',
+    'WGS84',
 ]

@@ -22,7 +22,7 @@ __all__ = ['symmetrize', 'propagate_covariance', 'rotate_covariance', 'rotate_co
 
 def symmetrize(cov: FloatArray) -> FloatArray:
     """Return (A + A^T) / 2 over the last two axes: exactly symmetric, as + commutes."""
-    return 0.5 * (cov + cov.swapaxes(-1, -2))
+    return 0.5 * (cov + cov.mT)
 
 
 def propagate_covariance(jacobian: ArrayLike, cov: ArrayLike) -> FloatArray:
@@ -38,7 +38,7 @@ def propagate_covariance(jacobian: ArrayLike, cov: ArrayLike) -> FloatArray:
 
 
 def _propagate(j: FloatArray, c: FloatArray) -> FloatArray:
-    return symmetrize(j @ c @ j.swapaxes(-1, -2))
+    return symmetrize(j @ c @ j.mT)
 
 
 def rotate_covariance(rotation: ArrayLike, cov: ArrayLike) -> FloatArray:

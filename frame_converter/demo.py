@@ -94,12 +94,11 @@ def tracking_track(t: np.ndarray) -> Track:
     e2, e3 = rotations.skew([0.0, 1.0, 0.0]), rotations.skew([0.0, 0.0, 1.0])
     b = rotations.rot3(phi - math.pi / 2)
     r2 = rotations.rot2(theta)
-    m = c_b_enu @ np.swapaxes(b, -1, -2)
-    relabel = m @ np.swapaxes(r2, -1, -2)
+    m = c_b_enu @ b.mT
+    relabel = m @ r2.mT
     dc = relabel @ (-e2) @ r2 @ b * dtheta + m @ (-e3) @ b * dphi
-    omega = np.swapaxes(c_b_enu, -1, -2) @ dc
-    w_b = np.stack([omega[:, 2, 1], omega[:, 0, 2], omega[:, 1, 0]], axis=-1)
-    return Track(t=t, r_enu=r, v_enu=v, a_enu=a, c_b_enu=c_b_enu, w_b=w_b)
+    omega = c_b_enu.mT @ dc
+    return Track(t=t, r_enu=r, v_enu=v, a_enu=a, c_b_enu=c_b_enu, w_b=rotations.unskew(omega))
 
 
 @dataclass

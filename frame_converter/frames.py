@@ -266,7 +266,7 @@ def ned2ecef(r_n: ArrayLike, lat0: float, lon0: float, h0: float,
     """ECEF position r_eb^e (m) of a NED displacement r^n (m) from (lat0, lon0 rad, h0 m)."""
     r = as_vectors(r_n, 'r_n')
     origin = geodetic2ecef(lat0, lon0, h0, ellipsoid)
-    return origin + matvec(np.swapaxes(ned_dcm(lat0, lon0), -1, -2), r)
+    return origin + matvec(ned_dcm(lat0, lon0).mT, r)
 
 
 @batched(v_e=1, lat=0, lon=0)
@@ -284,7 +284,7 @@ def ned2ecefv(v_n: ArrayLike, lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     v = as_vectors(v_n, 'v_n')
     c = ned_dcm(lat, lon)
     check_batch((v, 1), (c, 2))
-    return matvec(np.swapaxes(c, -1, -2), v)
+    return matvec(c.mT, v)
 
 
 def transport_rate(v_eb_n: ArrayLike, lat: ArrayLike, h: ArrayLike,

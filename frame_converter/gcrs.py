@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 
 from ._arrays import FloatArray
 from .inertial import FrameMotion
+from .rotations import unskew
 
 __all__ = ['EarthOrientation', 'ERA_RATE', 'utc_julian_date', 'gcrs_motion',
            'celestial_to_terrestrial_equinox']
@@ -88,10 +89,6 @@ def _time_scales(utc1: FloatArray, utc2: FloatArray,
     return tt1, tt2, ut11, ut12
 
 
-def _t(m: FloatArray) -> FloatArray:
-    return np.swapaxes(m, -1, -2)
-
-
 # The CIP coordinates X, Y and the CIO locator s are smooth in time: on a one-hour grid a
 # cubic interpolant is within 1e-14 rad of the full IAU 2006/2000A series (the fastest
 # nutation terms of note have periods of 5.6 and 13.7 days), so a long batch evaluates the
@@ -148,13 +145,10 @@ def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
     rc2t = w @ rq
     rc2t_dot = w @ (rq_dot - ERA_RATE * (_E3 @ rq))
     rc2t_ddot = w @ (ERA_RATE ** 2 * (_E3 @ (_E3 @ rq)) - 2.0 * ERA_RATE * (_E3 @ rq_dot))
-    c = _t(rc2t)
-    c_dot = _t(rc2t_dot)
+    c = rc2t.mT
+    c_dot = rc2t_dot.mT
     omega = rc2t @ c_dot   # C_i^e C_e^i' = [omega_ie^e x]
-    w_ie = 0.5 * np.stack([omega[..., 2, 1] - omega[..., 1, 2],
-                           omega[..., 0, 2] - omega[..., 2, 0],
-                           omega[..., 1, 0] - omega[..., 0, 1]], axis=-1)
-    return FrameMotion(c=c, c_dot=c_dot, c_ddot=_t(rc2t_ddot), w_ie_e=w_ie)
+    return FrameMotion(c=c, c_dot=c_dot, c_ddot=rc2t_ddot.mT, w_ie_e=unskew(omega))
 
 
 def celestial_to_terrestrial_equinox(sec: ArrayLike, nanosec: ArrayLike,

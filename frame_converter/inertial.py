@@ -42,7 +42,7 @@ class FrameMotion:
 
     def omega(self) -> FloatArray:
         """Return C_i^e C_e^i', the Earth-rate cross-product matrix [omega_ie^e x] it implies."""
-        out: FloatArray = self.c.swapaxes(-1, -2) @ self.c_dot
+        out: FloatArray = self.c.mT @ self.c_dot
         return out
 
 
@@ -64,10 +64,6 @@ def _earth_rate(omega_ie: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     for arr in (w, om, om2):
         arr.setflags(write=False)
     return w, om, om2
-
-
-def _t(m: FloatArray) -> FloatArray:
-    return np.swapaxes(m, -1, -2)
 
 
 def _check(motion: FrameMotion, *vectors: FloatArray) -> None:
@@ -135,7 +131,7 @@ def inertial2ecef(motion: FrameMotion, r_ib_i: ArrayLike) -> FloatArray:
     """r_eb^e = C_i^e r_ib^i, metres."""
     r = as_vectors(r_ib_i, 'r_ib_i')
     _check(motion, r)
-    return matvec(_t(motion.c), r)
+    return matvec(motion.c.mT, r)
 
 
 def inertial2ecefv(motion: FrameMotion, r_ib_i: ArrayLike, v_ib_i: ArrayLike) -> FloatArray:
@@ -143,7 +139,7 @@ def inertial2ecefv(motion: FrameMotion, r_ib_i: ArrayLike, v_ib_i: ArrayLike) ->
     r_e = inertial2ecef(motion, r_ib_i)
     v = as_vectors(v_ib_i, 'v_ib_i')
     _check(motion, v)
-    return matvec(_t(motion.c), v - matvec(motion.c_dot, r_e))
+    return matvec(motion.c.mT, v - matvec(motion.c_dot, r_e))
 
 
 def inertial2ecefa(motion: FrameMotion, r_ib_i: ArrayLike, v_ib_i: ArrayLike,
@@ -153,7 +149,7 @@ def inertial2ecefa(motion: FrameMotion, r_ib_i: ArrayLike, v_ib_i: ArrayLike,
     v_e = inertial2ecefv(motion, r_ib_i, v_ib_i)
     a = as_vectors(a_ib_i, 'a_ib_i')
     _check(motion, a)
-    return matvec(_t(motion.c), a - 2.0 * matvec(motion.c_dot, v_e)
+    return matvec(motion.c.mT, a - 2.0 * matvec(motion.c_dot, v_e)
                   - matvec(motion.c_ddot, r_e))
 
 
@@ -161,12 +157,12 @@ def inertial2ecef_rate(motion: FrameMotion, omega_ib_i: ArrayLike) -> FloatArray
     """omega_eb^e = C_i^e omega_ib^i - omega_ie^e, rad/s."""
     w = as_vectors(omega_ib_i, 'omega_ib_i')
     _check(motion, w)
-    return matvec(_t(motion.c), w) - motion.w_ie_e
+    return matvec(motion.c.mT, w) - motion.w_ie_e
 
 
 def inertial2ecef_attitude(motion: FrameMotion, c_b_i: ArrayLike) -> FloatArray:
     """C_b^e = C_i^e C_b^i."""
     c = as_matrices(c_b_i, 'c_b_i')
     check_batch((motion.c, 2), (c, 2))
-    out: FloatArray = _t(motion.c) @ c
+    out: FloatArray = motion.c.mT @ c
     return out

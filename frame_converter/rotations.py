@@ -19,7 +19,7 @@ from ._arrays import as_float, as_matrices, as_scalars, as_vectors, FloatArray, 
     vectors_from
 
 __all__ = [
-    'skew', 'rot1', 'rot2', 'rot3', 'compose_rotations', 'quat2dcm', 'dcm2quat',
+    'skew', 'unskew', 'rot1', 'rot2', 'rot3', 'compose_rotations', 'quat2dcm', 'dcm2quat',
     'normalize_quaternion', 'euler2dcm', 'dcm2euler', 'orthonormalize',
 ]
 
@@ -31,6 +31,17 @@ def skew(v: ArrayLike) -> FloatArray:
 
 def _skew(v: FloatArray) -> FloatArray:
     return _linear_matrices(v, _SKEW)
+
+
+def unskew(m: ArrayLike) -> FloatArray:
+    """Vector v of a skew-symmetric matrix [v x] (3, 3) or batch (N, 3, 3): skew's inverse.
+
+    Taken from the antisymmetric part, (M - M^T) / 2, so that a matrix skew only to rounding
+    (C^T C' from a numerical derivative, say) gives its nearest axial vector.
+    """
+    a = as_matrices(m, 'm')
+    return 0.5 * vectors_from(a[..., 2, 1] - a[..., 1, 2], a[..., 0, 2] - a[..., 2, 0],
+                              a[..., 1, 0] - a[..., 0, 1])
 
 
 def _linear_matrices(coefficients: FloatArray, basis: FloatArray) -> FloatArray:
@@ -218,7 +229,7 @@ def euler2dcm(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> FloatArray:
     Groves section 2.2.1: C_n^b = R1(roll) R2(pitch) R3(yaw), and C_b^n is its transpose.
     """
     c_n_b = compose_rotations([(3, yaw), (2, pitch), (1, roll)])
-    return np.swapaxes(c_n_b, -1, -2)
+    return c_n_b.mT
 
 
 def dcm2euler(c_b_n: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -170,3 +170,13 @@ def test_linear_map_forms_match_the_written_out_formulas():
     np.testing.assert_array_equal(fc.rot1(a), [[1, 0, 0], [0, ca, sa], [0, -sa, ca]])
     np.testing.assert_array_equal(fc.rot2(a), [[ca, 0, -sa], [0, 1, 0], [sa, 0, ca]])
     np.testing.assert_array_equal(fc.rot3(a), [[ca, sa, 0], [-sa, ca, 0], [0, 0, 1]])
+
+
+def test_unskew_inverts_skew_and_takes_the_antisymmetric_part():
+    v = np.array([[0.3, -1.2, 2.5], [1e-9, 0.0, -4.0]])
+    np.testing.assert_array_equal(fc.unskew(fc.skew(v)), v)
+    np.testing.assert_array_equal(fc.unskew(fc.skew(v[0])), v[0])
+    # A symmetric perturbation (rounding in a numerical C^T C') does not move the vector.
+    sym = np.array([[1.0, 2.0, 3.0], [2.0, 5.0, 6.0], [3.0, 6.0, 9.0]])
+    np.testing.assert_allclose(fc.unskew(fc.skew(v[0]) + 1e-3 * sym), v[0], rtol=0,
+                               atol=1e-16)
