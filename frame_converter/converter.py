@@ -23,7 +23,7 @@ import numpy as np
 from ._arrays import all_finite, FloatArray
 # The per-message path calls the core's unchecked kernels (leading underscore): the
 # message's numbers are checked once, on the way in, and the results on the way out.
-from .covariance import _propagate, _rotate6, block_diag2, symmetrize
+from .covariance import _propagate, block_diag2, symmetrize
 from .frames import C_NED_ENU, elapsed_seconds, ned_dcm, ned_displacement, \
     split_seconds, transport_rate
 from .gcrs import EarthOrientation, gcrs_motion
@@ -55,6 +55,8 @@ P = ParamSpec('P')
 R = TypeVar('R')
 _I3 = np.eye(3)
 _I3.setflags(write=False)
+_T_NED_ENU = block_diag2(C_NED_ENU, C_NED_ENU)   # turns a 6x6 (linear, angular) covariance
+_T_NED_ENU.setflags(write=False)
 
 
 class ConversionError(ValueError):
@@ -94,6 +96,7 @@ class Settings:
     polar_motion_y: float = 0.0
     origin_ecef: FloatArray = field(init=False, repr=False, compare=False)
     c_e_n0: FloatArray = field(init=False, repr=False, compare=False)
+    t_e_n0: FloatArray = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
     t0_split: tuple[int, int] = field(init=False, repr=False, compare=False)
 
@@ -129,6 +132,11 @@ class Settings:
             raise ValueError('altitude puts the origin at the Earth centre')
         object.__setattr__(self, 'origin_ecef', origin)
         object.__setattr__(self, 'c_e_n0', ned_dcm(self.lat0, self.lon0))
+        # diag(C_e^n0, C_e^n0): the fixed frame's turn of a 6x6 pose or twist covariance,
+        # read-only since every message shares it.
+        t_e_n0 = block_diag2(self.c_e_n0, self.c_e_n0)
+        t_e_n0.setflags(write=False)
+        object.__setattr__(self, 't_e_n0', t_e_n0)
         object.__setattr__(self, 't0_split', split_seconds(self.t0))
 
     @property
@@ -275,11 +283,11 @@ def _enu_odometry(ned: OdometryState, child: bool) -> OdometryState:
     c = C_NED_ENU
     twist_cov = ned.twist_cov
     if not child and twist_cov is not None:
-        twist_cov = _rotate6(c, c, twist_cov)
+        twist_cov = _propagate(_T_NED_ENU, twist_cov)
     return OdometryState(
         r=c @ ned.r, q=ned.q,
         v=ned.v if child else c @ ned.v, w=ned.w if child else c @ ned.w,
-        pose_cov=None if ned.pose_cov is None else _rotate6(c, c, ned.pose_cov),
+        pose_cov=None if ned.pose_cov is None else _propagate(_T_NED_ENU, ned.pose_cov),
         twist_cov=twist_cov)
 
 
@@ -340,20 +348,27 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
         v_i = _ecef2inertialv(motion, odom.r, v_e)
         w_i = _ecef2inertial_rate(motion, w_e)
         c_e_out = c_b_i.T @ c_e_i if child else c_e_i
+        t_e_i = block_diag2(c_e_i, c_e_i)
         outputs['eci'] = OdometryState(
             r=_ecef2inertial(motion, odom.r), q=q,
             v=c_b_i.T @ v_i if child else v_i, w=c_b_i.T @ w_i if child else w_i,
             pose_cov=None if odom.pose_cov is None
-            else _rotate6(c_e_i, c_e_i, odom.pose_cov),
-            twist_cov=_twist_cov(None if child else block_diag2(c_e_i, c_e_i),
+            else _propagate(t_e_i, odom.pose_cov),
+            twist_cov=_twist_cov(None if child else t_e_i,
                                  odom.twist_cov,
                                  _pose_jacobian_eci(c_e_out, odom.r, child, motion),
                                  odom.pose_cov))
 
     if 'ned' in settings.outputs or 'enu' in settings.outputs:
-        c_e_n = ned_dcm(geodetic[0], geodetic[1]) if geodetic else settings.c_e_n0
+        if geodetic is None:
+            c_e_n, t_pose, t_twist = settings.c_e_n0, settings.t_e_n0, settings.t_e_n0
+        else:
+            # Position stays in the origin's axes, the rest turns to the body's own.
+            c_e_n = ned_dcm(geodetic[0], geodetic[1])
+            t_pose = block_diag2(settings.c_e_n0, c_e_n)
+            t_twist = block_diag2(c_e_n, c_e_n)
         c_b_n = attitudes['ned'] = c_e_n @ c_b_e
-        jac = None if child else block_diag2(c_e_n, c_e_n)
+        jac = None if child else t_twist
         # Eqs 2.152/2.153 with the C_e^n already at hand (cached for the fixed origin).
         if geodetic is None:
             v_out = odom.v if child else c_e_n @ v_e
@@ -365,6 +380,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
             w_nb = c_e_n @ w_e - w_en
             c_in_n = c_b_n if child else c_e_n
             c_n_out = c_b_n.T if child else _I3
+            # t_twist is built in this branch, so it may be written into.
             jac = block_diag2(_I3, _I3) if jac is None else jac
             jac[3:, :3] = -c_n_out @ k @ c_in_n
             v_out = odom.v if child else v_n
@@ -373,7 +389,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
             r=ned_displacement(odom.r, settings.origin_ecef, settings.c_e_n0),
             q=q, v=v_out, w=w_out,
             pose_cov=None if odom.pose_cov is None
-            else _rotate6(settings.c_e_n0, c_e_n, odom.pose_cov),
+            else _propagate(t_pose, odom.pose_cov),
             twist_cov=_twist_cov(jac, odom.twist_cov))
         if 'ned' in settings.outputs:
             outputs['ned'] = ned

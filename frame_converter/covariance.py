@@ -74,9 +74,5 @@ def rotate_covariance6(r_linear: ArrayLike, r_angular: ArrayLike,
     r_l = as_matrices(r_linear, 'r_linear')
     r_a = as_matrices(r_angular, 'r_angular')
     check_batch((r_l, 2), (r_a, 2), (c, 2))
-    out = _rotate6(r_l, r_a, c)
+    out = _propagate(block_diag2(r_l, r_a), c)
     return out.reshape(out.shape[:-2] + (36,)) if flat else out
-
-
-def _rotate6(r_linear: FloatArray, r_angular: FloatArray, cov: FloatArray) -> FloatArray:
-    return _propagate(block_diag2(r_linear, r_angular), cov)

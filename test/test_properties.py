@@ -65,6 +65,9 @@ def test_elapsed_seconds_is_the_exact_difference_rounded_once(sec, ns, sec0, ns0
     # Two roundings (the seconds and the nanoseconds part) and one addition.
     assert abs(Fraction(float(got)) - exact) <= 2 * Fraction(np.spacing(abs(float(exact))
                                                               + 1.0))
+    # Python integers (a message's stamp) take a path of their own; numpy integers the
+    # array one: the same arithmetic, so the same float.
+    assert float(fc.elapsed_seconds(np.int64(sec), np.int64(ns), sec0, ns0)) == float(got)
 
 
 @given(vectors, vectors, vectors, vectors, quaternions, stamp_seconds, nanoseconds,
