@@ -6,10 +6,14 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt | cksum | cut -d' ' -f1)
+# The compiled core, built in place for the checkout's tests (colcon builds its own).
+CORE := frame_converter/_core$(shell $(PYTHON) -c "import sysconfig; print(sysconfig.get_config_var('EXT_SUFFIX'))")
 
-.PHONY: venv test lint typecheck pytest demo bench clean
+.PHONY: venv core test lint typecheck pytest demo bench clean
 
-venv: $(STAMP)
+venv: $(STAMP) $(CORE)
+
+core: $(CORE)
 
 $(STAMP): requirements.txt constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,22 +21,25 @@ $(STAMP): requirements.txt constraints.txt
 	rm -f $(VENV)/.installed-*
 	touch $@
 
-lint: $(STAMP)
+$(CORE): $(STAMP) setup.py frame_converter/_core.pyx frame_converter/_linalg.pxd
+	$(PY) setup.py --quiet build_ext --inplace
+
+lint: $(STAMP) $(CORE)
 	$(PY) -m ruff check .
 
-typecheck: $(STAMP)
+typecheck: $(STAMP) $(CORE)
 	$(PY) -m mypy
 
-pytest: $(STAMP)
+pytest: $(STAMP) $(CORE)
 	$(PY) -m pytest
 
 test: lint typecheck pytest
 
-demo: $(STAMP)
+demo: $(STAMP) $(CORE)
 	$(PY) -m frame_converter.demo --output demo_output
 
-bench: $(STAMP)
+bench: $(STAMP) $(CORE)
 	$(PY) bench/run.py --output bench_output
 
 clean:
-	rm -rf $(VENV) build install log demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -1,20 +1,36 @@
 from glob import glob
+import sys
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'frame_converter'
+
+try:
+    from Cython.Build import cythonize
+    import numpy  # noqa: F401  (the core's buffers are numpy arrays at run time)
+except ImportError as exc:   # one clear word at build time, not an ImportError at run time
+    sys.exit(f'frame_converter: building the compiled core needs Cython (>= 3.0) and a C '
+             f'compiler: {exc}. Install Cython (pip install Cython, or apt install '
+             f'cython3) and gcc.')
+
+extensions = cythonize(
+    [Extension(f'{package_name}._core', [f'{package_name}/_core.pyx'],
+               extra_compile_args=['-O3'])],
+    compiler_directives={'language_level': 3}, quiet=True)
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    ext_modules=extensions,
+    package_data={package_name: ['_core.pyx', '_linalg.pxd', '_core.pyi']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,
     maintainer='frame_converter maintainers',
     maintainer_email='maintainers@frame-converter.example.com',
     description='ECEF Odometry and Imu republished in ECI and local NED/ENU frames.',

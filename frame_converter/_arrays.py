@@ -1,23 +1,20 @@
-"""Argument checking shared by the math modules: shapes, finiteness, float conversion."""
+"""Argument checking shared by the math modules: shapes, finiteness, float conversion.
+
+The math modules check their arguments here, once, then make one call into the compiled
+core (`frame_converter._core`), whose batch loops take every batched argument with a
+leading axis of N or 1 (broadcast) and C-contiguous.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-import functools
-import inspect
-import math
-from typing import Any, TypeVar, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
-F = TypeVar('F', bound=Callable[..., Any])
+from . import _core
 
-# States per chunk of a large batch: the temporaries of one chunk stay in the CPU caches,
-# where a whole million-state batch would spill every intermediate array to memory.
-CHUNK = 1 << 14
-_SMALL = 64
+FloatArray = NDArray[np.float64]
 
 
 def as_float(value: ArrayLike, name: str) -> FloatArray:
@@ -33,21 +30,8 @@ def as_float(value: ArrayLike, name: str) -> FloatArray:
 
 def all_finite(*arrays: FloatArray | None) -> bool:
     """Return whether every element of the float arrays given (None skipped) is finite."""
-    # The sum is finite when every element is, barring an overflow of the sum itself, which
-    # the exact test then settles: one pass and no temporary in the usual case, where
-    # isfinite(arr).all() writes a mask of arr's size. A small array is summed as Python
-    # floats, which costs a quarter of a numpy reduction's call overhead.
-    total = 0.0
-    for arr in arrays:
-        if arr is None:
-            continue
-        if arr.size <= _SMALL:
-            total += sum(arr.ravel().tolist())
-        else:
-            with np.errstate(over='ignore', invalid='ignore'):   # an overflow is no error
-                total += float(arr.sum())
-    return math.isfinite(total) or all(
-        arr is None or bool(np.isfinite(arr).all()) for arr in arrays)
+    return all(arr is None or _core.all_finite(np.ascontiguousarray(arr).reshape(-1))
+               for arr in arrays)
 
 
 def as_vectors(value: ArrayLike, name: str) -> FloatArray:
@@ -86,80 +70,28 @@ def check_batch(*arrays: tuple[Any, int]) -> None:
         raise ValueError(f'batched arguments disagree on N: {sorted(sizes)}')
 
 
-def _batch_shape(components: Any) -> tuple[int, ...]:
-    # The callers build every component from the same batch, so the shape of the
-    # highest-dimensional one is the broadcast shape; np.broadcast_shapes would cost more
-    # than the assembly itself for one state.
-    shape: tuple[int, ...] = ()
-    for c in components:
-        if isinstance(c, np.ndarray) and c.ndim > len(shape):
-            shape = c.shape
-    return shape
+def batch(*items: tuple[FloatArray, int]) -> tuple[int, bool, list[FloatArray]]:
+    """Give checked arrays a leading batch axis for the core's loops.
 
-
-def vectors_from(*components: Any) -> FloatArray:
-    """Stack components of one batch shape (or scalars) along a new last axis."""
-    out = np.empty(_batch_shape(components) + (len(components),))
-    for i, c in enumerate(components):
-        out[..., i] = c
-    return out
-
-
-def matrices_from(rows: list[list[Any]]) -> FloatArray:
-    """Assemble (…, m, n) matrices from m rows of n components of one batch shape."""
-    out = np.empty(_batch_shape(c for row in rows for c in row) + (len(rows), len(rows[0])))
-    for i, row in enumerate(rows):
-        for j, c in enumerate(row):
-            out[..., i, j] = c
-    return out
-
-
-def matvec(matrix: FloatArray, vector: FloatArray) -> FloatArray:
-    """Apply (…, 3, 3) matrices to (…, 3) vectors, broadcasting one over a batch."""
-    if matrix.ndim == 2:
-        # One matrix for the whole batch: a single BLAS product, far faster than einsum.
-        # Computed as (C v^T)^T, the result's columns are contiguous (a Fortran-ordered
-        # (N, 3)), so that per-component follow-ups run over contiguous memory.
-        product: FloatArray = (matrix @ vector.T).T
-        return product
-    out: FloatArray = np.einsum('...ij,...j->...i', matrix, vector)
-    return out
-
-
-def batched(**core_ndims: int) -> Callable[[F], F]:
-    """Run a batch function chunk by chunk along N when N exceeds CHUNK.
-
-    `core_ndims` names the batchable parameters with the number of dimensions one state
-    has in each (0 scalar, 1 vector, 2 matrix). Results (an array or a tuple of arrays with
-    a leading N) are written into arrays allocated once. Small inputs, one state included,
-    go straight through.
+    Each item is (array, core_ndim), core_ndim the dimensions of one state (0 scalar, 1
+    vector, 2 matrix). Returns N, whether any argument is batched, and the arrays as
+    C-contiguous (1 or N,) + core shape. Raises ValueError when batched arguments disagree.
     """
-    def decorate(func: F) -> F:
-        signature = inspect.signature(func)
+    check_batch(*items)
+    n = 1
+    batched = False
+    out = []
+    for arr, core in items:
+        if arr.ndim > core:
+            n = arr.shape[0]
+            batched = True
+        else:
+            arr = arr.reshape((1,) + arr.shape)
+        out.append(np.ascontiguousarray(arr, dtype=np.float64))
+    return n, batched, out
 
-        @functools.wraps(func)
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            if not any(isinstance(a, np.ndarray) and a.ndim and a.shape[0] > CHUNK
-                       for a in (*args, *kwargs.values())):
-                return func(*args, **kwargs)
-            bound = signature.bind(*args, **kwargs)
-            values = dict(bound.arguments)
-            batch = {name for name, core in core_ndims.items()
-                     if name in values and np.ndim(values[name]) > core}
-            sizes = {np.shape(values[name])[0] for name in batch}
-            if len(sizes) != 1:
-                return func(*args, **kwargs)   # let the function report the mismatch
-            n = sizes.pop()
-            out: Any = None
-            for start in range(0, n, CHUNK):
-                part = {k: (v[start:start + CHUNK] if k in batch else v)
-                        for k, v in values.items()}
-                result = func(**part)
-                items = result if isinstance(result, tuple) else (result,)
-                if out is None:
-                    out = tuple(np.empty((n,) + np.shape(r)[1:]) for r in items)
-                for target, r in zip(out, items):
-                    target[start:start + CHUNK] = r
-            return out if isinstance(result, tuple) else out[0]
-        return cast(F, wrapper)
-    return decorate
+
+def unbatch(out: FloatArray, batched: bool) -> FloatArray:
+    """Return the core's (N, ...) result, or its one state when no argument was batched."""
+    result: FloatArray = out if batched else out[0]
+    return result

@@ -4,9 +4,7 @@ A covariance of a vector x maps to that of y = J x as J Sigma J^T. Every result 
 exactly symmetric, (A + A^T) / 2, since a later Cholesky factorisation or a consumer's
 symmetry check would otherwise trip on rounding.
 
-The functions with a leading underscore are the unchecked kernels of the public ones, for
-callers inside the package whose arrays are already float64 of the right shape and finite
-(the per-message converter, where the checks would cost more than the arithmetic).
+Each function checks its arguments, then makes one call into the compiled core.
 """
 
 from __future__ import annotations
@@ -14,15 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import as_float, as_matrices, check_batch, FloatArray
+from . import _core
+from ._arrays import as_float, as_matrices, batch, FloatArray, unbatch
 
-__all__ = ['symmetrize', 'propagate_covariance', 'rotate_covariance', 'rotate_covariance6',
+__all__ = ['propagate_covariance', 'rotate_covariance', 'rotate_covariance6',
            'block_diag2']
-
-
-def symmetrize(cov: FloatArray) -> FloatArray:
-    """Return (A + A^T) / 2 over the last two axes: exactly symmetric, as + commutes."""
-    return 0.5 * (cov + cov.mT)
 
 
 def propagate_covariance(jacobian: ArrayLike, cov: ArrayLike) -> FloatArray:
@@ -32,13 +26,13 @@ def propagate_covariance(jacobian: ArrayLike, cov: ArrayLike) -> FloatArray:
     if j.ndim not in (2, 3) or c.ndim not in (2, 3) or j.shape[-1] != c.shape[-1] \
             or c.shape[-1] != c.shape[-2]:
         raise ValueError(f'cannot propagate a {c.shape} covariance through {j.shape}')
-    if j.ndim == 3 or c.ndim == 3:
-        check_batch((j, 2), (c, 2))
-    return _propagate(j, c)
-
-
-def _propagate(j: FloatArray, c: FloatArray) -> FloatArray:
-    return symmetrize(j @ c @ j.mT)
+    m, k = j.shape[-2], c.shape[-1]
+    if m > 6 or k > 6:
+        raise ValueError(f'covariances up to 6x6 are supported, got {c.shape}, {j.shape}')
+    n, batched, (j_, c_) = batch((j, 2), (c, 2))
+    out = np.empty((n, m * m))
+    _core.propagate(j_.reshape(j_.shape[0], -1), c_.reshape(c_.shape[0], -1), m, k, out)
+    return unbatch(out.reshape(n, m, m), batched)
 
 
 def rotate_covariance(rotation: ArrayLike, cov: ArrayLike) -> FloatArray:
@@ -73,6 +67,5 @@ def rotate_covariance6(r_linear: ArrayLike, r_angular: ArrayLike,
         raise ValueError(f'cov must have 36 elements or shape (6, 6), got {c.shape}')
     r_l = as_matrices(r_linear, 'r_linear')
     r_a = as_matrices(r_angular, 'r_angular')
-    check_batch((r_l, 2), (r_a, 2), (c, 2))
-    out = _propagate(block_diag2(r_l, r_a), c)
+    out = propagate_covariance(block_diag2(r_l, r_a), c)
     return out.reshape(out.shape[:-2] + (36,)) if flat else out

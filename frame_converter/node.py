@@ -26,10 +26,11 @@ from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 
-from .conversions import imu_from_state, imu_to_state, \
-    odometry_from_state, odometry_to_state, stamp_from_msg
-from .converter import ConversionError, convert_imu, convert_odometry, EcefFix, \
-    ECI_MODELS, NED_MODES, OUTPUT_FRAMES, REASONS, Settings, TWIST_FRAMES
+from .conversions import imu_from_row, imu_to_buffer, odometry_from_row, odometry_to_buffer, \
+    stamp_from_msg
+from .converter import ConversionError, convert_imu_buffer, convert_odometry_buffer, \
+    EcefFix, ECI_MODELS, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, REASONS, \
+    Settings, TWIST_FRAMES
 from .wgs84 import WGS84
 
 __all__ = ['FrameConverterNode', 'NodeConfig', 'spin_until_shutdown', 'main']
@@ -254,10 +255,10 @@ class FrameConverterNode(Node):
             raise ConversionError('wrong_frame_id',
                                   f'child_frame_id {msg.child_frame_id!r} names no body')
         stamp = stamp_from_msg(msg.header.stamp)
-        outputs, fix = convert_odometry(config.settings, stamp, odometry_to_state(msg))
-        return [(o, odometry_from_state(msg, out, config.frame_ids[o],
-                                        self._odom_out[o]))
-                for o, out in outputs.items()], fix
+        rows, fix = convert_odometry_buffer(config.settings, stamp, *odometry_to_buffer(msg))
+        return [(o, odometry_from_row(msg, rows[OUTPUT_ROWS[o]], config.frame_ids[o],
+                                      self._odom_out[o]))
+                for o in config.settings.outputs], fix
 
     def _on_odom(self, msg: Odometry) -> None:
         self.received['odom'] += 1
@@ -279,11 +280,13 @@ class FrameConverterNode(Node):
         if fix is not None and abs(_stamp_ns(msg) - self._fix_stamp_ns) \
                 > config.settings.max_odom_age * 1e9:
             fix = None
-        outputs, missing = convert_imu(config.settings, stamp, imu_to_state(msg), ecef_framed,
-                                       fix)
-        return [(o, imu_from_state(msg, out, config.frame_ids[o] if ecef_framed else frame_id,
-                                   self._imu_out[o]))
-                for o, out in outputs.items()], missing
+        rows, missing = convert_imu_buffer(config.settings, stamp,
+                                           *imu_to_buffer(msg, ecef_framed), fix)
+        return [(o, imu_from_row(msg, rows[OUTPUT_ROWS[o]],
+                                 config.frame_ids[o] if ecef_framed else frame_id,
+                                 self._imu_out[o]))
+                for o in config.settings.outputs if not missing & OUTPUT_BITS[o]], \
+            [o for o in config.settings.outputs if missing & OUTPUT_BITS[o]]
 
     def _on_imu(self, msg: Imu) -> None:
         self.received['imu'] += 1

@@ -1,14 +1,14 @@
-"""The shared argument checks: the finite test on small (Python-summed) and large arrays."""
+"""The shared argument checks: the compiled finite test on small and large arrays."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from frame_converter._arrays import _SMALL, all_finite, as_float
+from frame_converter._arrays import all_finite, as_float
 
 
-@pytest.mark.parametrize('size', [1, 3, _SMALL, _SMALL + 1, 10_000])
+@pytest.mark.parametrize('size', [1, 3, 64, 65, 10_000])
 @pytest.mark.parametrize('bad', [np.nan, np.inf, -np.inf])
 def test_all_finite_finds_one_bad_element(size, bad):
     arr = np.linspace(-1.0, 1.0, size)
@@ -21,7 +21,7 @@ def test_all_finite_finds_one_bad_element(size, bad):
 
 @pytest.mark.parametrize('size', [4, 10_000])
 def test_all_finite_when_only_the_sum_overflows(size):
-    # Finite elements whose sum overflows: the exact test settles it.
+    # Finite elements whose sum would overflow are still finite: the test is per element.
     arr = np.full(size, 1e308)
     assert all_finite(arr)
     arr[0], arr[1] = np.inf, -np.inf      # sum nan

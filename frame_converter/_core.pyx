@@ -1,0 +1,1110 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False
+# cython: cdivision=True
+"""The compiled core: every equation of frame_converter, coded once, per state.
+
+Groves, Principles of GNSS, Inertial, and Multisensor Integrated Navigation Systems, 2nd
+ed.: the WGS-84 model (eqs 2.105, 2.106, 2.112), rotations and quaternions (section 2.2),
+ECEF <-> ECI (eqs 2.145-2.149, for any model of the inertial frame through its C_e^i and
+derivatives), ECEF <-> NED (eqs 2.150-2.153) and the transport rate (eq. 5.44).
+
+Three layers, one coding: `cdef inline` kernels on one state (pointers to 3-vectors and
+row-major 3x3 / 6x6 matrices, nogil); `def` batch loops over the same kernels, which the
+Python modules call once their arguments are checked (each batched array has a leading axis
+of N or 1, a length-1 axis broadcasting over the batch); and one fused call per message
+(`odometry`, `imu`) for the node. Units are SI, angles radians.
+"""
+
+from libc.math cimport atan2, cos, fabs, sin, sqrt, tan, asin, M_PI
+
+from ._linalg cimport add3, block_diag, congruence, copy, cross3, dot3, eye3, finite_all, \
+    get_block, mat3_mul, mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, \
+    sub3, transpose3
+
+# Below this geocentric radius the geodetic latitude is not unique (the ellipsoid's evolute
+# reaches about 43 km from the centre).
+MIN_GEOCENTRIC_RADIUS = 100e3
+cdef double _MIN_R2 = 100e3 * 100e3
+
+# (E, N, U) = (N_2, N_1, -N_3): ENU (REP 103) as a turn of NED axes, its own inverse.
+cdef double[9] C_NED_ENU_ = [0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0]
+
+
+ctypedef struct Motion:
+    # C_e^i, its first and second time derivatives (1/s, 1/s^2) and omega_ie^e (rad/s).
+    double c[9]
+    double c_dot[9]
+    double c_ddot[9]
+    double w[3]
+
+
+# --- WGS-84 ---------------------------------------------------------------------------------
+
+cdef inline void radii_1(double lat, double R0, double e2, double* r_n,
+                         double* r_e) noexcept nogil:
+    # Meridian and transverse radii of curvature, eqs 2.105 and 2.106.
+    cdef double s = sin(lat)
+    cdef double denom = 1.0 - e2 * s * s
+    r_e[0] = R0 / sqrt(denom)
+    r_n[0] = R0 * (1.0 - e2) / (denom * sqrt(denom))
+
+
+cdef inline void geodetic2ecef_1(double lat, double lon, double h, double R0, double e2,
+                                 double* out) noexcept nogil:
+    # r_eb^e of geodetic latitude, longitude and height, eq. 2.112.
+    cdef double sl = sin(lat)
+    cdef double cl = cos(lat)
+    cdef double r_e = R0 / sqrt(1.0 - e2 * sl * sl)
+    out[0] = (r_e + h) * cl * cos(lon)
+    out[1] = (r_e + h) * cl * sin(lon)
+    out[2] = ((1.0 - e2) * r_e + h) * sl
+
+
+cdef inline bint ecef2geodetic_1(const double* r, double R0, double e2, int iterations,
+                                 double* lat, double* lon, double* h) noexcept nogil:
+    # Bowring's iteration on the reduced latitude beta, carried as (cos, sin), and each
+    # step's latitude as the (denominator, numerator) of its tangent: no trigonometry in
+    # the loop. Two steps converge to well under a micrometre from -10 km to beyond
+    # 40,000 km, poles included. The height p cos L + z sin L - R0 sqrt(1 - e^2 sin^2 L)
+    # stays accurate at the poles, where p / cos L does not. False within 100 km of the
+    # centre, where the latitude is not unique.
+    cdef double x = r[0], y = r[1], z = r[2]
+    cdef double p = sqrt(x * x + y * y)
+    if p * p + z * z < _MIN_R2:
+        return False
+    cdef double one_f = sqrt(1.0 - e2)
+    cdef double ep2_b = e2 / (1.0 - e2) * R0 * one_f
+    cdef double e2_a = e2 * R0
+    cdef double cos_b = one_f * p, sin_b = z
+    cdef double inv = 1.0 / sqrt(cos_b * cos_b + sin_b * sin_b)
+    cdef double num = z, den = p, fnum
+    cdef int k
+    cos_b = cos_b * inv
+    sin_b = sin_b * inv
+    for k in range(iterations):
+        num = z + ep2_b * (sin_b * sin_b * sin_b)
+        den = p - e2_a * (cos_b * cos_b * cos_b)
+        fnum = one_f * num
+        inv = 1.0 / sqrt(den * den + fnum * fnum)
+        cos_b = den * inv
+        sin_b = fnum * inv
+    lat[0] = atan2(num, den)
+    inv = 1.0 / sqrt(num * num + den * den)
+    cdef double sin_lat = num * inv, cos_lat = den * inv
+    h[0] = p * cos_lat + z * sin_lat - R0 * sqrt(1.0 - e2 * (sin_lat * sin_lat))
+    lon[0] = atan2(y, x)
+    return True
+
+
+# --- rotations ------------------------------------------------------------------------------
+
+cdef inline void elementary_1(double angle, int axis, double* out) noexcept nogil:
+    # Frame rotation about axis 1, 2 or 3: C_old^new of the frame turned by `angle`,
+    # R1 = [[1, 0, 0], [0, c, s], [0, -s, c]] and likewise (Groves section 2.2.1).
+    cdef double c = cos(angle), s = sin(angle)
+    # (i, j): the two axes the rotation mixes, in right-handed order after `axis`.
+    cdef int i = axis % 3, j = (axis + 1) % 3
+    eye3(out)
+    out[3 * i + i] = c
+    out[3 * j + j] = c
+    out[3 * i + j] = s
+    out[3 * j + i] = -s
+
+
+cdef inline void quat2dcm_1(const double* q, double* out) noexcept nogil:
+    # C_b^a of the unit Hamilton quaternion q_b^a = (w, x, y, z), Groves section 2.2.3.
+    cdef double w = q[0], x = q[1], y = q[2], z = q[3]
+    out[0] = w * w + x * x - y * y - z * z
+    out[1] = 2.0 * (x * y - w * z)
+    out[2] = 2.0 * (x * z + w * y)
+    out[3] = 2.0 * (x * y + w * z)
+    out[4] = w * w - x * x + y * y - z * z
+    out[5] = 2.0 * (y * z - w * x)
+    out[6] = 2.0 * (x * z - w * y)
+    out[7] = 2.0 * (y * z + w * x)
+    out[8] = w * w - x * x - y * y + z * z
+
+
+cdef inline void dcm2quat_1(const double* c, double* q) noexcept nogil:
+    # Shepperd's form of Groves section 2.2.3: the component of largest magnitude comes
+    # from the diagonal (4 q_k^2 = 1 +- traces), the others from the off-diagonal pairs,
+    # which keeps full precision near 180 degrees, where w -> 0. Row k of 4 q q^T is
+    # 4 q_k q; normalising it gives q, and the sign makes w >= 0.
+    cdef double t[4]
+    cdef double row[4]
+    cdef double d32 = c[7] - c[5], d13 = c[2] - c[6], d21 = c[3] - c[1]
+    cdef double s21 = c[3] + c[1], s13 = c[2] + c[6], s32 = c[7] + c[5]
+    cdef int k, best = 0
+    t[0] = 1.0 + c[0] + c[4] + c[8]
+    t[1] = 1.0 + c[0] - c[4] - c[8]
+    t[2] = 1.0 - c[0] + c[4] - c[8]
+    t[3] = 1.0 - c[0] - c[4] + c[8]
+    for k in range(1, 4):
+        if t[k] > t[best]:
+            best = k
+    if best == 0:
+        row[0] = t[0]; row[1] = d32; row[2] = d13; row[3] = d21
+    elif best == 1:
+        row[0] = d32; row[1] = t[1]; row[2] = s21; row[3] = s13
+    elif best == 2:
+        row[0] = d13; row[1] = s21; row[2] = t[2]; row[3] = s32
+    else:
+        row[0] = d21; row[1] = s13; row[2] = s32; row[3] = t[3]
+    cdef double scale = 1.0 / sqrt(row[0] * row[0] + row[1] * row[1] + row[2] * row[2]
+                                   + row[3] * row[3])
+    if row[0] < 0.0:
+        scale = -scale
+    for k in range(4):
+        q[k] = row[k] * scale
+
+
+cdef inline double normalize_1(double* q) noexcept nogil:
+    # q / |q| in place; returns | |q| - 1 |, which the callers hold against a tolerance.
+    cdef double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    cdef int k
+    if n > 0.0:
+        for k in range(4):
+            q[k] = q[k] / n
+    return fabs(n - 1.0)
+
+
+# --- ECEF <-> inertial ----------------------------------------------------------------------
+
+cdef inline void groves_motion_1(double dt, double omega, Motion* m) noexcept nogil:
+    # Groves' ECI: C_e^i = R3(-omega_ie dt) (eq. 2.145), C' = C Omega_ie, C'' = C Omega_ie^2,
+    # omega_ie^e = (0, 0, omega_ie).
+    cdef double om[9]
+    cdef double om2[9]
+    m.w[0] = 0.0
+    m.w[1] = 0.0
+    m.w[2] = omega
+    elementary_1(-omega * dt, 3, m.c)
+    skew3(m.w, om)
+    mat3_mul(om, om, om2)
+    mat3_mul(m.c, om, m.c_dot)
+    mat3_mul(m.c, om2, m.c_ddot)
+
+
+cdef inline void motion_from(const double* c, const double* c_dot, const double* c_ddot,
+                             const double* w, Motion* m) noexcept nogil:
+    copy(c, m.c, 9)
+    copy(c_dot, m.c_dot, 9)
+    copy(c_ddot, m.c_ddot, 9)
+    copy(w, m.w, 3)
+
+
+cdef inline void inertial_r_1(const Motion* m, const double* r, double* out) noexcept nogil:
+    # r_ib^i = C_e^i r_eb^e (eq. 2.146).
+    mat3_vec(m.c, r, out)
+
+
+cdef inline void inertial_v_1(const Motion* m, const double* r, const double* v,
+                              double* out) noexcept nogil:
+    # v_ib^i = C_e^i v_eb^e + C_e^i' r_eb^e (eq. 2.147: C' r = C Omega_ie r).
+    cdef double a[3]
+    cdef double b[3]
+    mat3_vec(m.c, v, a)
+    mat3_vec(m.c_dot, r, b)
+    add3(a, b, out)
+
+
+cdef inline void inertial_a_1(const Motion* m, const double* r, const double* v,
+                              const double* acc, double* out) noexcept nogil:
+    # a_ib^i = C_e^i a_eb^e + 2 C_e^i' v_eb^e + C_e^i'' r_eb^e (eq. 2.148).
+    cdef double a[3]
+    cdef double b[3]
+    cdef double c[3]
+    cdef int k
+    mat3_vec(m.c, acc, a)
+    mat3_vec(m.c_dot, v, b)
+    mat3_vec(m.c_ddot, r, c)
+    for k in range(3):
+        out[k] = a[k] + 2.0 * b[k] + c[k]
+
+
+cdef inline void inertial_rate_1(const Motion* m, const double* w, double* out) noexcept nogil:
+    # omega_ib^i = C_e^i (omega_eb^e + omega_ie^e) (eq. 2.149).
+    cdef double s[3]
+    add3(w, m.w, s)
+    mat3_vec(m.c, s, out)
+
+
+cdef inline void inertial_attitude_1(const Motion* m, const double* c_b_e,
+                                     double* out) noexcept nogil:
+    # C_b^i = C_e^i C_b^e (section 2.5.1).
+    mat3_mul(m.c, c_b_e, out)
+
+
+cdef inline void inertial2ecef_r_1(const Motion* m, const double* r, double* out) noexcept nogil:
+    # r_eb^e = C_i^e r_ib^i (eq. 2.146).
+    mat3t_vec(m.c, r, out)
+
+
+cdef inline void inertial2ecef_v_1(const Motion* m, const double* r, const double* v,
+                                   double* out) noexcept nogil:
+    # v_eb^e = C_i^e (v_ib^i - C_e^i' r_eb^e) (eq. 2.147).
+    cdef double r_e[3]
+    cdef double b[3]
+    mat3t_vec(m.c, r, r_e)
+    mat3_vec(m.c_dot, r_e, b)
+    sub3(v, b, b)
+    mat3t_vec(m.c, b, out)
+
+
+cdef inline void inertial2ecef_a_1(const Motion* m, const double* r, const double* v,
+                                   const double* acc, double* out) noexcept nogil:
+    # a_eb^e = C_i^e (a_ib^i - 2 C_e^i' v_eb^e - C_e^i'' r_eb^e) (eq. 2.148).
+    cdef double r_e[3]
+    cdef double v_e[3]
+    cdef double b[3]
+    cdef double c[3]
+    cdef int k
+    mat3t_vec(m.c, r, r_e)
+    inertial2ecef_v_1(m, r, v, v_e)
+    mat3_vec(m.c_dot, v_e, b)
+    mat3_vec(m.c_ddot, r_e, c)
+    for k in range(3):
+        b[k] = acc[k] - 2.0 * b[k] - c[k]
+    mat3t_vec(m.c, b, out)
+
+
+cdef inline void inertial2ecef_rate_1(const Motion* m, const double* w,
+                                      double* out) noexcept nogil:
+    # omega_eb^e = C_i^e omega_ib^i - omega_ie^e (eq. 2.149).
+    mat3t_vec(m.c, w, out)
+    sub3(out, m.w, out)
+
+
+cdef inline void inertial2ecef_attitude_1(const Motion* m, const double* c_b_i,
+                                          double* out) noexcept nogil:
+    # C_b^e = C_i^e C_b^i.
+    mat3t_mul(m.c, c_b_i, out)
+
+
+# --- ECEF <-> NED ---------------------------------------------------------------------------
+
+cdef inline void ned_dcm_1(double lat, double lon, double* out) noexcept nogil:
+    # C_e^n at geodetic latitude and longitude, eq. 2.150.
+    cdef double sl = sin(lat), cl = cos(lat), so = sin(lon), co = cos(lon)
+    out[0] = -sl * co
+    out[1] = -sl * so
+    out[2] = cl
+    out[3] = -so
+    out[4] = co
+    out[5] = 0.0
+    out[6] = -cl * co
+    out[7] = -cl * so
+    out[8] = -sl
+
+
+cdef inline void transport_rate_1(const double* v_n, double lat, double h, double R0,
+                                  double e2, double* out) noexcept nogil:
+    # omega_en^n = (v_E / (R_E + h), -v_N / (R_N + h), -v_E tan L / (R_E + h)), eq. 5.44.
+    cdef double r_n, r_e
+    radii_1(lat, R0, e2, &r_n, &r_e)
+    cdef double east = v_n[1] / (r_e + h)
+    out[0] = east
+    out[1] = -v_n[0] / (r_n + h)
+    out[2] = -east * tan(lat)
+
+
+cdef inline void transport_jacobian_1(double lat, double h, double R0, double e2,
+                                      double* out) noexcept nogil:
+    # K with omega_en^n = K v_eb^n: eq. 5.44 is linear in the velocity, so K's columns are
+    # the rates of the three unit velocities.
+    cdef double unit[3]
+    cdef double col[3]
+    cdef int j, i
+    for j in range(3):
+        unit[0] = 0.0
+        unit[1] = 0.0
+        unit[2] = 0.0
+        unit[j] = 1.0
+        transport_rate_1(unit, lat, h, R0, e2, col)
+        for i in range(3):
+            out[3 * i + j] = col[i]
+
+
+cdef inline void ned_rate_1(const double* c_e_n, const double* w_eb_e, const double* w_en_n,
+                            double* out) noexcept nogil:
+    # omega_nb^n = C_e^n omega_eb^e - omega_en^n (eq. 2.153); w_en_n zero for a NED frame
+    # fixed to the Earth. out must not alias w_eb_e.
+    mat3_vec(c_e_n, w_eb_e, out)
+    sub3(out, w_en_n, out)
+
+
+cdef inline void ned2ecef_rate_1(const double* c_e_n, const double* w_nb_n,
+                                 const double* w_en_n, double* out) noexcept nogil:
+    # omega_eb^e = C_n^e (omega_nb^n + omega_en^n) (eq. 2.153).
+    cdef double s[3]
+    add3(w_nb_n, w_en_n, s)
+    mat3t_vec(c_e_n, s, out)
+
+
+# --- batch loops ----------------------------------------------------------------------------
+# Each loop runs over N = out.shape[0]; an input whose leading axis is 1 is broadcast
+# (its stride along the batch is taken as 0).
+
+def radii_of_curvature(const double[::1] lat, double R0, double e2, double[::1] r_n,
+                       double[::1] r_e):
+    cdef Py_ssize_t i, n = r_n.shape[0], sl = lat.shape[0] > 1
+    with nogil:
+        for i in range(n):
+            radii_1(lat[i * sl], R0, e2, &r_n[i], &r_e[i])
+
+
+def geodetic2ecef(const double[::1] lat, const double[::1] lon, const double[::1] h,
+                  double R0, double e2, double[:, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0]
+    cdef Py_ssize_t sa = lat.shape[0] > 1, so = lon.shape[0] > 1, sh = h.shape[0] > 1
+    with nogil:
+        for i in range(n):
+            geodetic2ecef_1(lat[i * sa], lon[i * so], h[i * sh], R0, e2, &out[i, 0])
+
+
+def ecef2geodetic(const double[:, ::1] r, double R0, double e2, int iterations,
+                  double[::1] lat, double[::1] lon, double[::1] h):
+    """Return the index of the first point within 100 km of the centre, or -1."""
+    cdef Py_ssize_t i, n = lat.shape[0], bad = -1
+    with nogil:
+        for i in range(n):
+            if not ecef2geodetic_1(&r[i, 0], R0, e2, iterations, &lat[i], &lon[i], &h[i]):
+                if bad < 0:
+                    bad = i
+    return bad
+
+
+def elementary(const double[::1] angle, int axis, double[:, :, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0]
+    with nogil:
+        for i in range(n):
+            elementary_1(angle[i], axis, &out[i, 0, 0])
+
+
+def matmul3(const double[:, :, ::1] a, const double[:, :, ::1] b, bint a_t, bint b_t,
+            double[:, :, ::1] out):
+    """out = op(A) op(B) per state, op the transpose where flagged."""
+    cdef Py_ssize_t i, n = out.shape[0], sa = a.shape[0] > 1, sb = b.shape[0] > 1
+    cdef double tmp[9]
+    with nogil:
+        for i in range(n):
+            if a_t:
+                transpose3(&a[i * sa, 0, 0], tmp)
+            else:
+                copy(&a[i * sa, 0, 0], tmp, 9)
+            if b_t:
+                mat3_mult(tmp, &b[i * sb, 0, 0], &out[i, 0, 0])
+            else:
+                mat3_mul(tmp, &b[i * sb, 0, 0], &out[i, 0, 0])
+
+
+def matvec3(const double[:, :, ::1] m, const double[:, ::1] v, bint transpose,
+            double[:, ::1] out):
+    """out = M v (or M^T v) per state."""
+    cdef Py_ssize_t i, n = out.shape[0], sm = m.shape[0] > 1, sv = v.shape[0] > 1
+    with nogil:
+        for i in range(n):
+            if transpose:
+                mat3t_vec(&m[i * sm, 0, 0], &v[i * sv, 0], &out[i, 0])
+            else:
+                mat3_vec(&m[i * sm, 0, 0], &v[i * sv, 0], &out[i, 0])
+
+
+def skew(const double[:, ::1] v, double[:, :, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0]
+    with nogil:
+        for i in range(n):
+            skew3(&v[i, 0], &out[i, 0, 0])
+
+
+def unskew(const double[:, :, ::1] m, double[:, ::1] out):
+    # The axial vector of the antisymmetric part (M - M^T) / 2, so a matrix skew only to
+    # rounding gives its nearest vector.
+    cdef Py_ssize_t i, n = out.shape[0]
+    with nogil:
+        for i in range(n):
+            out[i, 0] = 0.5 * (m[i, 2, 1] - m[i, 1, 2])
+            out[i, 1] = 0.5 * (m[i, 0, 2] - m[i, 2, 0])
+            out[i, 2] = 0.5 * (m[i, 1, 0] - m[i, 0, 1])
+
+
+def quat2dcm(const double[:, ::1] q, double[:, :, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0]
+    with nogil:
+        for i in range(n):
+            quat2dcm_1(&q[i, 0], &out[i, 0, 0])
+
+
+def dcm2quat(const double[:, :, ::1] c, double[:, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0]
+    with nogil:
+        for i in range(n):
+            dcm2quat_1(&c[i, 0, 0], &out[i, 0])
+
+
+def normalize_quaternions(double[:, ::1] q):
+    """Normalise quaternions in place; return the largest | |q| - 1 |."""
+    cdef Py_ssize_t i, n = q.shape[0]
+    cdef double off, worst = 0.0
+    with nogil:
+        for i in range(n):
+            off = normalize_1(&q[i, 0])
+            if not off <= worst:     # NaN-safe: a NaN norm is the worst
+                worst = off
+    return worst
+
+
+def dcm2euler(const double[:, :, ::1] c, double[::1] roll, double[::1] pitch,
+              double[::1] yaw):
+    # Roll, pitch, yaw of C_b^n, Groves section 2.2.2; pitch in [-pi/2, pi/2].
+    cdef Py_ssize_t i, n = roll.shape[0]
+    cdef double s
+    with nogil:
+        for i in range(n):
+            roll[i] = atan2(c[i, 2, 1], c[i, 2, 2])
+            s = c[i, 2, 0]
+            s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+            pitch[i] = -asin(s)
+            yaw[i] = atan2(c[i, 1, 0], c[i, 0, 0])
+
+
+def ned_dcm(const double[::1] lat, const double[::1] lon, double[:, :, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0], sa = lat.shape[0] > 1, so = lon.shape[0] > 1
+    with nogil:
+        for i in range(n):
+            ned_dcm_1(lat[i * sa], lon[i * so], &out[i, 0, 0])
+
+
+def ned_displacement(const double[:, ::1] r, const double[:, ::1] c_e_n,
+                     const double[::1] r0, double[:, ::1] out):
+    # C_e^n (r_eb^e - r_e0^e): the difference is taken first, so each component keeps the
+    # precision of the displacement rather than of the geocentric distance.
+    cdef Py_ssize_t i, n = out.shape[0]
+    cdef double d[3]
+    with nogil:
+        for i in range(n):
+            sub3(&r[i, 0], &r0[0], d)
+            mat3_vec(&c_e_n[0, 0], d, &out[i, 0])
+
+
+def ned2ecef(const double[:, ::1] r_n, const double[:, ::1] c_e_n, const double[::1] r0,
+             double[:, ::1] out):
+    # r_eb^e = r_e0^e + C_n^e r^n.
+    cdef Py_ssize_t i, n = out.shape[0]
+    with nogil:
+        for i in range(n):
+            mat3t_vec(&c_e_n[0, 0], &r_n[i, 0], &out[i, 0])
+            add3(&out[i, 0], &r0[0], &out[i, 0])
+
+
+def ecef2nedv(const double[:, ::1] v, const double[::1] lat, const double[::1] lon,
+              bint inverse, double[:, ::1] out):
+    # v^n = C_e^n v^e (eq. 2.152), or v^e = C_n^e v^n with `inverse`, C_e^n per state.
+    cdef Py_ssize_t i, n = out.shape[0], sv = v.shape[0] > 1
+    cdef Py_ssize_t sa = lat.shape[0] > 1, so = lon.shape[0] > 1
+    cdef double c[9]
+    with nogil:
+        for i in range(n):
+            ned_dcm_1(lat[i * sa], lon[i * so], c)
+            if inverse:
+                mat3t_vec(c, &v[i * sv, 0], &out[i, 0])
+            else:
+                mat3_vec(c, &v[i * sv, 0], &out[i, 0])
+
+
+def ned_rate(const double[:, ::1] w, const double[::1] lat, const double[::1] lon,
+             const double[:, ::1] w_en, bint inverse, double[:, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0], sw = w.shape[0] > 1, se = w_en.shape[0] > 1
+    cdef Py_ssize_t sa = lat.shape[0] > 1, so = lon.shape[0] > 1
+    cdef double c[9]
+    with nogil:
+        for i in range(n):
+            ned_dcm_1(lat[i * sa], lon[i * so], c)
+            if inverse:
+                ned2ecef_rate_1(c, &w[i * sw, 0], &w_en[i * se, 0], &out[i, 0])
+            else:
+                ned_rate_1(c, &w[i * sw, 0], &w_en[i * se, 0], &out[i, 0])
+
+
+def ecef2ned_attitude(const double[:, :, ::1] c_b_e, const double[::1] lat,
+                      const double[::1] lon, double[:, :, ::1] out):
+    # C_b^n = C_e^n C_b^e (section 2.5.2).
+    cdef Py_ssize_t i, n = out.shape[0], sc = c_b_e.shape[0] > 1
+    cdef Py_ssize_t sa = lat.shape[0] > 1, so = lon.shape[0] > 1
+    cdef double c[9]
+    with nogil:
+        for i in range(n):
+            ned_dcm_1(lat[i * sa], lon[i * so], c)
+            mat3_mul(c, &c_b_e[i * sc, 0, 0], &out[i, 0, 0])
+
+
+def transport_rate(const double[:, ::1] v_n, const double[::1] lat, const double[::1] h,
+                   double R0, double e2, double[:, ::1] out):
+    cdef Py_ssize_t i, n = out.shape[0], sv = v_n.shape[0] > 1
+    cdef Py_ssize_t sa = lat.shape[0] > 1, sh = h.shape[0] > 1
+    with nogil:
+        for i in range(n):
+            transport_rate_1(&v_n[i * sv, 0], lat[i * sa], h[i * sh], R0, e2, &out[i, 0])
+
+
+# Kinds of inertial conversion, for the batch loops.
+R, V, A, RATE, ATTITUDE = 0, 1, 2, 3, 4
+
+
+cdef inline void inertial_op(int kind, bint inverse, const Motion* m, const double* x0,
+                             const double* x1, const double* x2, double* out) noexcept nogil:
+    # One state of one conversion: x0 is r (or omega, or C_b), x1 v, x2 a.
+    if kind == 0:
+        if inverse:
+            inertial2ecef_r_1(m, x0, out)
+        else:
+            inertial_r_1(m, x0, out)
+    elif kind == 1:
+        if inverse:
+            inertial2ecef_v_1(m, x0, x1, out)
+        else:
+            inertial_v_1(m, x0, x1, out)
+    elif kind == 2:
+        if inverse:
+            inertial2ecef_a_1(m, x0, x1, x2, out)
+        else:
+            inertial_a_1(m, x0, x1, x2, out)
+    elif kind == 3:
+        if inverse:
+            inertial2ecef_rate_1(m, x0, out)
+        else:
+            inertial_rate_1(m, x0, out)
+    else:
+        if inverse:
+            inertial2ecef_attitude_1(m, x0, out)
+        else:
+            inertial_attitude_1(m, x0, out)
+
+
+def groves(int kind, bint inverse, const double[::1] dt, double omega,
+           const double[:, ::1] x0, const double[:, ::1] x1, const double[:, ::1] x2,
+           double[:, ::1] out):
+    """ECEF <-> Groves' ECI for one kind of quantity, the motion built per state (eq. 2.145).
+
+    Vectors are (N or 1, 3); attitudes (N or 1, 9), row-major.
+    """
+    cdef Py_ssize_t i, n = out.shape[0], st = dt.shape[0] > 1
+    cdef Py_ssize_t s0 = x0.shape[0] > 1, s1 = x1.shape[0] > 1, s2 = x2.shape[0] > 1
+    cdef Motion m
+    with nogil:
+        for i in range(n):
+            groves_motion_1(dt[i * st], omega, &m)
+            inertial_op(kind, inverse, &m, &x0[i * s0, 0], &x1[i * s1, 0], &x2[i * s2, 0],
+                        &out[i, 0])
+
+
+def inertial(int kind, bint inverse, const double[:, ::1] c, const double[:, ::1] c_dot,
+             const double[:, ::1] c_ddot, const double[:, ::1] w, const double[:, ::1] x0,
+             const double[:, ::1] x1, const double[:, ::1] x2, double[:, ::1] out):
+    """ECEF <-> any inertial frame given C_e^i (N or 1, 9), C', C'' and omega_ie^e (N or 1, 3)."""
+    cdef Py_ssize_t i, n = out.shape[0], sm = c.shape[0] > 1
+    cdef Py_ssize_t s0 = x0.shape[0] > 1, s1 = x1.shape[0] > 1, s2 = x2.shape[0] > 1
+    cdef Motion m
+    with nogil:
+        for i in range(n):
+            motion_from(&c[i * sm, 0], &c_dot[i * sm, 0], &c_ddot[i * sm, 0], &w[i * sm, 0],
+                        &m)
+            inertial_op(kind, inverse, &m, &x0[i * s0, 0], &x1[i * s1, 0], &x2[i * s2, 0],
+                        &out[i, 0])
+
+
+def groves_motion(const double[::1] dt, double omega, double[:, ::1] c, double[:, ::1] c_dot,
+                  double[:, ::1] c_ddot, double[:, ::1] w):
+    cdef Py_ssize_t i, n = c.shape[0]
+    cdef Motion m
+    with nogil:
+        for i in range(n):
+            groves_motion_1(dt[i], omega, &m)
+            copy(m.c, &c[i, 0], 9)
+            copy(m.c_dot, &c_dot[i, 0], 9)
+            copy(m.c_ddot, &c_ddot[i, 0], 9)
+            copy(m.w, &w[i, 0], 3)
+
+
+def propagate(const double[:, ::1] j, const double[:, ::1] c, int m, int k,
+              double[:, ::1] out):
+    """sym(J Sigma J^T) per state, J m x k and Sigma k x k flattened to (N or 1, ...)."""
+    cdef Py_ssize_t i, n = out.shape[0], sj = j.shape[0] > 1, sc = c.shape[0] > 1
+    cdef double tmp[36]
+    if m > 6 or k > 6:
+        raise ValueError('propagate: at most 6 x 6')
+    with nogil:
+        for i in range(n):
+            congruence(&j[i * sj, 0], &c[i * sc, 0], m, k, tmp, &out[i, 0])
+
+
+def all_finite(const double[::1] a):
+    """Whether every element of a flat float64 array is finite."""
+    cdef bint ok
+    with nogil:
+        ok = finite_all(&a[0], a.shape[0]) if a.shape[0] else True
+    return ok
+
+
+# --- one message ----------------------------------------------------------------------------
+# Layout of the flat buffers the node's boundary fills (conversions.py) and reads back.
+cdef enum:
+    # Odometry, input and each output row: r (3), q (w, x, y, z), v, w, pose and twist
+    # covariances (36 each, row-major), as the message holds them.
+    O_R = 0
+    O_Q = 3
+    O_V = 7
+    O_W = 10
+    O_POSE = 13
+    O_TWIST = 49
+    O_SIZE = 85
+    # Imu: q (w, x, y, z), angular velocity, linear acceleration, their 3x3 covariances.
+    I_Q = 0
+    I_W = 4
+    I_A = 7
+    I_Q_COV = 10
+    I_W_COV = 19
+    I_A_COV = 28
+    I_SIZE = 37
+    # The Odometry kept for the Imu: r, v_eb^e, their covariances (ECEF axes), lat, lon, h.
+    F_R = 0
+    F_V = 3
+    F_R_COV = 6
+    F_V_COV = 15
+    F_GEO = 24
+    F_SIZE = 27
+    # Flags of a fix (which parts it holds) and of an Imu (which fields are provided,
+    # i.e. their covariance is not marked -1, and whether it is ECEF-framed).
+    F_HAS_R_COV = 1
+    F_HAS_V_COV = 2
+    F_HAS_GEO = 4
+    I_HAS_Q = 1
+    I_HAS_W = 2
+    I_HAS_A = 4
+    I_ECEF = 8
+    # Outputs, as bits of a mask, in the order of the output rows.
+    B_ECI = 1
+    B_NED = 2
+    B_ENU = 4
+    # Why a message is dropped.
+    C_OK = 0
+    C_NON_FINITE = 1
+    C_BAD_QUATERNION = 2
+    C_DEGENERATE_CENTRE = 3
+    C_DEGENERATE_POLE = 4
+    C_NON_FINITE_RESULT = 5
+
+ODOM_R, ODOM_Q, ODOM_V, ODOM_W, ODOM_POSE_COV, ODOM_TWIST_COV, ODOM_SIZE = \
+    O_R, O_Q, O_V, O_W, O_POSE, O_TWIST, O_SIZE
+IMU_Q, IMU_W, IMU_A, IMU_Q_COV, IMU_W_COV, IMU_A_COV, IMU_SIZE = \
+    I_Q, I_W, I_A, I_Q_COV, I_W_COV, I_A_COV, I_SIZE
+FIX_R, FIX_V, FIX_R_COV, FIX_V_COV, FIX_GEODETIC, FIX_SIZE = F_R, F_V, F_R_COV, F_V_COV, F_GEO, F_SIZE
+HAS_R_COV, HAS_V_COV, HAS_GEODETIC = F_HAS_R_COV, F_HAS_V_COV, F_HAS_GEO
+HAS_Q, HAS_W, HAS_A, ECEF_FRAMED = I_HAS_Q, I_HAS_W, I_HAS_A, I_ECEF
+ECI, NED, ENU = B_ECI, B_NED, B_ENU
+OK, NON_FINITE, BAD_QUATERNION, DEGENERATE_CENTRE, DEGENERATE_POLE, NON_FINITE_RESULT = \
+    C_OK, C_NON_FINITE, C_BAD_QUATERNION, C_DEGENERATE_CENTRE, C_DEGENERATE_POLE, \
+    C_NON_FINITE_RESULT
+
+
+ctypedef struct ConfigC:
+    bint child, local, gcrs
+    int outputs
+    double tolerance, omega, R0, e2, lat0, lon0, h0
+    double origin[3]
+    double c_e_n0[9]
+    double t_e_n0[36]
+    double t_enu[36]
+
+
+cdef class Config:
+    """The per-configuration constants of the message conversion, precomputed once.
+
+    child: twist in child axes; local: local-level NED; gcrs: the motion of ECI is given
+    per message, not built from dt; outputs: mask of ECI, NED, ENU; tolerance: of |q|;
+    omega: earth rate, rad/s; R0, e2: the ellipsoid; the origin's geodetic latitude,
+    longitude (rad) and height (m).
+    """
+
+    cdef ConfigC c
+
+    def __init__(self, bint child, bint local, bint gcrs, int outputs, double tolerance,
+                 double omega, double R0, double e2, double lat0, double lon0, double h0):
+        self.c.child, self.c.local, self.c.gcrs, self.c.outputs = child, local, gcrs, outputs
+        self.c.tolerance, self.c.omega, self.c.R0, self.c.e2 = tolerance, omega, R0, e2
+        self.c.lat0, self.c.lon0, self.c.h0 = lat0, lon0, h0
+        geodetic2ecef_1(lat0, lon0, h0, R0, e2, self.c.origin)
+        ned_dcm_1(lat0, lon0, self.c.c_e_n0)
+        # diag(C_e^n0, C_e^n0) turns a (linear, angular) 6x6 covariance into the fixed
+        # frame, diag(C, C) of C_NED_ENU into ENU.
+        block_diag(self.c.c_e_n0, self.c.c_e_n0, self.c.t_e_n0)
+        block_diag(C_NED_ENU_, C_NED_ENU_, self.c.t_enu)
+
+    @property
+    def origin_ecef(self):
+        """r_e0^e of the origin, m."""
+        return [self.c.origin[0], self.c.origin[1], self.c.origin[2]]
+
+
+cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint has_twist,
+                    const Motion* m, double* out, double* fix, int* fix_flags,
+                    double* detail) noexcept nogil:
+    cdef double q[4]
+    cdef double c_b_e[9]
+    cdef double v_e[3]
+    cdef double w_e[3]
+    cdef double lat = 0.0, lon = 0.0, h = 0.0
+    cdef double c_b_out[9]
+    cdef double c_e_out[9]
+    cdef double omega[9]
+    cdef double t6[36]
+    cdef double jac[36]
+    cdef double acc36[36]
+    cdef double tmp36[36]
+    cdef double a9[9]
+    cdef double b9[9]
+    cdef double u[3]
+    cdef double c_e_n[9]
+    cdef double c_b_n[9]
+    cdef double k9[9]
+    cdef double w_en[3]
+    cdef double w_nb[3]
+    cdef double* row
+    cdef double* ned
+    cdef int i
+    cdef bint child = cfg.child
+
+    if not finite_all(inp, O_SIZE):
+        return C_NON_FINITE
+    copy(inp + O_Q, q, 4)
+    detail[0] = normalize_1(q)
+    if not detail[0] <= cfg.tolerance:
+        return C_BAD_QUATERNION
+    quat2dcm_1(q, c_b_e)
+    if child:
+        mat3_vec(c_b_e, inp + O_V, v_e)
+        mat3_vec(c_b_e, inp + O_W, w_e)
+    else:
+        copy(inp + O_V, v_e, 3)
+        copy(inp + O_W, w_e, 3)
+    if cfg.local:
+        if not ecef2geodetic_1(inp, cfg.R0, cfg.e2, 2, &lat, &lon, &h):
+            return C_DEGENERATE_CENTRE
+        if fabs(lat) >= M_PI / 2:
+            return C_DEGENERATE_POLE
+
+    if cfg.outputs & B_ECI:
+        row = out
+        copy(inp, row, O_SIZE)
+        inertial_r_1(m, inp, row + O_R)
+        inertial_attitude_1(m, c_b_e, c_b_out)
+        dcm2quat_1(c_b_out, row + O_Q)
+        inertial_v_1(m, inp, v_e, row + O_V)
+        inertial_rate_1(m, w_e, row + O_W)
+        if child:
+            # Back into the body axes: C_i^b v_ib^i, C_i^b omega_ib^i.
+            copy(row + O_V, u, 3)
+            mat3t_vec(c_b_out, u, row + O_V)
+            copy(row + O_W, u, 3)
+            mat3t_vec(c_b_out, u, row + O_W)
+            mat3t_mul(c_b_out, m.c, c_e_out)
+        else:
+            copy(m.c, c_e_out, 9)
+        block_diag(m.c, m.c, t6)
+        if has_pose:
+            congruence(t6, inp + O_POSE, 6, 6, tmp36, row + O_POSE)
+        if has_twist:
+            if child:
+                # The child-axes twist is v_eb^b + C_e^b (omega_ie x r): the identity in
+                # the twist's own errors.
+                eye3(a9)
+                block_diag(a9, a9, jac)
+            else:
+                copy(t6, jac, 36)
+            congruence(jac, inp + O_TWIST, 6, 6, tmp36, row + O_TWIST)
+            if has_pose:
+                # How pose errors enter the inertial twist: the position through
+                # C_e^out [omega_ie x] r (C_i^e C_e^i' = [omega_ie x]), and in child axes,
+                # where C_e^out = C_e^b, an attitude error psi about ECEF axes as
+                # C_e^b [u x] psi for each ECEF-resolved term u.
+                mat3t_mul(m.c, m.c_dot, omega)
+                for i in range(36):
+                    jac[i] = 0.0
+                mat3_mul(c_e_out, omega, a9)
+                set_block(jac, 0, 0, a9)
+                if child:
+                    mat3_vec(omega, inp, u)
+                    skew3(u, b9)
+                    mat3_mul(c_e_out, b9, a9)
+                    set_block(jac, 0, 3, a9)
+                    skew3(m.w, b9)
+                    mat3_mul(c_e_out, b9, a9)
+                    set_block(jac, 3, 3, a9)
+                congruence(jac, inp + O_POSE, 6, 6, tmp36, acc36)
+                for i in range(36):
+                    row[O_TWIST + i] = row[O_TWIST + i] + acc36[i]
+
+    if cfg.outputs & (B_NED | B_ENU):
+        ned = out + O_SIZE
+        copy(inp, ned, O_SIZE)
+        if cfg.local:
+            ned_dcm_1(lat, lon, c_e_n)
+        else:
+            copy(cfg.c_e_n0, c_e_n, 9)
+        # The position is the displacement from the origin in the origin's axes.
+        sub3(inp, cfg.origin, u)
+        mat3_vec(cfg.c_e_n0, u, ned + O_R)
+        mat3_mul(c_e_n, c_b_e, c_b_n)
+        dcm2quat_1(c_b_n, ned + O_Q)
+        if has_pose:
+            if cfg.local:
+                block_diag(cfg.c_e_n0, c_e_n, t6)
+                congruence(t6, inp + O_POSE, 6, 6, tmp36, ned + O_POSE)
+            else:
+                congruence(cfg.t_e_n0, inp + O_POSE, 6, 6, tmp36, ned + O_POSE)
+        # Eqs 2.152 / 2.153: child-axes twists need no turn in a frame fixed to the Earth.
+        if child:
+            eye3(a9)
+            block_diag(a9, a9, jac)
+        else:
+            block_diag(c_e_n, c_e_n, jac)
+            mat3_vec(c_e_n, v_e, ned + O_V)
+            mat3_vec(c_e_n, w_e, ned + O_W)
+        if cfg.local:
+            # omega_nb^n = C_e^n omega_eb^e - omega_en^n, the transport rate of eq. 5.44
+            # linear in v_eb^n: its Jacobian K enters the angular rate's covariance as
+            # -C_n^out K C_in^n against the velocity.
+            transport_jacobian_1(lat, h, cfg.R0, cfg.e2, k9)
+            mat3_vec(c_e_n, v_e, u)
+            transport_rate_1(u, lat, h, cfg.R0, cfg.e2, w_en)
+            ned_rate_1(c_e_n, w_e, w_en, w_nb)
+            if child:
+                mat3t_vec(c_b_n, w_nb, ned + O_W)
+                mat3_mul(k9, c_b_n, a9)
+                mat3t_mul(c_b_n, a9, b9)
+            else:
+                copy(w_nb, ned + O_W, 3)
+                mat3_mul(k9, c_e_n, b9)
+            for i in range(9):
+                b9[i] = -b9[i]
+            set_block(jac, 3, 0, b9)
+        if has_twist:
+            congruence(jac, inp + O_TWIST, 6, 6, tmp36, ned + O_TWIST)
+
+        if cfg.outputs & B_ENU:
+            row = out + 2 * O_SIZE
+            copy(ned, row, O_SIZE)
+            mat3_vec(C_NED_ENU_, ned + O_R, row + O_R)
+            mat3_mul(C_NED_ENU_, c_b_n, c_b_out)
+            dcm2quat_1(c_b_out, row + O_Q)
+            if not child:
+                mat3_vec(C_NED_ENU_, ned + O_V, row + O_V)
+                mat3_vec(C_NED_ENU_, ned + O_W, row + O_W)
+                if has_twist:
+                    congruence(cfg.t_enu, ned + O_TWIST, 6, 6, tmp36,
+                               row + O_TWIST)
+            if has_pose:
+                congruence(cfg.t_enu, ned + O_POSE, 6, 6, tmp36, row + O_POSE)
+
+    for i in range(3):
+        if cfg.outputs & (1 << i) and not finite_all(out + i * O_SIZE, O_SIZE):
+            return C_NON_FINITE_RESULT
+
+    # The fix the Imu conversion borrows: r, v_eb^e and their covariances in ECEF axes.
+    copy(inp, fix + F_R, 3)
+    copy(v_e, fix + F_V, 3)
+    fix_flags[0] = 0
+    if has_pose:
+        get_block(inp + O_POSE, 0, 0, fix + F_R_COV)
+        fix_flags[0] |= F_HAS_R_COV
+    if has_twist:
+        get_block(inp + O_TWIST, 0, 0, a9)
+        if child:
+            congruence(c_b_e, a9, 3, 3, tmp36, fix + F_V_COV)
+        else:
+            copy(a9, fix + F_V_COV, 9)
+        fix_flags[0] |= F_HAS_V_COV
+    if cfg.local:
+        fix[F_GEO] = lat
+        fix[F_GEO + 1] = lon
+        fix[F_GEO + 2] = h
+        fix_flags[0] |= F_HAS_GEO
+    return C_OK
+
+
+def odometry(Config cfg, const double[::1] inp, bint has_pose, bint has_twist, double dt,
+             const double[::1] motion, double[:, ::1] out, double[::1] fix):
+    """Convert one ECEF Odometry (the ODOM_* layout) into the rows of `out` (ECI, NED, ENU).
+
+    ECI: eqs 2.145-2.147 and 2.149, the twist relative to the inertial frame; the motion of
+    ECI is Groves' at t - t0 = dt, or the given `motion` (C, C', C'' row-major and
+    omega_ie^e: 30 numbers) when cfg.gcrs. NED: the displacement from the origin in the
+    origin's axes, the attitude and twist in the origin's axes or, local-level, the body's
+    own, with the transport rate. ENU: NED with its axes reordered. Covariances turn as
+    J Sigma J^T; a covariance not provided passes through. Only the rows of cfg.outputs are
+    written. Fills `fix` (the FIX_* layout) for the Imu conversion. Returns
+    (reason, fix flags, detail): reason OK or why the message is dropped, detail | |q| - 1 |.
+    """
+    cdef Motion m
+    cdef int code, flags = 0
+    cdef double detail = 0.0
+    if inp.shape[0] != O_SIZE or out.shape[0] != 3 or out.shape[1] != O_SIZE \
+            or fix.shape[0] != F_SIZE or motion.shape[0] != 30:
+        raise ValueError('odometry: buffers of the wrong size')
+    with nogil:
+        if cfg.c.gcrs:
+            motion_from(&motion[0], &motion[9], &motion[18], &motion[27], &m)
+        else:
+            groves_motion_1(dt, cfg.c.omega, &m)
+        code = odometry_1(&cfg.c, &inp[0], has_pose, has_twist, &m, &out[0, 0], &fix[0],
+                          &flags, &detail)
+    return code, flags, detail
+
+
+cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m,
+               const double* fix, int fix_flags, bint has_fix, double* out,
+               int* missing, double* detail) noexcept nogil:
+    cdef double q[4]
+    cdef double c_b_e[9]
+    cdef double c_b_n[9]
+    cdef double c_att[9]
+    cdef double c_e_n[9]
+    cdef double a9[9]
+    cdef double b9[9]
+    cdef double tmp[36]
+    cdef double u[3]
+    cdef double w_en[3]
+    cdef double lat, lon, h
+    cdef double* row
+    cdef double* ned
+    cdef int i
+    cdef bint has_q = flags & I_HAS_Q
+    cdef bint ecef = flags & I_ECEF
+    cdef bint w_e = ecef and (flags & I_HAS_W)
+    cdef bint a_e = ecef and (flags & I_HAS_A)
+    cdef bint local = cfg.local
+    cdef bint geo = has_fix and (fix_flags & F_HAS_GEO)
+
+    missing[0] = 0
+    if not finite_all(inp, I_SIZE):
+        return C_NON_FINITE
+    if has_q:
+        copy(inp + I_Q, q, 4)
+        detail[0] = normalize_1(q)
+        if not detail[0] <= cfg.tolerance:
+            return C_BAD_QUATERNION
+        quat2dcm_1(q, c_b_e)
+
+    if cfg.outputs & B_ECI:
+        if a_e and not has_fix:
+            missing[0] |= B_ECI
+        else:
+            row = out
+            copy(inp, row, I_SIZE)
+            if has_q:
+                inertial_attitude_1(m, c_b_e, c_att)
+                dcm2quat_1(c_att, row + I_Q)
+                congruence(m.c, inp + I_Q_COV, 3, 3, tmp, row + I_Q_COV)
+            if w_e:
+                inertial_rate_1(m, inp + I_W, row + I_W)
+                congruence(m.c, inp + I_W_COV, 3, 3, tmp, row + I_W_COV)
+            if a_e:
+                # a_ib^i = C a + 2 C' v + C'' r (eq. 2.148): the Odometry's r and v
+                # errors enter the covariance too.
+                inertial_a_1(m, fix + F_R, fix + F_V, inp + I_A, row + I_A)
+                congruence(m.c, inp + I_A_COV, 3, 3, tmp, row + I_A_COV)
+                if fix_flags & F_HAS_R_COV:
+                    congruence(m.c_ddot, fix + F_R_COV, 3, 3, tmp, a9)
+                    for i in range(9):
+                        row[I_A_COV + i] = row[I_A_COV + i] + a9[i]
+                if fix_flags & F_HAS_V_COV:
+                    for i in range(9):
+                        b9[i] = 2.0 * m.c_dot[i]
+                    congruence(b9, fix + F_V_COV, 3, 3, tmp, a9)
+                    for i in range(9):
+                        row[I_A_COV + i] = row[I_A_COV + i] + a9[i]
+
+    if cfg.outputs & (B_NED | B_ENU):
+        if local and (has_q or w_e or a_e) and not geo:
+            missing[0] |= cfg.outputs & (B_NED | B_ENU)
+        else:
+            if local and geo:
+                lat = fix[F_GEO]
+                lon = fix[F_GEO + 1]
+                h = fix[F_GEO + 2]
+                ned_dcm_1(lat, lon, c_e_n)
+            else:
+                lat, lon, h = cfg.lat0, cfg.lon0, cfg.h0
+                copy(cfg.c_e_n0, c_e_n, 9)
+            ned = out + I_SIZE
+            copy(inp, ned, I_SIZE)
+            if has_q:
+                mat3_mul(c_e_n, c_b_e, c_b_n)
+                dcm2quat_1(c_b_n, ned + I_Q)
+                congruence(c_e_n, inp + I_Q_COV, 3, 3, tmp, ned + I_Q_COV)
+            if w_e:
+                # omega_nb^n = C_e^n omega_eb^e - omega_en^n, the transport rate from the
+                # fix's velocity when local-level.
+                w_en[0] = 0.0
+                w_en[1] = 0.0
+                w_en[2] = 0.0
+                if local:
+                    mat3_vec(c_e_n, fix + F_V, u)
+                    transport_rate_1(u, lat, h, cfg.R0, cfg.e2, w_en)
+                ned_rate_1(c_e_n, inp + I_W, w_en, ned + I_W)
+                congruence(c_e_n, inp + I_W_COV, 3, 3, tmp, ned + I_W_COV)
+                if local:
+                    if fix_flags & F_HAS_V_COV:
+                        transport_jacobian_1(lat, h, cfg.R0, cfg.e2, a9)
+                        mat3_mul(a9, c_e_n, b9)
+                        congruence(b9, fix + F_V_COV, 3, 3, tmp, a9)
+                        for i in range(9):
+                            ned[I_W_COV + i] = ned[I_W_COV + i] + a9[i]
+            if a_e:
+                mat3_vec(c_e_n, inp + I_A, ned + I_A)
+                congruence(c_e_n, inp + I_A_COV, 3, 3, tmp, ned + I_A_COV)
+            if cfg.outputs & B_ENU:
+                row = out + 2 * I_SIZE
+                copy(ned, row, I_SIZE)
+                if has_q:
+                    mat3_mul(C_NED_ENU_, c_b_n, c_att)
+                    dcm2quat_1(c_att, row + I_Q)
+                    congruence(C_NED_ENU_, ned + I_Q_COV, 3, 3, tmp, row + I_Q_COV)
+                if w_e:
+                    mat3_vec(C_NED_ENU_, ned + I_W, row + I_W)
+                    congruence(C_NED_ENU_, ned + I_W_COV, 3, 3, tmp, row + I_W_COV)
+                if a_e:
+                    mat3_vec(C_NED_ENU_, ned + I_A, row + I_A)
+                    congruence(C_NED_ENU_, ned + I_A_COV, 3, 3, tmp, row + I_A_COV)
+
+    for i in range(3):
+        if cfg.outputs & (1 << i) and not (missing[0] & (1 << i)) \
+                and not finite_all(out + i * I_SIZE, I_SIZE):
+            return C_NON_FINITE_RESULT
+    return C_OK
+
+
+def imu(Config cfg, const double[::1] inp, int flags, double dt, const double[::1] motion,
+        const double[::1] fix, int fix_flags, bint has_fix, double[:, ::1] out):
+    """Convert one Imu (the IMU_* layout) into the rows of `out` (ECI, NED, ENU).
+
+    ECEF-framed (flags & I_ECEF): orientation q_b^e, omega_eb^e and a_eb^e become
+    q_b^i, omega_ib^i and a_ib^i (eqs 2.148, 2.149; the acceleration needs the fix's r and
+    v) and q_b^n, omega_nb^n, a_eb^n (2.152, 2.153). Otherwise (REP 145 sensor frame) only
+    the orientation and its covariance turn. Fields not provided (flags HAS_Q, HAS_W,
+    HAS_A clear) pass through. `fix` is the latest Odometry's (FIX_* layout) when has_fix.
+    Returns (reason, mask of the outputs that lack a fix, detail).
+    """
+    cdef Motion m
+    cdef int code, missing = 0
+    cdef double detail = 0.0
+    if inp.shape[0] != I_SIZE or out.shape[0] != 3 or out.shape[1] != I_SIZE \
+            or fix.shape[0] != F_SIZE or motion.shape[0] != 30:
+        raise ValueError('imu: buffers of the wrong size')
+    with nogil:
+        if cfg.c.gcrs:
+            motion_from(&motion[0], &motion[9], &motion[18], &motion[27], &m)
+        else:
+            groves_motion_1(dt, cfg.c.omega, &m)
+        code = imu_1(&cfg.c, &inp[0], flags, &m, &fix[0], fix_flags, has_fix, &out[0, 0],
+                     &missing, &detail)
+    return code, missing, detail
