@@ -91,51 +91,63 @@ def _time_scales(utc1: FloatArray, utc2: FloatArray,
 
 # The CIP coordinates X, Y and the CIO locator s are smooth in time: on a one-hour grid a
 # cubic interpolant is within 1e-14 rad of the full IAU 2006/2000A series (the fastest
-# nutation terms of note have periods of 5.6 and 13.7 days), so a long batch evaluates the
-# series once an hour instead of once a state.
+# nutation terms of note have periods of 5.6 and 13.7 days). The series is evaluated once
+# per grid node (hours since J2000, TT) and kept, so a node converting messages pays for
+# it once an hour rather than three times a message, and a long batch once an hour of
+# its span.
 _GRID_STEP = 1.0 / 24.0   # days
-_GRID_MIN_STATES = 64
 _J2000 = 2451545.0
+_NODES: dict[int, tuple[float, float, float]] = {}
+_MAX_NODES = 1 << 17      # 15 years of hourly nodes, 3 MB
 
 
-def _cip(tt1: FloatArray, tt2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Return X, Y, s (rad) at TT dates, interpolated from a grid for long batches."""
-    days = (np.asarray(tt1) - _J2000) + np.asarray(tt2)
-    n = days.size
-    span = float(days.max() - days.min()) if n else 0.0
-    nodes = int(span / _GRID_STEP) + 4
-    if n < _GRID_MIN_STATES or nodes * 4 > n:
+def _cip(tt1: FloatArray, tt2: FloatArray,
+         exact: bool = False) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return X, Y, s (rad) at TT dates: interpolated on the cached grid, or the series.
+
+    The series is used directly when asked (`exact`), or when the dates are so sparse that
+    their grid nodes not yet kept outnumber the dates themselves.
+    """
+    days = (np.asarray(tt1, dtype=np.float64) - _J2000) + np.asarray(tt2, dtype=np.float64)
+    u = days / _GRID_STEP
+    k = np.floor(u)
+    needed = np.unique(k.astype(np.int64).reshape(-1, 1) + np.arange(-1, 3)).tolist()
+    missing = [node for node in needed if node not in _NODES]
+    if exact or len(missing) > max(days.size, 4):
         x, y, s = erfa.xys06a(tt1, tt2)
         return x, y, s
-    start = float(days.min()) - _GRID_STEP
-    grid = start + _GRID_STEP * np.arange(nodes)
-    gx, gy, gs = erfa.xys06a(_J2000, grid)
-    # Four-point (cubic) Lagrange interpolation, nodes k-1 .. k+2 around each date.
-    u = (days - start) / _GRID_STEP
-    k = np.clip(np.floor(u).astype(np.int64), 1, nodes - 3)
+    if missing:
+        if len(_NODES) + len(missing) > _MAX_NODES:
+            _NODES.clear()
+            missing = needed
+        x, y, s = erfa.xys06a(_J2000, np.asarray(missing, dtype=np.float64) * _GRID_STEP)
+        _NODES.update(zip(missing, zip(x.tolist(), y.tolist(), s.tolist())))
+    nodes = np.array([_NODES[node] for node in needed])
     f = u - k
+    # Four-point (cubic) Lagrange interpolation on nodes k-1 .. k+2, found among the
+    # needed ones by position (they are sorted; a gap between dates skips nodes).
+    index = np.searchsorted(needed, k.astype(np.int64))
     weights = (-f * (f - 1.0) * (f - 2.0) / 6.0, (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
                -(f + 1.0) * f * (f - 2.0) / 2.0, (f + 1.0) * f * (f - 1.0) / 6.0)
-    out = []
-    for g in (gx, gy, gs):
-        out.append(sum(w * g[k + j - 1] for j, w in enumerate(weights)))
-    return out[0], out[1], out[2]
+    xys = sum(w[..., None] * nodes[index + j - 1] for j, w in enumerate(weights))
+    return xys[..., 0], xys[..., 1], xys[..., 2]
 
 
 def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
-                eop: EarthOrientation = EarthOrientation()) -> FrameMotion:
+                eop: EarthOrientation = EarthOrientation(), exact: bool = False) -> FrameMotion:
     """Return C_ITRS^GCRS at UTC stamps (sec, nanosec), with its time derivatives.
 
     For one stamp or a batch (shapes () or (N,)). The result plugs into the
     `frame_converter.inertial` conversions; omega_ie^e is the Earth's angular velocity
-    relative to GCRS, resolved in ITRS.
+    relative to GCRS, resolved in ITRS. The CIP's X, Y, s come from the hourly grid (within
+    1e-14 rad), or with `exact` from the full series at every stamp.
     """
     utc1, utc2 = utc_julian_date(sec, nanosec)
     tt1, tt2, ut11, ut12 = _time_scales(utc1, utc2, eop.dut1)
     h = _DQ_STEP / _DAY
-    q = erfa.c2ixys(*_cip(tt1, tt2))
-    q_dot = (erfa.c2ixys(*_cip(tt1, tt2 + h))
-             - erfa.c2ixys(*_cip(tt1, tt2 - h))) / (2.0 * _DQ_STEP)
+    q = erfa.c2ixys(*_cip(tt1, tt2, exact))
+    q_dot = (erfa.c2ixys(*_cip(tt1, tt2 + h, exact))
+             - erfa.c2ixys(*_cip(tt1, tt2 - h, exact))) / (2.0 * _DQ_STEP)
     era = erfa.era00(ut11, ut12)
     w = erfa.pom00(eop.xp * ARCSEC, eop.yp * ARCSEC, erfa.sp00(tt1, tt2))
     rq = erfa.rz(era, q)            # R3(ERA) Q

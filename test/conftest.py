@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
 from pathlib import Path
 import random
@@ -11,8 +12,33 @@ import pytest
 
 # Set before any test imports rclpy, and inherited by the subprocesses tests start, so that
 # concurrent runs on one machine never see each other and nothing leaves loopback.
+
+
+def _claim_domain() -> str:
+    """Return a ROS domain id no other test run on this machine holds, and hold it.
+
+    Runs claim ids with an exclusive lock on a file per id (released when the process
+    ends), so concurrent runs (CI jobs, developers) never see each other's messages; a
+    random pick alone collides one time in a hundred per pair of runs.
+    """
+    ids = list(range(1, 102))
+    random.SystemRandom().shuffle(ids)
+    for domain in ids:
+        fd = os.open(os.path.join(tempfile.gettempdir(), f'frame_converter_domain_{domain}.lock'),
+                     os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _HELD.append(fd)
+        return str(domain)
+    raise RuntimeError('every ROS domain id 1-101 is held by another test run')
+
+
+_HELD: list[int] = []
 if 'FRAME_CONVERTER_TEST_DOMAIN' not in os.environ:
-    os.environ['FRAME_CONVERTER_TEST_DOMAIN'] = str(random.SystemRandom().randint(1, 100))
+    os.environ['FRAME_CONVERTER_TEST_DOMAIN'] = _claim_domain()
 os.environ['ROS_DOMAIN_ID'] = os.environ['FRAME_CONVERTER_TEST_DOMAIN']
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_LOG_DIR'] = tempfile.mkdtemp(prefix='frame_converter_roslog_')

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import frame_converter as fc
-from frame_converter.gcrs import celestial_to_terrestrial_equinox, EarthOrientation, \
+from frame_converter.gcrs import _cip, celestial_to_terrestrial_equinox, EarthOrientation, \
     ERA_RATE, gcrs_motion, utc_julian_date
 from frame_converter.inertial import ecef2inertial, ecef2inertial_attitude, \
     ecef2inertial_rate, ecef2inertiala, ecef2inertialv, inertial2ecef, inertial2ecef_attitude, \
@@ -154,10 +154,29 @@ def test_long_batch_interpolation_matches_one_at_a_time():
     batch = gcrs_motion(sec, ns, EOP)
     assert batch.c.shape == (5000, 3, 3)
     for k in (0, 1234, 4999):
-        single = gcrs_motion(sec[k:k + 1], ns[k:k + 1], EOP)   # the full series
+        single = gcrs_motion(sec[k:k + 1], ns[k:k + 1], EOP, exact=True)   # the full series
         # 3.6e-15 rad of interpolation error is 1.5e-7 m at geostationary distance.
         np.testing.assert_allclose(batch.c[k] @ r, single.c[0] @ r, atol=1e-6)   # m
         np.testing.assert_allclose(batch.c_dot[k] @ r, single.c_dot[0] @ r, atol=1e-9)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_cached_grid_is_within_1e_12_rad_of_the_series(seed):
+    # One stamp at a time, as the node converts: X, Y, s from the grid against the full
+    # IAU 2006/2000A series at random instants over two centuries.
+    rng = np.random.default_rng(seed)
+    days = rng.uniform(-36525.0, 36525.0, 200)
+    for d in days:
+        grid = np.array(_cip(np.array([2451545.0]), np.array([d])))
+        series = np.array(erfa.xys06a(2451545.0, d))
+        np.testing.assert_allclose(grid[:, 0], series, rtol=0, atol=1e-12)   # rad
+
+
+def test_one_stamp_motion_matches_the_series():
+    single = gcrs_motion(1_700_000_123, 456_000_000, EOP)
+    exact = gcrs_motion(1_700_000_123, 456_000_000, EOP, exact=True)
+    for a, b in ((single.c, exact.c), (single.c_dot, exact.c_dot), (single.w_ie_e, exact.w_ie_e)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
 
 
 def test_leap_seconds_as_erfa_has_them():
