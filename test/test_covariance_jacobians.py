@@ -40,12 +40,11 @@ passing one; the other sub-blocks of that case are still checked.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import dataclasses
 import functools
 import itertools
 import math
-from typing import Callable
-
 import numpy as np
 import pytest
 
@@ -75,7 +74,10 @@ ORIGIN = {'latitude': 48.1, 'longitude': 11.6, 'altitude': 500.0}
 # - velocity 1 m/s, angular rate 1e-2 rad/s, acceleration 0.1 m/s^2: every output is linear
 #   in them (eq. 5.44 is linear in v), so there is no truncation error and a large step only
 #   shrinks rounding (eps |f| / h < 1e-13).
-# The resulting J is good to ~3e-9 relative, so J Sigma J^T to < 1e-8: the floor above.
+# The resulting J is good to ~3e-9 relative, so J Sigma J^T to ~1e-8: the floor above.
+# Measured: where the converter agrees, the worst block is off by 1e-8 of its norm (the
+# child-axes ECI twist from the pose, the C_e^b omega_ie term's rounding); steps ten times
+# smaller give 1e-7 (rounding grows as 1/h), ten times larger 3e-7 (truncation, as h^2).
 STEP_R = 10.0
 STEP_PSI = 1e-4
 STEP_V = 1.0
@@ -106,7 +108,7 @@ def _rotation(psi: np.ndarray) -> np.ndarray:
 
 
 def _rotation_vector(m: np.ndarray) -> np.ndarray:
-    """psi with exp([psi x]) = m, for a rotation m near the identity (the inverse of above)."""
+    """Return psi with exp([psi x]) = m, for a rotation m near the identity (the inverse)."""
     s = fc.unskew(m)
     ns = float(np.linalg.norm(s))
     if ns == 0.0:
@@ -120,7 +122,7 @@ def _perturb_q(q: np.ndarray, psi: np.ndarray) -> np.ndarray:
 
 
 def _spd(rng: np.random.Generator, sigmas: list[float]) -> np.ndarray:
-    """A random covariance with the given standard deviations and full correlations."""
+    """Return a random covariance with the given standard deviations and full correlations."""
     n = len(sigmas)
     a = rng.normal(size=(n, n))
     m = a @ a.T + 0.5 * n * np.eye(n)
@@ -198,7 +200,7 @@ def _central_jacobian(f: Callable[[np.ndarray], dict[str, list[np.ndarray]]],
 
 def _blocks_disagreeing(expected: np.ndarray, got: np.ndarray,
                         pairs: list[tuple[int, int]]) -> list[str]:
-    """The 3x3 sub-blocks (a, b) of `got` off `expected` beyond the tolerance, described."""
+    """Describe the 3x3 sub-blocks (a, b) of `got` off `expected` beyond the tolerance."""
     out = []
     for a, b in pairs:
         e = expected[3 * a:3 * a + 3, 3 * b:3 * b + 3]
@@ -252,7 +254,7 @@ def odometry_known(mode: tuple[str, str, str], output: str, field: str,
         return [], ''
     if field == 'pose':
         return [(0, 1), (1, 0), (1, 1)], (
-            'local_level: the output attitude is relative to the NED axes at the body\'s '
+            "local_level: the output attitude is relative to the NED axes at the body's "
             'position, which turn by dr / R (1.6e-7 rad/m) with a position error; the '
             'converter rotates the pose covariance block-diagonally, diag(C_e^n0, C_e^n), '
             'without that position -> attitude term (no position-attitude cross term in '
@@ -295,40 +297,17 @@ def _odom_id(case: tuple) -> str:
     return f'{_mode_id(m)}-{s}-{o}-{fld}-from_{src}'
 
 
-@pytest.mark.parametrize('case', ODOM_CASES, ids=_odom_id)
-def test_odometry_covariance_is_j_sigma_jt(case):
-    mode, state_name, output, field, source = case
-    known, _ = odometry_known(mode, output, field, source)
-    expected, got = _odometry_case(*case)
-    pairs = [p for p in ALL_PAIRS if p not in known]
-    assert not _blocks_disagreeing(expected, got, pairs)
-    np.testing.assert_array_equal(got, got.T)
-
-
-ODOM_KNOWN = [pytest.param(c, marks=pytest.mark.xfail(strict=True,
-                                                       reason=odometry_known(*c[:1], *c[2:])[1]),
-                           id=_odom_id(c))
-              for c in ODOM_CASES if odometry_known(c[0], *c[2:])[0]]
-
-
-@pytest.mark.parametrize('case', ODOM_KNOWN)
-def test_odometry_covariance_known_discrepancy(case):
-    mode, state_name, output, field, source = case
-    known, _ = odometry_known(mode, output, field, source)
-    expected, got = _odometry_case(*case)
-    assert not _blocks_disagreeing(expected, got, known)
-
-
 # --- Imu -----------------------------------------------------------------------------------
 
 IMU_STEPS = np.array([STEP_PSI] * 3 + [STEP_W] * 3 + [STEP_A] * 3 + [STEP_R] * 3
                      + [STEP_V] * 3)
-FIELDS = ('q', 'w', 'a')
+# nav_msgs' Imu holds the 3x3 covariance of each field, not their cross-covariances.
+FIELD_PAIRS = [(0, 0), (1, 1), (2, 2)]
 
 
 @functools.lru_cache(maxsize=None)
 def base_fix(mode: tuple[str, str, str], state_name: str) -> cv.EcefFix:
-    """The EcefFix convert_odometry makes of the state, with POSE_COV and TWIST_COV."""
+    """Return the EcefFix convert_odometry makes of the state (POSE_COV, TWIST_COV)."""
     state = STATES[state_name]
     _, fix = cv.convert_odometry(_settings(mode), STAMP,
                                  _odometry(state, np.zeros(12), POSE_COV, TWIST_COV))
@@ -336,7 +315,7 @@ def base_fix(mode: tuple[str, str, str], state_name: str) -> cv.EcefFix:
 
 
 def _moved_fix(fix: cv.EcefFix, dr: np.ndarray, dv: np.ndarray) -> cv.EcefFix:
-    """The fix at r + dr, v_e + dv, its geodetic position (if it has one) moved with it."""
+    """Return the fix at r + dr, v_e + dv, its geodetic position (if any) moved too."""
     r = fix.r + dr
     geodetic = None if fix.geodetic is None \
         else tuple(float(c) for c in fc.ecef2geodetic(r))
@@ -367,21 +346,30 @@ IMU_SOURCES = ('all', 'imu', 'fix_r', 'fix_v')
 
 
 def imu_known(mode: tuple[str, str, str], ecef_framed: bool, output: str,
-              source: str) -> tuple[list[int], str]:
-    """Fields (0 q, 1 w, 2 a) where the converter is known to differ, and why."""
+              source: str) -> tuple[list[tuple[int, int]], str]:
+    """Fields (blocks (0, 0) q, (1, 1) w, (2, 2) a) known to differ, and why."""
     _, ned_mode, _ = mode
     if ned_mode == 'local_level' and output != 'eci' and source == 'fix_r':
-        return [0, 1, 2] if ecef_framed else [0], (
-            'local_level: the Imu is resolved in the NED axes at the fix\'s geodetic '
-            'position, which turn by dr / R with the fix\'s position error (orientation '
+        return FIELD_PAIRS if ecef_framed else FIELD_PAIRS[:1], (
+            "local_level: the Imu is resolved in the NED axes at the fix's geodetic "
+            "position, which turn by dr / R with the fix's position error (orientation "
             'dr / R, rate |omega| dr / R, acceleration |a| dr / R), and the transport rate '
             'depends on L, h; the converter adds no fix.r_cov term to NED/ENU covariances')
     return [], ''
 
 
+def _imu_covariances(out: cv.ImuState) -> np.ndarray:
+    """Return diag(q_cov, w_cov, a_cov) of an Imu output, 9x9."""
+    got = np.zeros((9, 9))
+    for k, cov in enumerate((out.q_cov, out.w_cov, out.a_cov)):
+        assert cov is not None
+        got[3 * k:3 * k + 3, 3 * k:3 * k + 3] = cov
+    return got
+
+
 def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, output: str,
-              source: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Return (expected, converter's) covariances of q, w, a of one output."""
+              source: str) -> tuple[np.ndarray, np.ndarray]:
+    """Return the expected 9x9 covariance of (q, w, a) of one output and the converter's."""
     own = (Q_COV, W_COV, A_COV) if source in ('all', 'imu') else (ZERO3,) * 3
     fix = base_fix(mode, state_name)
     fix = dataclasses.replace(
@@ -395,10 +383,7 @@ def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, ou
         sigma[3 * k:3 * k + 3, 3 * k:3 * k + 3] = cov
     jac = imu_jacobians(mode, state_name, ecef_framed)[output]
     expected = jac @ sigma @ jac.T
-    out = outs[output]
-    got = [out.q_cov, out.w_cov, out.a_cov]
-    assert all(g is not None for g in got)
-    return [expected[3 * k:3 * k + 3, 3 * k:3 * k + 3] for k in range(3)], got
+    return expected, _imu_covariances(outs[output])
 
 
 IMU_CASES = [(m, s, framed, o, src) for m in MODES for s in STATES for framed in (True, False)
@@ -408,36 +393,6 @@ IMU_CASES = [(m, s, framed, o, src) for m in MODES for s in STATES for framed in
 def _imu_id(case: tuple) -> str:
     m, s, framed, o, src = case
     return f'{_mode_id(m)}-{s}-{"ecef" if framed else "sensor"}-{o}-from_{src}'
-
-
-def _fields_disagreeing(expected: list[np.ndarray], got: list[np.ndarray],
-                        fields: list[int]) -> list[str]:
-    return [f'{FIELDS[k]}: {d}' for k in fields
-            for d in _blocks_disagreeing(expected[k], got[k], [(0, 0)])]
-
-
-@pytest.mark.parametrize('case', IMU_CASES, ids=_imu_id)
-def test_imu_covariance_is_j_sigma_jt(case):
-    mode, _, ecef_framed, output, source = case
-    known, _ = imu_known(mode, ecef_framed, output, source)
-    expected, got = _imu_case(*case)
-    assert not _fields_disagreeing(expected, got, [k for k in range(3) if k not in known])
-    for g in got:
-        np.testing.assert_array_equal(g, g.T)
-
-
-IMU_KNOWN = [pytest.param(c, marks=pytest.mark.xfail(strict=True,
-                                                     reason=imu_known(c[0], *c[2:])[1]),
-                          id=_imu_id(c))
-             for c in IMU_CASES if imu_known(c[0], *c[2:])[0]]
-
-
-@pytest.mark.parametrize('case', IMU_KNOWN)
-def test_imu_covariance_known_discrepancy(case):
-    mode, _, ecef_framed, output, source = case
-    known, _ = imu_known(mode, ecef_framed, output, source)
-    expected, got = _imu_case(*case)
-    assert not _fields_disagreeing(expected, got, known)
 
 
 # --- Imu through the Odometry's fix ------------------------------------------------------
@@ -466,21 +421,22 @@ def chain_jacobians(mode: tuple[str, str, str], state_name: str) -> dict[str, np
     return _central_jacobian(f, CHAIN_STEPS)
 
 
-def chain_known(mode: tuple[str, str, str], output: str, source: str) -> tuple[list[int], str]:
-    """Fields (0 q, 1 w, 2 a) where the converter is known to differ, and why."""
+def chain_known(mode: tuple[str, str, str], output: str,
+                source: str) -> tuple[list[tuple[int, int]], str]:
+    """Fields (blocks (0, 0) q, (1, 1) w, (2, 2) a) known to differ, and why."""
     twist_frame, ned_mode, _ = mode
     if source != 'pose':
         return [], ''
     if output == 'eci' and twist_frame == 'child':
-        return [2], (
-            'child-axes twist: the fix\'s v_e = C_b^e v^b carries the Odometry\'s attitude '
-            'error, -[v_e x] psi (100 m/s x 1 mrad = 0.1 m/s, five times the twist\'s own '
+        return FIELD_PAIRS[2:], (
+            "child-axes twist: the fix's v_e = C_b^e v^b carries the Odometry's attitude "
+            "error, -[v_e x] psi (100 m/s x 1 mrad = 0.1 m/s, five times the twist's own "
             '2 cm/s), correlated with the position through the pose covariance; '
-            'EcefFix.v_cov turns the twist covariance only, so the ECI acceleration\'s '
-            'Coriolis term 2 C\' v misses it')
+            "EcefFix.v_cov turns the twist covariance only, so the ECI acceleration's "
+            "Coriolis term 2 C' v misses it")
     if output != 'eci' and ned_mode == 'local_level':
-        return [0, 1, 2], (
-            'local_level: the Imu is resolved in the NED axes at the Odometry\'s position, '
+        return FIELD_PAIRS, (
+            "local_level: the Imu is resolved in the NED axes at the Odometry's position, "
             'which turn by dr / R with its position error (and, in child axes, the '
             'transport rate depends on the attitude through v_e = C_b^e v^b); no pose term '
             'reaches the NED/ENU Imu covariances')
@@ -488,7 +444,7 @@ def chain_known(mode: tuple[str, str, str], output: str, source: str) -> tuple[l
 
 
 def _chain_case(mode: tuple[str, str, str], state_name: str, output: str,
-                source: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
+                source: str) -> tuple[np.ndarray, np.ndarray]:
     pose_cov, twist_cov = CHAIN_SOURCES[source]
     settings, state = _settings(mode), STATES[state_name]
     _, fix = cv.convert_odometry(settings, STAMP,
@@ -499,10 +455,7 @@ def _chain_case(mode: tuple[str, str, str], state_name: str, output: str,
     sigma[:6, :6], sigma[6:12, 6:12] = pose_cov, twist_cov
     jac = chain_jacobians(mode, state_name)[output]
     expected = jac @ sigma @ jac.T
-    out = outs[output]
-    got = [out.q_cov, out.w_cov, out.a_cov]
-    assert all(g is not None for g in got)
-    return [expected[3 * k:3 * k + 3, 3 * k:3 * k + 3] for k in range(3)], got
+    return expected, _imu_covariances(outs[output])
 
 
 CHAIN_CASES = [(m, s, o, src) for m in MODES for s in STATES for o in OUTPUTS
@@ -514,23 +467,41 @@ def _chain_id(case: tuple) -> str:
     return f'{_mode_id(m)}-{s}-{o}-from_odometry_{src}'
 
 
-@pytest.mark.parametrize('case', CHAIN_CASES, ids=_chain_id)
-def test_imu_covariance_through_the_fix_is_j_sigma_jt(case):
-    mode, _, output, source = case
-    known, _ = chain_known(mode, output, source)
-    expected, got = _chain_case(*case)
-    assert not _fields_disagreeing(expected, got, [k for k in range(3) if k not in known])
+# --- The tests ---------------------------------------------------------------------------
+
+# Per kind: the case function, the known discrepancies, the sub-blocks the message holds.
+KINDS = {
+    'odometry': (_odometry_case, odometry_known, ALL_PAIRS),
+    'imu': (_imu_case, imu_known, FIELD_PAIRS),
+    'imu_through_fix': (_chain_case, chain_known, FIELD_PAIRS),
+}
+CASES = [(kind, c) for kind, cases in (('odometry', ODOM_CASES), ('imu', IMU_CASES),
+                                       ('imu_through_fix', CHAIN_CASES)) for c in cases]
+IDS = {'odometry': _odom_id, 'imu': _imu_id, 'imu_through_fix': _chain_id}
 
 
-CHAIN_KNOWN = [pytest.param(c, marks=pytest.mark.xfail(strict=True,
-                                                       reason=chain_known(c[0], *c[2:])[1]),
-                            id=_chain_id(c))
-               for c in CHAIN_CASES if chain_known(c[0], *c[2:])[0]]
+def _known(kind: str, case: tuple) -> tuple[list[tuple[int, int]], str]:
+    # The state (case[1]) does not change which sub-blocks differ.
+    return KINDS[kind][1](case[0], *case[2:])
 
 
-@pytest.mark.parametrize('case', CHAIN_KNOWN)
-def test_imu_covariance_through_the_fix_known_discrepancy(case):
-    mode, _, output, source = case
-    known, _ = chain_known(mode, output, source)
-    expected, got = _chain_case(*case)
-    assert not _fields_disagreeing(expected, got, known)
+def _disagreements(kind: str, case: tuple, known_only: bool) -> list[str]:
+    case_fn, _, pairs = KINDS[kind]
+    known, _ = _known(kind, case)
+    expected, got = case_fn(*case)
+    np.testing.assert_array_equal(got, got.T)
+    return _blocks_disagreeing(expected, got,
+                               known if known_only else [p for p in pairs if p not in known])
+
+
+@pytest.mark.parametrize('kind, case', CASES, ids=[f'{k}-{IDS[k](c)}' for k, c in CASES])
+def test_covariance_is_j_sigma_jt(kind, case):
+    assert not _disagreements(kind, case, known_only=False)
+
+
+@pytest.mark.parametrize('kind, case', [
+    pytest.param(k, c, marks=pytest.mark.xfail(strict=True, reason=_known(k, c)[1]),
+                 id=f'{k}-{IDS[k](c)}')
+    for k, c in CASES if _known(k, c)[0]])
+def test_covariance_known_discrepancy(kind, case):
+    assert not _disagreements(kind, case, known_only=True)
