@@ -21,7 +21,11 @@ output; nothing here re-codes a conversion. The error parametrisation (README, C
   ECI acceleration (a_ib^i = C a + 2 C' v + C'' r) and the local-level axes and transport
   rate use; Sigma = diag(q_cov, w_cov, a_cov, fix.r_cov, fix.v_cov). Sensor-framed Imus
   (ecef_framed False) convert only the orientation; their w and a pass through.
-  Output y = (psi_out, w, a), psi_out about the output frame's axes as above.
+  Output y = (psi_out, w, a), psi_out about the output frame's axes as above; sensor_msgs
+  holds each field's 3x3, not their cross-covariances, so those three blocks are compared.
+- Imu through the fix: the same Imu outputs as functions of the Odometry's (dr, psi, dv, dw)
+  too, J taken through convert_odometry (which makes the fix) and convert_imu, with
+  Sigma = diag(pose_cov, twist_cov): this checks the fix's own r_cov and v_cov.
 
 Each input covariance is also tested on its own (the others zero), so that a term small
 next to the others (the transport rate, omega_ie x r, C'' r) is still checked to full
@@ -33,9 +37,13 @@ Comparison: for each 3x3 sub-block (a, b) of the expected E,
 issue's; the floor is the finite-difference error (below 1e-8 of the block scale, see the
 step sizes), and matters only for a cross block that is nearly zero.
 
-Where the converter does not follow J (a convention or an omitted term) the sub-blocks are
-listed in KNOWN_* with the reason, checked in a strict xfail test, and left out of the
-passing one; the other sub-blocks of that case are still checked.
+Where the converter does not follow J (an omitted term) the sub-blocks are listed by
+odometry_known / imu_known / chain_known with the reason, checked in a strict xfail test
+(test_covariance_known_discrepancy), and left out of the passing one; the other sub-blocks
+of that case are still checked there. All of them are first-order terms the converter
+leaves out: the local-level axes' dependence on the position (a turn of dr / R), the
+local-level twist's dependence on the pose, and the attitude error in the fix's velocity
+when the twist is in child axes.
 """
 
 from __future__ import annotations
@@ -45,6 +53,7 @@ import dataclasses
 import functools
 import itertools
 import math
+
 import numpy as np
 import pytest
 
