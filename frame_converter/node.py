@@ -1,7 +1,8 @@
 """The frame_converter node: ECEF Odometry and Imu republished in ECI, NED and ENU.
 
 Thin glue: parameters and topics here, message <-> array mapping in `conversions`, the
-conversion itself in `converter`. Run with `ros2 run frame_converter frame_converter`.
+conversion itself in `converter`. Run with `ros2 run frame_converter frame_converter`
+or `ros2 launch frame_converter frame_converter.launch.xml`.
 """
 
 from __future__ import annotations
@@ -16,21 +17,24 @@ from typing import Any, Callable, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
+import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.qos import qos_profile_sensor_data, QoSPolicyKind, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
 
 from .conversions import imu_from_state, imu_to_state, \
     odometry_from_state, odometry_to_state, stamp_from_msg
 from .converter import ConversionError, convert_imu, convert_odometry, EcefFix, \
     ECI_MODELS, NED_MODES, OUTPUT_FRAMES, REASONS, Settings, TWIST_FRAMES
-from .wgs84 import WGS84
+from .wgs84 import ecef2geodetic, WGS84
 
 __all__ = ['FrameConverterNode', 'NodeConfig', 'spin_until_shutdown', 'main']
 
@@ -40,22 +44,57 @@ DIAGNOSTICS_PERIOD = 1.0
 INTERNAL_ERROR = 'internal_error'
 # How long an executor error may precede the context's shutdown and still be one, s.
 SHUTDOWN_GRACE = 1.0
+# Queue depths. Inputs: executor stalls of a few tens of milliseconds overflow a depth of 10
+# at 400 messages/s (measured: 20-43 lost in 3,200), 100 lost none.
+OUTPUT_DEPTH = 10
+INPUT_DEPTH = 100
+ORIGINS = ('parameters', 'first_fix')
+WAITING_FOR_ORIGIN = 'waiting_for_origin'
+# The outputs whose origin first_fix mode waits for; ECI has none.
+LOCAL_OUTPUTS = ('ned', 'enu')
+_ORIGIN_KEYS = ('latitude', 'longitude', 'altitude')
+# The qos_overrides policy, and the value on this node's side, that matches a peer after an
+# incompatible-QoS event, per side (a subscription can only ask for less, a publisher offer
+# more). Other policies have no override parameter: the peer has to change.
+QOS_FIXES = {
+    'subscription': {QoSPolicyKind.RELIABILITY: ('reliability', 'best_effort'),
+                     QoSPolicyKind.DURABILITY: ('durability', 'volatile')},
+    'publisher': {QoSPolicyKind.RELIABILITY: ('reliability', 'reliable'),
+                  QoSPolicyKind.DURABILITY: ('durability', 'transient_local')},
+}
 T = TypeVar('T')
 
 
-def reliable_qos() -> QoSProfile:
-    """Return a fresh reliable, depth-10 profile, as every output and ecef/odom use.
+def reliable_qos(depth: int = OUTPUT_DEPTH) -> QoSProfile:
+    """Return a fresh reliable profile: depth 10 for the outputs, 100 for ecef/odom.
 
     Fresh per topic: rclpy writes qos_overrides into the profile object it is given, so a
     shared one (or the module-level qos_profile_sensor_data) would carry one topic's
     override to the next topic, and to other nodes in the process.
     """
-    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def imu_input_qos() -> QoSProfile:
-    """Return a fresh copy of the sensor-data profile the Imu input uses (REP 2003)."""
-    return copy.copy(qos_profile_sensor_data)
+    """Return a fresh sensor-data profile (REP 2003: best effort) with depth 100, for ecef/imu."""
+    profile = copy.copy(qos_profile_sensor_data)
+    profile.depth = INPUT_DEPTH
+    return profile
+
+
+def qos_fix(side: str, topic: str, policy: int) -> str:
+    """Return the advice for an incompatible `policy` on `topic` (fully resolved).
+
+    side: 'subscription' or 'publisher'. Names the qos_overrides parameter that makes this
+    node's side match, where there is one.
+    """
+    kind = QoSPolicyKind(policy)
+    fix = QOS_FIXES[side].get(kind)
+    if fix is None:
+        return f'the peer has to change its {kind.name} policy'
+    name, value = fix
+    return f'start the node with -p qos_overrides.{topic}.{side}.{name}:={value}, ' \
+        f'or change the peer'
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
@@ -64,6 +103,9 @@ def _range(low: float, high: float) -> list[FloatingPointRange]:
 
 # name: (default, description, floating-point range or None, read_only, constraints)
 PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str]] = {
+    'origin': ('parameters', 'NED/ENU origin from latitude/longitude/altitude (parameters) '
+               'or from the first valid Odometry and after each ~/reset_origin (first_fix)',
+               None, False, 'one of: ' + ', '.join(ORIGINS)),
     'latitude': (0.0, 'NED/ENU origin: geodetic latitude (WGS-84), degrees',
                  _range(-90.0, 90.0), False, ''),
     'longitude': (0.0, 'NED/ENU origin: longitude, degrees, positive east',
@@ -109,6 +151,7 @@ class NodeConfig:
     settings: Settings
     ecef_frame_id: str
     frame_ids: dict[str, str]
+    origin: str = 'parameters'
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> NodeConfig:
@@ -120,6 +163,8 @@ class NodeConfig:
             raise ValueError('frame ids must not be empty')
         if len(set(names)) != len(names):
             raise ValueError(f'frame ids must be distinct, got {names}')
+        if values['origin'] not in ORIGINS:
+            raise ValueError(f'origin must be one of {ORIGINS}, got {values["origin"]!r}')
         settings = Settings(
             latitude=float(values['latitude']), longitude=float(values['longitude']),
             altitude=float(values['altitude']), t0=float(values['t0']),
@@ -130,7 +175,8 @@ class NodeConfig:
             eci_model=str(values['eci_model']), dut1=float(values['dut1']),
             polar_motion_x=float(values['polar_motion_x']),
             polar_motion_y=float(values['polar_motion_y']))
-        return cls(settings=settings, ecef_frame_id=ecef, frame_ids=frame_ids)
+        return cls(settings=settings, ecef_frame_id=ecef, frame_ids=frame_ids,
+                   origin=str(values['origin']))
 
 
 class FrameConverterNode(Node):
@@ -155,26 +201,59 @@ class FrameConverterNode(Node):
         self._last_warning: dict[str, float] = {}
         self._fix: EcefFix | None = None
         self._fix_stamp_ns = 0
+        # first_fix: NED/ENU outputs wait for a valid Odometry to become the origin.
+        self._awaiting_origin = self._config.origin == 'first_fix'
+        self._setting_origin = False
+        self.waiting_for_origin: Counter[str] = Counter()
+        # Incompatible-QoS peers seen, per fully resolved topic.
+        self.incompatible_qos: Counter[str] = Counter()
 
-        overrides = QoSOverridingOptions.with_default_policies()
+        # Durability too, so that every qos_fix() names a parameter that exists.
+        overrides = QoSOverridingOptions(policy_kinds=(
+            QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY,
+            QoSPolicyKind.DURABILITY))
         outputs = self._config.settings.outputs
         # One output message per topic, refilled for each input (publish() serialises).
         self._odom_out = {o: Odometry() for o in outputs}
         self._imu_out = {o: Imu() for o in outputs}
-        self._odom_pubs = {o: self.create_publisher(Odometry, f'{o}/odom', reliable_qos(),
-                                                    qos_overriding_options=overrides)
-                           for o in outputs}
-        self._imu_pubs = {o: self.create_publisher(Imu, f'{o}/imu', reliable_qos(),
-                                                   qos_overriding_options=overrides)
-                          for o in outputs}
+        self._odom_pubs = {o: self._output(Odometry, f'{o}/odom', overrides) for o in outputs}
+        self._imu_pubs = {o: self._output(Imu, f'{o}/imu', overrides) for o in outputs}
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Odometry, 'ecef/odom', self._on_odom, reliable_qos(),
-                                 qos_overriding_options=overrides)
-        self.create_subscription(Imu, 'ecef/imu', self._on_imu, imu_input_qos(),
-                                 qos_overriding_options=overrides)
+        self.create_subscription(
+            Odometry, 'ecef/odom', self._on_odom, reliable_qos(INPUT_DEPTH),
+            qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=self._incompatible_qos_handler('subscription', 'ecef/odom')))
+        self.create_subscription(
+            Imu, 'ecef/imu', self._on_imu, imu_input_qos(),
+            qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=self._incompatible_qos_handler('subscription', 'ecef/imu')))
+        self.create_service(Trigger, '~/reset_origin', self._reset_origin)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+
+    def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
+        return self.create_publisher(
+            msg_type, topic, reliable_qos(), qos_overriding_options=overrides,
+            event_callbacks=PublisherEventCallbacks(
+                incompatible_qos=self._incompatible_qos_handler('publisher', topic)))
+
+    def _incompatible_qos_handler(self, side: str, name: str) -> Callable[[Any], None]:
+        # The resolved name (namespace and remaps applied) is the one qos_overrides uses.
+        topic = self.resolve_topic_name(name)
+
+        def handle(event: Any) -> None:
+            first = not self.incompatible_qos[topic]
+            self.incompatible_qos[topic] += max(int(event.total_count_change), 1)
+            if first:
+                # Once per topic: a peer that cannot match stays so until it is changed.
+                policy = QoSPolicyKind(event.last_policy_kind).name
+                peer = 'publisher' if side == 'subscription' else 'subscription'
+                self.get_logger().warning(
+                    f'{topic}: a {peer} with incompatible QoS ({policy}) was found; no '
+                    f'messages flow between them. To match it, '
+                    f'{qos_fix(side, topic, event.last_policy_kind)}')
+        return handle
 
     @property
     def config(self) -> NodeConfig:
@@ -203,8 +282,85 @@ class FrameConverterNode(Node):
         # One assignment: a message is converted with the old configuration or the new one,
         # never a mix (the executor runs callbacks one at a time).
         self._config = NodeConfig.from_values(self._parameter_values())
+        if self._setting_origin:
+            return   # the node's own origin from a fix, logged by _adopt_origin
+        names = {p.name for p in params}
+        if names & set(_ORIGIN_KEYS):
+            self._awaiting_origin = False   # set by hand: wins until the next reset
+        if 'origin' in names:
+            self._awaiting_origin = self._config.origin == 'first_fix'
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
+
+    # --- the origin from a fix ----------------------------------------------------------
+
+    def _reset_origin(self, request: Trigger.Request,
+                      response: Trigger.Response) -> Trigger.Response:
+        if self._config.origin != 'first_fix':
+            response.success = False
+            response.message = (
+                "origin is 'parameters': the NED/ENU origin is latitude, longitude and "
+                'altitude; start with origin:=first_fix to take it from a fix')
+            return response
+        self._awaiting_origin = True
+        response.success = True
+        response.message = 'the next valid Odometry becomes the NED/ENU origin'
+        self.get_logger().info('origin reset: ' + response.message)
+        return response
+
+    def _origin_candidate(self, msg: Odometry) -> NodeConfig | None:
+        """Return the configuration with the fix's geodetic position as origin, or None.
+
+        None where the position cannot be one (non-finite, near the Earth's centre); a
+        message that does not convert is refused later, by its conversion.
+        """
+        p = msg.pose.pose.position
+        try:
+            lat, lon, h = ecef2geodetic(np.array([p.x, p.y, p.z], dtype=float))
+            values = self._parameter_values()
+            values.update(latitude=math.degrees(float(lat)),
+                          longitude=math.degrees(float(lon)), altitude=float(h))
+            return NodeConfig.from_values(values)
+        except ValueError:
+            return None
+
+    def _adopt_origin(self, candidate: NodeConfig, msg: Odometry) -> bool:
+        """Make `candidate`'s origin the node's, through its own parameters; True if done."""
+        settings = candidate.settings
+        self._setting_origin = True
+        try:
+            # Atomically: one parameter event, and no configuration with half an origin.
+            result = self.set_parameters_atomically([
+                Parameter('latitude', value=settings.latitude),
+                Parameter('longitude', value=settings.longitude),
+                Parameter('altitude', value=settings.altitude)])
+        finally:
+            self._setting_origin = False
+        if not result.successful:
+            self._warn_throttled('origin', f'an Odometry at latitude {settings.latitude}, '
+                                 f'longitude {settings.longitude}, altitude '
+                                 f'{settings.altitude} m cannot be the origin: '
+                                 f'{result.reason}')
+            return False
+        self._config = candidate
+        self._awaiting_origin = False
+        stamp = msg.header.stamp
+        self.get_logger().info(
+            f'NED/ENU origin from the Odometry stamped {stamp.sec}.{stamp.nanosec:09d}: '
+            f'latitude {settings.latitude} deg, longitude {settings.longitude} deg, '
+            f'altitude {settings.altitude} m')
+        return True
+
+    def _hold_local(self, kind: str,
+                    messages: list[tuple[str, T]]) -> list[tuple[str, T]]:
+        # Waiting for the origin: NED/ENU outputs are not published, only counted.
+        kept = []
+        for output, out_msg in messages:
+            if output in LOCAL_OUTPUTS:
+                self.waiting_for_origin[f'{output}/{kind}'] += 1
+            else:
+                kept.append((output, out_msg))
+        return kept
 
     # --- messages -----------------------------------------------------------------------
 
@@ -228,10 +384,10 @@ class FrameConverterNode(Node):
             f'of the Imu stamp ({self.skipped[output]} so far)')
 
     def _guarded(self, kind: str, convert: Callable[[Any, NodeConfig], T],
-                 msg: Any) -> T | None:
+                 msg: Any, config: NodeConfig | None = None) -> T | None:
         # A callback must never take the node down: every failure becomes a counted drop.
         try:
-            return convert(msg, self._config)
+            return convert(msg, self._config if config is None else config)
         except ConversionError as exc:
             self._drop(kind, exc.reason, exc.detail)
         except Exception as exc:  # noqa: B902
@@ -261,11 +417,17 @@ class FrameConverterNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         self.received['odom'] += 1
-        done = self._guarded('Odometry', self._convert_odom, msg)
+        # Waiting for the origin, the message is converted with its own position as the
+        # origin (NED zero); only if it converts does that origin become the node's.
+        candidate = self._origin_candidate(msg) if self._awaiting_origin else None
+        done = self._guarded('Odometry', self._convert_odom, msg, candidate)
         if done is None:
             return
         messages, self._fix = done
         self._fix_stamp_ns = _stamp_ns(msg)
+        if self._awaiting_origin and (candidate is None
+                                      or not self._adopt_origin(candidate, msg)):
+            messages = self._hold_local('odom', messages)
         self._publish(self._odom_pubs, 'odom', messages)
 
     def _convert_imu(self, msg: Imu,
@@ -293,6 +455,8 @@ class FrameConverterNode(Node):
         messages, missing = done
         for output in missing:
             self._skip(output)
+        if self._awaiting_origin:   # an Imu never sets the origin
+            messages = self._hold_local('imu', messages)
         self._publish(self._imu_pubs, 'imu', messages)
 
     # --- diagnostics --------------------------------------------------------------------
@@ -302,17 +466,27 @@ class FrameConverterNode(Node):
         status = DiagnosticStatus()
         status.name = f'{self.get_name()}: conversion'
         status.hardware_id = self.get_fully_qualified_name()
+        problems = []
         if self._drops_since_report:
+            problems.append('dropping messages: ' + ', '.join(
+                f'{reason} ({count})' for reason, count in sorted(self.dropped.items())))
+        if self.incompatible_qos:
+            problems.append('incompatible QoS on ' + ', '.join(sorted(self.incompatible_qos)))
+        if problems:
             status.level = DiagnosticStatus.WARN
-            status.message = 'dropping messages: ' + ', '.join(
-                f'{reason} ({count})' for reason, count in sorted(self.dropped.items()))
+            status.message = '; '.join(problems)
         else:
             status.level = DiagnosticStatus.OK
             status.message = 'converting'
+        if self._awaiting_origin:
+            status.message += '; NED/ENU waiting for the first valid Odometry (origin)'
         values = [(f'received {k}', v) for k, v in sorted(self.received.items())]
         values += [(f'published {k}', v) for k, v in sorted(self.published.items())]
         values += [(f'dropped {k}', self.dropped[k]) for k in [*REASONS, INTERNAL_ERROR]]
         values += [(f'imu without odometry {k}', v) for k, v in sorted(self.skipped.items())]
+        values += [(f'{WAITING_FOR_ORIGIN} {k}', v)
+                   for k, v in sorted(self.waiting_for_origin.items())]
+        values += [(f'incompatible qos {k}', v) for k, v in sorted(self.incompatible_qos.items())]
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
         return status
 

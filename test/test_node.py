@@ -10,6 +10,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
 import frame_converter as fc
@@ -427,16 +428,21 @@ def test_diagnostics_topic(make_harness):
     assert got['/diagnostics'][-1].status[0].level == DiagnosticStatus.OK
 
 
-def test_outputs_are_reliable_depth_10_and_imu_input_is_sensor_data(make_harness):
+def test_outputs_are_reliable_depth_10_and_inputs_depth_100(make_harness):
     h = make_harness({'outputs': ['eci']}, listen=[])
     from rclpy.qos import ReliabilityPolicy
-    pub = h.node._odom_pubs['eci']
-    assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-    # Depth is not part of discovery: read it off the node's own publisher.
-    assert h.node._odom_pubs['eci'].qos_profile.depth == 10
-    # The node's own subscription: the graph may still list other tests' nodes.
-    imu_sub = next(s for s in h.node.subscriptions if s.topic_name == '/ecef/imu')
-    assert imu_sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    for pub in [*h.node._odom_pubs.values(), *h.node._imu_pubs.values()]:
+        assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        # Depth is not part of discovery: read it off the node's own publisher.
+        assert pub.qos_profile.depth == 10
+    # The node's own subscriptions: the graph may still list other tests' nodes.
+    subs = {s.topic_name: s.qos_profile for s in h.node.subscriptions}
+    assert subs['/ecef/odom'].reliability == ReliabilityPolicy.RELIABLE
+    assert subs['/ecef/odom'].depth == 100
+    # The sensor-data profile (best effort, volatile), deeper than its own 5.
+    assert subs['/ecef/imu'].reliability == ReliabilityPolicy.BEST_EFFORT
+    assert subs['/ecef/imu'].durability == qos_profile_sensor_data.durability
+    assert subs['/ecef/imu'].depth == 100
 
 
 def test_qos_override_parameter(make_harness):
@@ -466,7 +472,7 @@ def test_qos_override_stays_with_its_topic_and_node(make_harness):
     assert imu_sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
     odom_sub = next(s for s in second.node.subscriptions
                     if s.topic_name == '/second/ecef/odom')
-    assert odom_sub.qos_profile.depth == 10
+    assert odom_sub.qos_profile.depth == 100
 
 
 def test_gcrs_model_through_the_node(make_harness):
