@@ -24,7 +24,7 @@ __all__ = ['PACKAGE_FILES', 'build_workspace', 'installed_config', 'start_node',
            'isolate_ros', 'processes_using', 'SpinningNode']
 
 PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
-                 'config', 'README.md']
+                 'config', 'launch', 'README.md']
 
 
 def build_workspace(source: Path, workspace: Path) -> Path:
