@@ -11,20 +11,39 @@
   <maintainer email="maintainers@frame-converter.example.com">frame_converter maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every key resolves in rosdistro's rosdep database or, for python3-erfa and
+       build-essential, in rosdep/frame_converter.yaml (see the README for the source line).
+       test/test_dependencies.py checks that every imported module is declared here. -->
+  <buildtool_depend>python3-setuptools</buildtool_depend>
+  <!-- The compiled core: Cython, the Python headers and a C compiler. -->
+  <build_depend>cython3</build_depend>
+  <build_depend>python3-dev</build_depend>
+  <build_depend>build-essential</build_depend>
+  <depend>python3-numpy</depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-erfa</exec_depend>
+  <!-- The demo (frame_converter.demo): its plot and the parameter file. -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- convert_bag (frame_converter.bag): recorded bags and the progress bar. -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- launch/frame_converter.launch.xml -->
+  <exec_depend>launch_xml</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-astropy</test_depend>
+  <test_depend>python3-pymap3d</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

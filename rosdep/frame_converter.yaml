@@ -1,0 +1,32 @@
+# rosdep keys that frame_converter's package.xml uses and rosdistro's rosdep database
+# (rosdep/base.yaml, rosdep/python.yaml; checked against the snapshot of 2026-08-22) does not
+# define. Add this file as a rosdep source once, from the workspace root, then update:
+#   echo "yaml file://$PWD/src/frame_converter/rosdep/frame_converter.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-frame-converter.list
+#   rosdep update
+# Where the distribution has no package, pip installs the PyPI one.
+
+# pyerfa (the IAU SOFA routines, `import erfa`), for eci_model gcrs.
+python3-erfa:
+  debian:
+    bookworm: [python3-erfa]
+    trixie: [python3-erfa]
+    '*':
+      pip:
+        packages: [pyerfa]
+  ubuntu:
+    jammy: [python3-erfa]
+    noble: [python3-erfa]
+    '*':
+      pip:
+        packages: [pyerfa]
+  fedora:
+    pip:
+      packages: [pyerfa]
+  osx:
+    pip:
+      packages: [pyerfa]
+
+# A C compiler for the compiled core (Cython's output); ros-dev-tools brings it too.
+build-essential:
+  debian: [build-essential]
+  ubuntu: [build-essential]
