@@ -3,6 +3,10 @@
 # Doubles must be written with a decimal point (45.0, not 45).
 /**:
   ros__parameters:
+    # Where the NED/ENU origin comes from: parameters (latitude, longitude, altitude below)
+    # or first_fix (the first valid Odometry, and the next one after each call of the
+    # ~/reset_origin service; the node then sets latitude, longitude and altitude to it).
+    origin: parameters
     # NED/ENU origin: geodetic latitude and longitude (degrees), height above WGS-84 (m).
     # Run-time changeable; set all three at once with `ros2 param set` per value, or a
     # SetParametersAtomically call to move the origin in one step.

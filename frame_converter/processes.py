@@ -20,25 +20,32 @@ import threading
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-__all__ = ['PACKAGE_FILES', 'build_workspace', 'installed_config', 'start_node', 'stop_node',
-           'isolate_ros', 'processes_using', 'SpinningNode']
+__all__ = ['PACKAGE_FILES', 'copy_package', 'build_workspace', 'installed_config',
+           'start_node', 'stop_node', 'isolate_ros', 'processes_using', 'SpinningNode']
 
 PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
                  'config', 'launch', 'README.md']
 
 
-def build_workspace(source: Path, workspace: Path) -> Path:
-    """Copy the package into workspace/src, `colcon build` it; return the install prefix."""
+def copy_package(source: Path, workspace: Path, names: list[str]) -> Path:
+    """Copy the files and folders `names` of `source` to workspace/src/frame_converter."""
     src = workspace / 'src' / 'frame_converter'
     if src.exists():
         shutil.rmtree(src)
     src.mkdir(parents=True)
-    for name in PACKAGE_FILES:
+    for name in names:
         path = source / name
+        (src / name).parent.mkdir(parents=True, exist_ok=True)
         if path.is_dir():
             shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
         elif path.exists():
             shutil.copy2(path, src / name)
+    return src
+
+
+def build_workspace(source: Path, workspace: Path) -> Path:
+    """Copy the package into workspace/src, `colcon build` it; return the install prefix."""
+    copy_package(source, workspace, PACKAGE_FILES)
     colcon = Path(sys.executable).parent / 'colcon'
     result = subprocess.run([str(colcon), 'build', '--event-handlers', 'console_direct-'],
                             cwd=workspace, capture_output=True, text=True, timeout=300)

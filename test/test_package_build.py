@@ -47,7 +47,8 @@ def test_colcon_build_installs_the_ros_layout(install):
     assert exe.is_file() and os.access(exe, os.X_OK)
     # colcon-ros adds this hook to ament_python packages only: proof it saw one.
     assert (prefix / 'share/frame_converter/hook/ament_prefix_path.dsv').is_file()
-    assert exe.read_text().startswith(f'#!{BIN}')
+    # The interpreter colcon ran with (the same file, whichever symlink names it).
+    assert os.path.samefile(exe.read_text().splitlines()[0][2:], sys.executable)
 
 
 def first_conversion(topic_in: str, topic_out: str, proc: subprocess.Popen) -> Odometry:
