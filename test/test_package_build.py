@@ -23,7 +23,6 @@ from frame_converter.processes import start_node, stop_node
 from messages import make_odom, vec
 
 ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
 START_TIMEOUT = 30.0   # s, to the first converted message
 STOP_TIMEOUT = 15.0    # s, from the signal to the exit
 
