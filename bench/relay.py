@@ -16,7 +16,8 @@ from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 
-from frame_converter.node import imu_input_qos, reliable_qos, spin_until_shutdown
+from frame_converter.node import imu_input_qos, INPUT_DEPTH, reliable_qos, \
+    spin_until_shutdown
 
 
 class Relay(Node):
@@ -31,7 +32,8 @@ class Relay(Node):
         self.imu_pubs = [self.create_publisher(Imu, f'{o}/imu', reliable_qos(),
                                                qos_overriding_options=overrides)
                          for o in outputs]
-        self.create_subscription(Odometry, 'ecef/odom', self.on_odom, reliable_qos(),
+        self.create_subscription(Odometry, 'ecef/odom', self.on_odom,
+                                 reliable_qos(INPUT_DEPTH),
                                  qos_overriding_options=overrides)
         self.create_subscription(Imu, 'ecef/imu', self.on_imu, imu_input_qos(),
                                  qos_overriding_options=overrides)
