@@ -189,7 +189,7 @@ class EcefFix:
     geodetic: tuple[float, float, float] | None
     v_twist_cov: FloatArray | None = None
     c_twist_e: FloatArray | None = None
-    packed: tuple[FloatArray, int] = field(default=(_NO_FIX, 0), compare=False, repr=False)
+    packed: tuple[FloatArray, int] = field(init=False, compare=False, repr=False)
 
     @property
     def v_cov(self) -> FloatArray | None:
@@ -199,8 +199,6 @@ class EcefFix:
         return propagate_covariance(self.c_twist_e, self.v_twist_cov)
 
     def __post_init__(self) -> None:
-        if self.packed[0] is not _NO_FIX:
-            return
         buf = np.zeros(_core.FIX_SIZE)
         flags = 0
         buf[_core.FIX_R:_core.FIX_R + 3] = self.r
@@ -219,17 +217,24 @@ class EcefFix:
 
     @classmethod
     def from_packed(cls, buf: FloatArray, flags: int) -> EcefFix:
-        """Return the fix of the core's FIX_* buffer and flags (the arrays are views)."""
+        """Return the fix of the core's FIX_* buffer and flags (the arrays are views).
+
+        The buffer is kept as it is, not packed again: this is the node's per-message path.
+        """
         geo = buf[_core.FIX_GEODETIC:_core.FIX_GEODETIC + 3].tolist() \
             if flags & _core.HAS_GEODETIC else None
-        return cls(
-            r=buf[_core.FIX_R:_core.FIX_R + 3], v_e=buf[_core.FIX_V:_core.FIX_V + 3],
-            r_cov=buf[_core.FIX_R_COV:_core.FIX_R_COV + 9].reshape(3, 3)
-            if flags & _core.HAS_R_COV else None,
-            geodetic=None if geo is None else (geo[0], geo[1], geo[2]),
-            v_twist_cov=buf[_core.FIX_V_COV:_core.FIX_V_COV + 9].reshape(3, 3)
-            if flags & _core.HAS_V_COV else None,
-            packed=(buf, flags))
+        fix = object.__new__(cls)
+        for name, value in (
+                ('r', buf[_core.FIX_R:_core.FIX_R + 3]),
+                ('v_e', buf[_core.FIX_V:_core.FIX_V + 3]),
+                ('r_cov', buf[_core.FIX_R_COV:_core.FIX_R_COV + 9].reshape(3, 3)
+                 if flags & _core.HAS_R_COV else None),
+                ('geodetic', None if geo is None else (geo[0], geo[1], geo[2])),
+                ('v_twist_cov', buf[_core.FIX_V_COV:_core.FIX_V_COV + 9].reshape(3, 3)
+                 if flags & _core.HAS_V_COV else None),
+                ('c_twist_e', None), ('packed', (buf, flags))):
+            object.__setattr__(fix, name, value)
+        return fix
 
 
 def eci_motion(settings: Settings, stamp: tuple[int, int]) -> FrameMotion:
