@@ -28,6 +28,7 @@ FIX_R: int
 FIX_V: int
 FIX_R_COV: int
 FIX_V_COV: int
+FIX_RV_COV: int
 FIX_GEODETIC: int
 FIX_SIZE: int
 HAS_R_COV: int

@@ -324,6 +324,76 @@ cdef inline void transport_jacobian_1(double lat, double h, double R0, double e2
             out[3 * i + j] = col[i]
 
 
+cdef inline void transport_rate_dr_1(const double* v_n, double lat, double h, double R0,
+                                     double e2, double* out) noexcept nogil:
+    # D = d omega_en^n / d r^n at a fixed v_eb^n: eq. 5.44 differentiated along north
+    # (dL = dr_N / (R_N + h), through tan L and the radii of eqs 2.105/2.106) and down
+    # (dh = -dr_D); a move east changes only the longitude, which eq. 5.44 does not hold.
+    cdef double s = sin(lat), c = cos(lat)
+    cdef double den = 1.0 - e2 * s * s
+    cdef double r_e = R0 / sqrt(den)
+    cdef double r_n = R0 * (1.0 - e2) / (den * sqrt(den))
+    cdef double dr_e = R0 * e2 * s * c / (den * sqrt(den))        # dR_E / dL
+    cdef double dr_n = 3.0 * r_n * e2 * s * c / den               # dR_N / dL
+    cdef double ge = r_e + h, gn = r_n + h
+    cdef double v_north = v_n[0], v_east = v_n[1], t = tan(lat)
+    cdef double d_lat[3]
+    cdef double d_h[3]
+    cdef int i
+    d_lat[0] = -v_east * dr_e / (ge * ge)
+    d_lat[1] = v_north * dr_n / (gn * gn)
+    d_lat[2] = -v_east / (c * c * ge) + v_east * t * dr_e / (ge * ge)
+    d_h[0] = -v_east / (ge * ge)
+    d_h[1] = v_north / (gn * gn)
+    d_h[2] = v_east * t / (ge * ge)
+    for i in range(3):
+        out[3 * i] = d_lat[i] / gn
+        out[3 * i + 1] = 0.0
+        out[3 * i + 2] = -d_h[i]
+
+
+cdef inline void local_level_turn_1(const double* c_e_n, double lat, double h, double R0,
+                                    double e2, double* k, double* kc) noexcept nogil:
+    # K of eq. 5.44 at the body (omega_en^n = K v_eb^n) and K C_e^n: a position error dr^e
+    # turns the local-level axes by dtheta^n = K C_e^n dr^e, as a velocity turns them at
+    # the transport rate, so C_e^n(r + dr) = (I - [dtheta x]) C_e^n.
+    transport_jacobian_1(lat, h, R0, e2, k)
+    mat3_mul(k, c_e_n, kc)
+
+
+cdef inline void local_rate_dr_1(const double* k, const double* kc, const double* c_e_n,
+                                 const double* w_n, const double* v_n, double lat, double h,
+                                 double R0, double e2, double* out) noexcept nogil:
+    # d omega_nb^n / d r^e of omega_nb^n = C_e^n omega_eb^e - omega_en^n(C_e^n v_eb^e, L, h)
+    # with omega_eb^e and v_eb^e in ECEF axes held: ([w x] - K [v x]) K C_e^n - D C_e^n,
+    # w = C_e^n omega_eb^e and v = C_e^n v_eb^e (eq. 2.153 with eq. 5.44).
+    cdef double a9[9]
+    cdef double b9[9]
+    cdef double d9[9]
+    cdef int i
+    local_rate_turn_1(k, w_n, v_n, a9)
+    mat3_mul(a9, kc, out)
+    transport_rate_dr_1(v_n, lat, h, R0, e2, d9)
+    mat3_mul(d9, c_e_n, b9)
+    for i in range(9):
+        out[i] = out[i] - b9[i]
+
+
+cdef inline void local_rate_turn_1(const double* k, const double* w, const double* v,
+                                   double* out) noexcept nogil:
+    # [w x] - K [v x]: how C_e^n omega - K C_e^n v changes when the axes turn by dtheta,
+    # ([w x] - K [v x]) dtheta.
+    cdef double sw[9]
+    cdef double sv[9]
+    cdef double ksv[9]
+    cdef int i
+    skew3(w, sw)
+    skew3(v, sv)
+    mat3_mul(k, sv, ksv)
+    for i in range(9):
+        out[i] = sw[i] - ksv[i]
+
+
 cdef inline void ned_rate_1(const double* c_e_n, const double* w_eb_e, const double* w_en_n,
                             double* out) noexcept nogil:
     # omega_nb^n = C_e^n omega_eb^e - omega_en^n (eq. 2.153); w_en_n zero for a NED frame
@@ -665,13 +735,15 @@ cdef enum:
     I_W_COV = 19
     I_A_COV = 28
     I_SIZE = 37
-    # The Odometry kept for the Imu: r, v_eb^e, their covariances (ECEF axes), lat, lon, h.
+    # The Odometry kept for the Imu: r, v_eb^e, their covariances and cross-covariance
+    # (ECEF axes, 3x3 each, zero where not provided), lat, lon, h.
     F_R = 0
     F_V = 3
     F_R_COV = 6
     F_V_COV = 15
-    F_GEO = 24
-    F_SIZE = 27
+    F_RV_COV = 24
+    F_GEO = 33
+    F_SIZE = 36
     # Flags of a fix (which parts it holds) and of an Imu (which fields are provided,
     # i.e. their covariance is not marked -1, and whether it is ECEF-framed).
     F_HAS_R_COV = 1
@@ -697,7 +769,8 @@ ODOM_R, ODOM_Q, ODOM_V, ODOM_W, ODOM_POSE_COV, ODOM_TWIST_COV, ODOM_SIZE = \
     O_R, O_Q, O_V, O_W, O_POSE, O_TWIST, O_SIZE
 IMU_Q, IMU_W, IMU_A, IMU_Q_COV, IMU_W_COV, IMU_A_COV, IMU_SIZE = \
     I_Q, I_W, I_A, I_Q_COV, I_W_COV, I_A_COV, I_SIZE
-FIX_R, FIX_V, FIX_R_COV, FIX_V_COV, FIX_GEODETIC, FIX_SIZE = F_R, F_V, F_R_COV, F_V_COV, F_GEO, F_SIZE
+FIX_R, FIX_V, FIX_R_COV, FIX_V_COV, FIX_RV_COV, FIX_GEODETIC, FIX_SIZE = \
+    F_R, F_V, F_R_COV, F_V_COV, F_RV_COV, F_GEO, F_SIZE
 HAS_R_COV, HAS_V_COV, HAS_GEODETIC = F_HAS_R_COV, F_HAS_V_COV, F_HAS_GEO
 HAS_Q, HAS_W, HAS_A, ECEF_FRAMED = I_HAS_Q, I_HAS_W, I_HAS_A, I_ECEF
 ECI, NED, ENU = B_ECI, B_NED, B_ENU
@@ -766,6 +839,9 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
     cdef double c_e_n[9]
     cdef double c_b_n[9]
     cdef double k9[9]
+    cdef double kc9[9]
+    cdef double d9[9]
+    cdef double x3[3]
     cdef double w_en[3]
     cdef double w_nb[3]
     cdef double* row
@@ -855,9 +931,16 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
         mat3_vec(cfg.c_e_n0, u, ned + O_R)
         mat3_mul(c_e_n, c_b_e, c_b_n)
         dcm2quat_1(c_b_n, ned + O_Q)
+        if cfg.local:
+            local_level_turn_1(c_e_n, lat, h, cfg.R0, cfg.e2, k9, kc9)
         if has_pose:
             if cfg.local:
+                # The attitude is relative to the axes at the body, which a position error
+                # turns by K C_e^n dr: psi^n = C_e^n psi^e - K C_e^n dr^e.
                 block_diag(cfg.c_e_n0, c_e_n, t6)
+                for i in range(9):
+                    a9[i] = -kc9[i]
+                set_block(t6, 3, 0, a9)
                 congruence(t6, inp + O_POSE, 6, 6, tmp36, ned + O_POSE)
             else:
                 congruence(cfg.t_e_n0, inp + O_POSE, 6, 6, tmp36, ned + O_POSE)
@@ -873,7 +956,6 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
             # omega_nb^n = C_e^n omega_eb^e - omega_en^n, the transport rate of eq. 5.44
             # linear in v_eb^n: its Jacobian K enters the angular rate's covariance as
             # -C_n^out K C_in^n against the velocity.
-            transport_jacobian_1(lat, h, cfg.R0, cfg.e2, k9)
             mat3_vec(c_e_n, v_e, u)
             transport_rate_1(u, lat, h, cfg.R0, cfg.e2, w_en)
             ned_rate_1(c_e_n, w_e, w_en, w_nb)
@@ -889,6 +971,39 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
             set_block(jac, 3, 0, b9)
         if has_twist:
             congruence(jac, inp + O_TWIST, 6, 6, tmp36, ned + O_TWIST)
+            if cfg.local and has_pose:
+                # The pose's errors reach the local-level twist through the axes (turned by
+                # K C_e^n dr) and the transport rate's dependence on L, h and, in child
+                # axes, on v_eb^n = C_b^n v^b (eqs 2.152, 2.153, 5.44).
+                for i in range(36):
+                    jac[i] = 0.0
+                mat3_vec(c_e_n, w_e, x3)                 # C_e^n omega_eb^e
+                if child:
+                    # omega_nb^b = omega_eb^b - C_n^b omega_en^n: with psi_n = C_e^n psi^e
+                    # - K C_e^n dr and A = [omega_en x] - K [v^n x], d omega = -C_n^b (A psi_n
+                    # + D C_e^n dr).
+                    local_rate_turn_1(k9, w_en, u, a9)
+                    mat3_mul(a9, c_e_n, b9)
+                    mat3t_mul(c_b_n, b9, d9)
+                    for i in range(9):
+                        d9[i] = -d9[i]
+                    set_block(jac, 3, 3, d9)             # d omega / d psi
+                    mat3_mul(a9, kc9, b9)                # A K C_e^n
+                    transport_rate_dr_1(u, lat, h, cfg.R0, cfg.e2, d9)
+                    mat3_mul(d9, c_e_n, a9)              # D C_e^n
+                    for i in range(9):
+                        b9[i] = b9[i] - a9[i]
+                    mat3t_mul(c_b_n, b9, d9)
+                    set_block(jac, 3, 0, d9)             # d omega / d r
+                else:
+                    skew3(u, a9)                         # v^n = C_e^n v^e turns with the axes
+                    mat3_mul(a9, kc9, b9)
+                    set_block(jac, 0, 0, b9)
+                    local_rate_dr_1(k9, kc9, c_e_n, x3, u, lat, h, cfg.R0, cfg.e2, b9)
+                    set_block(jac, 3, 0, b9)
+                congruence(jac, inp + O_POSE, 6, 6, tmp36, acc36)
+                for i in range(36):
+                    ned[O_TWIST + i] = ned[O_TWIST + i] + acc36[i]
 
         if cfg.outputs & B_ENU:
             row = out + 2 * O_SIZE
@@ -913,6 +1028,8 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
     copy(inp, fix + F_R, 3)
     copy(v_e, fix + F_V, 3)
     fix_flags[0] = 0
+    for i in range(F_R_COV, F_GEO):
+        fix[i] = 0.0
     if has_pose:
         get_block(inp + O_POSE, 0, 0, fix + F_R_COV)
         fix_flags[0] |= F_HAS_R_COV
@@ -920,6 +1037,18 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
         get_block(inp + O_TWIST, 0, 0, a9)
         if child:
             congruence(c_b_e, a9, 3, 3, tmp36, fix + F_V_COV)
+            if has_pose:
+                # v_eb^e = C_b^e v^b carries the attitude error: dv = -[v_eb^e x] psi, which
+                # adds to the velocity's covariance and correlates it with the position.
+                skew3(v_e, b9)
+                for i in range(9):
+                    b9[i] = -b9[i]
+                get_block(inp + O_POSE, 3, 3, a9)
+                congruence(b9, a9, 3, 3, tmp36, d9)
+                for i in range(9):
+                    fix[F_V_COV + i] = fix[F_V_COV + i] + d9[i]
+                get_block(inp + O_POSE, 0, 3, a9)        # Sigma_r,psi
+                mat3_mult(a9, b9, fix + F_RV_COV)        # Sigma_r,psi (-[v x])^T
         else:
             copy(a9, fix + F_V_COV, 9)
         fix_flags[0] |= F_HAS_V_COV
@@ -960,6 +1089,24 @@ def odometry(Config cfg, const double[::1] inp, bint has_pose, bint has_twist, d
     return code, flags, detail
 
 
+cdef inline void set_cols(double* j18, int col, const double* b) noexcept nogil:
+    # The 3x3 block of a 3x6 matrix at column `col`.
+    cdef int i, k
+    for i in range(3):
+        for k in range(3):
+            j18[6 * i + col + k] = b[3 * i + k]
+
+
+cdef inline void add_congruence(const double* j18, const double* s6, double* tmp,
+                                double* cov) noexcept nogil:
+    # cov += sym(J Sigma J^T) for a 3x6 J and a 6x6 Sigma.
+    cdef double add[9]
+    cdef int i
+    congruence(j18, s6, 3, 6, tmp, add)
+    for i in range(9):
+        cov[i] = cov[i] + add[i]
+
+
 cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m,
                const double* fix, int fix_flags, bint has_fix, double* out,
                int* missing, double* detail) noexcept nogil:
@@ -973,6 +1120,12 @@ cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m
     cdef double tmp[36]
     cdef double u[3]
     cdef double w_en[3]
+    cdef double k9[9]
+    cdef double kc9[9]
+    cdef double zero9[9]
+    cdef double x3[3]
+    cdef double j18[18]
+    cdef double s6[36]
     cdef double lat, lon, h
     cdef double* row
     cdef double* ned
@@ -987,6 +1140,15 @@ cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m
     missing[0] = 0
     if not finite_all(inp, I_SIZE):
         return C_NON_FINITE
+    # The fix's joint (r, v_eb^e) covariance, 6x6, zero where not provided.
+    for i in range(36):
+        s6[i] = 0.0
+    if has_fix:
+        set_block(s6, 0, 0, fix + F_R_COV)
+        set_block(s6, 3, 3, fix + F_V_COV)
+        set_block(s6, 0, 3, fix + F_RV_COV)
+        transpose3(fix + F_RV_COV, a9)
+        set_block(s6, 3, 0, a9)
     if has_q:
         copy(inp + I_Q, q, 4)
         detail[0] = normalize_1(q)
@@ -1012,16 +1174,12 @@ cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m
                 # errors enter the covariance too.
                 inertial_a_1(m, fix + F_R, fix + F_V, inp + I_A, row + I_A)
                 congruence(m.c, inp + I_A_COV, 3, 3, tmp, row + I_A_COV)
-                if fix_flags & F_HAS_R_COV:
-                    congruence(m.c_ddot, fix + F_R_COV, 3, 3, tmp, a9)
-                    for i in range(9):
-                        row[I_A_COV + i] = row[I_A_COV + i] + a9[i]
-                if fix_flags & F_HAS_V_COV:
-                    for i in range(9):
-                        b9[i] = 2.0 * m.c_dot[i]
-                    congruence(b9, fix + F_V_COV, 3, 3, tmp, a9)
-                    for i in range(9):
-                        row[I_A_COV + i] = row[I_A_COV + i] + a9[i]
+                # The fix's (r, v) covariance through [C'' 2 C'].
+                for i in range(9):
+                    b9[i] = 2.0 * m.c_dot[i]
+                set_cols(j18, 0, m.c_ddot)
+                set_cols(j18, 3, b9)
+                add_congruence(j18, s6, tmp, row + I_A_COV)
 
     if cfg.outputs & (B_NED | B_ENU):
         if local and (has_q or w_e or a_e) and not geo:
@@ -1037,10 +1195,20 @@ cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m
                 copy(cfg.c_e_n0, c_e_n, 9)
             ned = out + I_SIZE
             copy(inp, ned, I_SIZE)
+            if local:
+                # The axes at the fix turn with its position error by K C_e^n dr (eq. 5.44).
+                local_level_turn_1(c_e_n, lat, h, cfg.R0, cfg.e2, k9, kc9)
+                for i in range(9):
+                    zero9[i] = 0.0
+                    a9[i] = -kc9[i]
+                set_cols(j18, 3, zero9)
             if has_q:
                 mat3_mul(c_e_n, c_b_e, c_b_n)
                 dcm2quat_1(c_b_n, ned + I_Q)
                 congruence(c_e_n, inp + I_Q_COV, 3, 3, tmp, ned + I_Q_COV)
+                if local:
+                    set_cols(j18, 0, a9)
+                    add_congruence(j18, s6, tmp, ned + I_Q_COV)
             if w_e:
                 # omega_nb^n = C_e^n omega_eb^e - omega_en^n, the transport rate from the
                 # fix's velocity when local-level.
@@ -1053,15 +1221,24 @@ cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m
                 ned_rate_1(c_e_n, inp + I_W, w_en, ned + I_W)
                 congruence(c_e_n, inp + I_W_COV, 3, 3, tmp, ned + I_W_COV)
                 if local:
-                    if fix_flags & F_HAS_V_COV:
-                        transport_jacobian_1(lat, h, cfg.R0, cfg.e2, a9)
-                        mat3_mul(a9, c_e_n, b9)
-                        congruence(b9, fix + F_V_COV, 3, 3, tmp, a9)
-                        for i in range(9):
-                            ned[I_W_COV + i] = ned[I_W_COV + i] + a9[i]
+                    # The fix's errors through the axes and the transport rate:
+                    # d omega / d r from local_rate_dr_1, d omega / d v = -K C_e^n.
+                    mat3_vec(c_e_n, inp + I_W, x3)
+                    local_rate_dr_1(k9, kc9, c_e_n, x3, u, lat, h, cfg.R0, cfg.e2, b9)
+                    set_cols(j18, 0, b9)
+                    for i in range(9):
+                        b9[i] = -kc9[i]
+                    set_cols(j18, 3, b9)
+                    add_congruence(j18, s6, tmp, ned + I_W_COV)
             if a_e:
                 mat3_vec(c_e_n, inp + I_A, ned + I_A)
                 congruence(c_e_n, inp + I_A_COV, 3, 3, tmp, ned + I_A_COV)
+                if local:
+                    skew3(ned + I_A, b9)            # a^n turns with the axes
+                    mat3_mul(b9, kc9, a9)
+                    set_cols(j18, 0, a9)
+                    set_cols(j18, 3, zero9)
+                    add_congruence(j18, s6, tmp, ned + I_A_COV)
             if cfg.outputs & B_ENU:
                 row = out + 2 * I_SIZE
                 copy(ned, row, I_SIZE)

@@ -26,7 +26,6 @@ from ._arrays import FloatArray
 from .frames import elapsed_seconds, split_seconds
 from .gcrs import EarthOrientation, gcrs_motion
 from .inertial import FrameMotion, groves_motion
-from .covariance import propagate_covariance
 from .wgs84 import WGS84
 
 __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS',
@@ -177,9 +176,10 @@ class ImuState:
 class EcefFix:
     """The latest Odometry's position and velocity in ECEF, kept for the Imu conversion.
 
-    r (m) and v_e (m/s, ECEF axes), r_cov (3, 3) or None; geodetic: its latitude,
-    longitude, height (rad, rad, m), None if not needed. The velocity covariance in ECEF
-    axes, v_cov, is c_twist_e v_twist_cov c_twist_e^T (no rotation when c_twist_e is None).
+    r (m) and v_e (m/s, ECEF axes); their covariances r_cov, v_cov and cross-covariance
+    rv_cov (3, 3 each, ECEF axes; None: not provided, or for rv_cov zero); geodetic: its
+    latitude, longitude, height (rad, rad, m), None if not needed. In child twist axes v_e =
+    C_b^e v^b carries the attitude's error too, so v_cov and rv_cov hold the pose's share.
     `packed` is the fix in the core's FIX_* layout with its flags.
     """
 
@@ -187,16 +187,9 @@ class EcefFix:
     v_e: FloatArray
     r_cov: FloatArray | None
     geodetic: tuple[float, float, float] | None
-    v_twist_cov: FloatArray | None = None
-    c_twist_e: FloatArray | None = None
+    v_cov: FloatArray | None = None
+    rv_cov: FloatArray | None = None
     packed: tuple[FloatArray, int] = field(init=False, compare=False, repr=False)
-
-    @property
-    def v_cov(self) -> FloatArray | None:
-        """Covariance of v_e, (m/s)^2, ECEF axes, or None."""
-        if self.v_twist_cov is None or self.c_twist_e is None:
-            return self.v_twist_cov
-        return propagate_covariance(self.c_twist_e, self.v_twist_cov)
 
     def __post_init__(self) -> None:
         buf = np.zeros(_core.FIX_SIZE)
@@ -206,10 +199,11 @@ class EcefFix:
         if self.r_cov is not None:
             buf[_core.FIX_R_COV:_core.FIX_R_COV + 9] = np.ravel(self.r_cov)
             flags |= _core.HAS_R_COV
-        v_cov = self.v_cov
-        if v_cov is not None:
-            buf[_core.FIX_V_COV:_core.FIX_V_COV + 9] = np.ravel(v_cov)
+        if self.v_cov is not None:
+            buf[_core.FIX_V_COV:_core.FIX_V_COV + 9] = np.ravel(self.v_cov)
             flags |= _core.HAS_V_COV
+        if self.rv_cov is not None and self.r_cov is not None and self.v_cov is not None:
+            buf[_core.FIX_RV_COV:_core.FIX_RV_COV + 9] = np.ravel(self.rv_cov)
         if self.geodetic is not None:
             buf[_core.FIX_GEODETIC:_core.FIX_GEODETIC + 3] = self.geodetic
             flags |= _core.HAS_GEODETIC
@@ -221,18 +215,20 @@ class EcefFix:
 
         The buffer is kept as it is, not packed again: this is the node's per-message path.
         """
+        def block(start: int, present: bool) -> FloatArray | None:
+            return buf[start:start + 9].reshape(3, 3) if present else None
         geo = buf[_core.FIX_GEODETIC:_core.FIX_GEODETIC + 3].tolist() \
             if flags & _core.HAS_GEODETIC else None
+        has_r, has_v = bool(flags & _core.HAS_R_COV), bool(flags & _core.HAS_V_COV)
         fix = object.__new__(cls)
         for name, value in (
                 ('r', buf[_core.FIX_R:_core.FIX_R + 3]),
                 ('v_e', buf[_core.FIX_V:_core.FIX_V + 3]),
-                ('r_cov', buf[_core.FIX_R_COV:_core.FIX_R_COV + 9].reshape(3, 3)
-                 if flags & _core.HAS_R_COV else None),
+                ('r_cov', block(_core.FIX_R_COV, has_r)),
                 ('geodetic', None if geo is None else (geo[0], geo[1], geo[2])),
-                ('v_twist_cov', buf[_core.FIX_V_COV:_core.FIX_V_COV + 9].reshape(3, 3)
-                 if flags & _core.HAS_V_COV else None),
-                ('c_twist_e', None), ('packed', (buf, flags))):
+                ('v_cov', block(_core.FIX_V_COV, has_v)),
+                ('rv_cov', block(_core.FIX_RV_COV, has_r and has_v)),
+                ('packed', (buf, flags))):
             object.__setattr__(fix, name, value)
         return fix
 

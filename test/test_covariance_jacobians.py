@@ -13,9 +13,10 @@ output; nothing here re-codes a conversion. The error parametrisation (README, C
   or the body's own NED/ENU axes per ned_mode); the twist in the axes the output uses.
   nav_msgs holds only the pose 6x6 and twist 6x6, so the pose/twist cross-covariance of y is
   not compared; but the twist's dependence on the input pose is part of J and of the check:
-  twist_cov_out = J_tt S_t J_tt^T + J_tp S_p J_tp^T. The converter models that dependence for
-  ECI (v_ib depends on the position through omega_ie x r, and in child axes on the attitude
-  through C_e^b (omega_ie x r) and C_e^b omega_ie); in NED/ENU it models none.
+  twist_cov_out = J_tt S_t J_tt^T + J_tp S_p J_tp^T (ECI: v_ib depends on the position
+  through omega_ie x r, and in child axes on the attitude through C_e^b (omega_ie x r) and
+  C_e^b omega_ie; local-level NED/ENU: on the position through the axes and the transport
+  rate, in child axes on the attitude through C_n^b omega_en and v^n = C_b^n v^b).
 - Imu input x = (psi, dw, da, dr_fix, dv_fix): psi as above about ECEF axes (the parent frame),
   the angular rate and acceleration as vectors, and the EcefFix's r and v_e (ECEF), which the
   ECI acceleration (a_ib^i = C a + 2 C' v + C'' r) and the local-level axes and transport
@@ -37,13 +38,10 @@ Comparison: for each 3x3 sub-block (a, b) of the expected E,
 issue's; the floor is the finite-difference error (below 1e-8 of the block scale, see the
 step sizes), and matters only for a cross block that is nearly zero.
 
-Where the converter does not follow J (an omitted term) the sub-blocks are listed by
-odometry_known / imu_known / chain_known with the reason, checked in a strict xfail test
-(test_covariance_known_discrepancy), and left out of the passing one; the other sub-blocks
-of that case are still checked there. All of them are first-order terms the converter
-leaves out: the local-level axes' dependence on the position (a turn of dr / R), the
-local-level twist's dependence on the pose, and the attitude error in the fix's velocity
-when the twist is in child axes.
+Every first-order term is checked, among them the small ones: the local-level axes turn
+with a position error (by K C_e^n dr, K of eq. 5.44), which reaches the attitude, the
+twist and the Imu through the fix; the transport rate's own dependence on L and h; and the
+attitude error that v_e = C_b^e v^b carries when the twist is in child axes.
 """
 
 from __future__ import annotations
@@ -255,30 +253,6 @@ ODOM_SOURCES = {'all': (POSE_COV, TWIST_COV), 'pose': (POSE_COV, ZERO6),
 ALL_PAIRS = [(0, 0), (0, 1), (1, 0), (1, 1)]
 
 
-def odometry_known(mode: tuple[str, str, str], output: str, field: str,
-                   source: str) -> tuple[list[tuple[int, int]], str]:
-    """Sub-blocks where the converter is known to differ from J Sigma J^T, and why."""
-    twist_frame, ned_mode, _ = mode
-    if ned_mode != 'local_level' or output == 'eci' or source == 'twist':
-        return [], ''
-    if field == 'pose':
-        return [(0, 1), (1, 0), (1, 1)], (
-            "local_level: the output attitude is relative to the NED axes at the body's "
-            'position, which turn by dr / R (1.6e-7 rad/m) with a position error; the '
-            'converter rotates the pose covariance block-diagonally, diag(C_e^n0, C_e^n), '
-            'without that position -> attitude term (no position-attitude cross term in '
-            'the output)')
-    if twist_frame == 'parent':
-        return ALL_PAIRS, (
-            'local_level, parent-axes twist: v^n = C_e^n(r) v^e and omega_nb^n = C_e^n(r) '
-            'omega_eb^e - omega_en(v^n, L, h) depend on the position (|v| / R ~ 1.6e-5 '
-            '(m/s)/m); the converter adds no pose term to the NED twist covariance')
-    return [(1, 1)], (
-        'local_level, child-axes twist: omega_nb^b = omega_eb^b - C_n^b omega_en^n depends '
-        'on the attitude and position through C_n^b and v^n = C_e^n C_b^e v^b (gain '
-        '|omega_en| ~ 1.6e-5 rad/s per rad); the converter adds no pose term')
-
-
 def _odometry_case(mode: tuple[str, str, str], state_name: str, output: str, field: str,
                    source: str) -> tuple[np.ndarray, np.ndarray]:
     """Return (expected, converter's) covariance of one output field."""
@@ -354,19 +328,6 @@ def imu_jacobians(mode: tuple[str, str, str], state_name: str,
 IMU_SOURCES = ('all', 'imu', 'fix_r', 'fix_v')
 
 
-def imu_known(mode: tuple[str, str, str], ecef_framed: bool, output: str,
-              source: str) -> tuple[list[tuple[int, int]], str]:
-    """Fields (blocks (0, 0) q, (1, 1) w, (2, 2) a) known to differ, and why."""
-    _, ned_mode, _ = mode
-    if ned_mode == 'local_level' and output != 'eci' and source == 'fix_r':
-        return FIELD_PAIRS if ecef_framed else FIELD_PAIRS[:1], (
-            "local_level: the Imu is resolved in the NED axes at the fix's geodetic "
-            "position, which turn by dr / R with the fix's position error (orientation "
-            'dr / R, rate |omega| dr / R, acceleration |a| dr / R), and the transport rate '
-            'depends on L, h; the converter adds no fix.r_cov term to NED/ENU covariances')
-    return [], ''
-
-
 def _imu_covariances(out: cv.ImuState) -> np.ndarray:
     """Return diag(q_cov, w_cov, a_cov) of an Imu output, 9x9."""
     got = np.zeros((9, 9))
@@ -383,7 +344,7 @@ def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, ou
     fix = base_fix(mode, state_name)
     fix = dataclasses.replace(
         fix, r_cov=fix.r_cov if source in ('all', 'fix_r') else ZERO3,
-        v_twist_cov=fix.v_twist_cov if source in ('all', 'fix_v') else ZERO3)
+        v_cov=fix.v_cov if source in ('all', 'fix_v') else ZERO3, rv_cov=None)
     assert fix.r_cov is not None and fix.v_cov is not None
     outs, _ = cv.convert_imu(_settings(mode), STAMP,
                              _imu(STATES[state_name], np.zeros(9), own), ecef_framed, fix)
@@ -430,28 +391,6 @@ def chain_jacobians(mode: tuple[str, str, str], state_name: str) -> dict[str, np
     return _central_jacobian(f, CHAIN_STEPS)
 
 
-def chain_known(mode: tuple[str, str, str], output: str,
-                source: str) -> tuple[list[tuple[int, int]], str]:
-    """Fields (blocks (0, 0) q, (1, 1) w, (2, 2) a) known to differ, and why."""
-    twist_frame, ned_mode, _ = mode
-    if source != 'pose':
-        return [], ''
-    if output == 'eci' and twist_frame == 'child':
-        return FIELD_PAIRS[2:], (
-            "child-axes twist: the fix's v_e = C_b^e v^b carries the Odometry's attitude "
-            "error, -[v_e x] psi (100 m/s x 1 mrad = 0.1 m/s, five times the twist's own "
-            '2 cm/s), correlated with the position through the pose covariance; '
-            "EcefFix.v_cov turns the twist covariance only, so the ECI acceleration's "
-            "Coriolis term 2 C' v misses it")
-    if output != 'eci' and ned_mode == 'local_level':
-        return FIELD_PAIRS, (
-            "local_level: the Imu is resolved in the NED axes at the Odometry's position, "
-            'which turn by dr / R with its position error (and, in child axes, the '
-            'transport rate depends on the attitude through v_e = C_b^e v^b); no pose term '
-            'reaches the NED/ENU Imu covariances')
-    return [], ''
-
-
 def _chain_case(mode: tuple[str, str, str], state_name: str, output: str,
                 source: str) -> tuple[np.ndarray, np.ndarray]:
     pose_cov, twist_cov = CHAIN_SOURCES[source]
@@ -478,39 +417,20 @@ def _chain_id(case: tuple) -> str:
 
 # --- The tests ---------------------------------------------------------------------------
 
-# Per kind: the case function, the known discrepancies, the sub-blocks the message holds.
+# Per kind: the case function and the sub-blocks the message holds.
 KINDS = {
-    'odometry': (_odometry_case, odometry_known, ALL_PAIRS),
-    'imu': (_imu_case, imu_known, FIELD_PAIRS),
-    'imu_through_fix': (_chain_case, chain_known, FIELD_PAIRS),
+    'odometry': (_odometry_case, ALL_PAIRS),
+    'imu': (_imu_case, FIELD_PAIRS),
+    'imu_through_fix': (_chain_case, FIELD_PAIRS),
 }
 CASES = [(kind, c) for kind, cases in (('odometry', ODOM_CASES), ('imu', IMU_CASES),
                                        ('imu_through_fix', CHAIN_CASES)) for c in cases]
 IDS = {'odometry': _odom_id, 'imu': _imu_id, 'imu_through_fix': _chain_id}
 
 
-def _known(kind: str, case: tuple) -> tuple[list[tuple[int, int]], str]:
-    # The state (case[1]) does not change which sub-blocks differ.
-    return KINDS[kind][1](case[0], *case[2:])
-
-
-def _disagreements(kind: str, case: tuple, known_only: bool) -> list[str]:
-    case_fn, _, pairs = KINDS[kind]
-    known, _ = _known(kind, case)
-    expected, got = case_fn(*case)
-    np.testing.assert_array_equal(got, got.T)
-    return _blocks_disagreeing(expected, got,
-                               known if known_only else [p for p in pairs if p not in known])
-
-
 @pytest.mark.parametrize('kind, case', CASES, ids=[f'{k}-{IDS[k](c)}' for k, c in CASES])
 def test_covariance_is_j_sigma_jt(kind, case):
-    assert not _disagreements(kind, case, known_only=False)
-
-
-@pytest.mark.parametrize('kind, case', [
-    pytest.param(k, c, marks=pytest.mark.xfail(strict=True, reason=_known(k, c)[1]),
-                 id=f'{k}-{IDS[k](c)}')
-    for k, c in CASES if _known(k, c)[0]])
-def test_covariance_known_discrepancy(kind, case):
-    assert not _disagreements(kind, case, known_only=True)
+    case_fn, pairs = KINDS[kind]
+    expected, got = case_fn(*case)
+    np.testing.assert_array_equal(got, got.T)
+    assert not _blocks_disagreeing(expected, got, pairs)

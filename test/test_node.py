@@ -268,12 +268,18 @@ def test_covariances(make_harness):
     np.testing.assert_allclose(w_cov, 1e-6 * np.eye(3), atol=1e-21)   # isotropic: unchanged
     a_cov = np.asarray(out.linear_acceleration_covariance).reshape(3, 3)
     om = fc.skew([0.0, 0.0, fc.WGS84.omega_ie])
-    j_r = c_e_i @ om @ om
-    pos_cov = pose_cov[:3, :3]
-    vel_cov_e = c_b_e @ twist_cov[:3, :3] @ c_b_e.T
-    np.testing.assert_allclose(
-        a_cov, 1e-2 * np.eye(3) + j_r @ pos_cov @ j_r.T + (2 * c_e_i @ om) @ vel_cov_e
-        @ (2 * c_e_i @ om).T, rtol=1e-12, atol=1e-18)
+    # a_ib^i = C a + 2 C Omega v_e + C Omega^2 r with the Odometry's r and v_e = C_b^e v^b,
+    # whose errors are (dr, -[v_e x] psi + C_b^e dv^b): (r, v_e) correlated through the pose.
+    v_e = c_b_e @ [1.0, 2.0, 3.0]
+    j_fix = np.zeros((6, 12))
+    j_fix[:3, :3] = np.eye(3)
+    j_fix[3:, 3:6] = -fc.skew(v_e)
+    j_fix[3:, 6:9] = c_b_e
+    sigma = np.zeros((12, 12))
+    sigma[:6, :6], sigma[6:, 6:] = pose_cov, twist_cov
+    j_a = np.hstack([c_e_i @ om @ om, 2 * c_e_i @ om]) @ j_fix
+    np.testing.assert_allclose(a_cov, 1e-2 * np.eye(3) + j_a @ sigma @ j_a.T,
+                               rtol=1e-12, atol=1e-18)
 
 
 def test_shipped_yaml_with_params_file(make_harness):
