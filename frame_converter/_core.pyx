@@ -192,6 +192,47 @@ cdef inline void motion_from(const double* c, const double* c_dot, const double*
     copy(w, m.w, 3)
 
 
+cdef inline void gcrs_motion_1(const double* q, const double* q_dot, double era,
+                               const double* w, double era_rate, Motion* m) noexcept nogil:
+    # C_ITRS^GCRS = (W R3(ERA) Q)^T, Q the precession-nutation (bias included), ERA the Earth
+    # rotation angle, W the polar motion (IERS Conventions 2010, ch. 5). d/dt R3(ERA) =
+    # -[e3 x] R3(ERA) ERA'; the second derivative keeps the rotation term and its cross term
+    # with Q' (Q'' is below 1e-16 rad/s^2). omega_ie^e is read off C_i^e C_e^i' = [w x].
+    cdef double r3[9]
+    cdef double e3[9]
+    cdef double rq[9]
+    cdef double rqd[9]
+    cdef double a[9]
+    cdef double b[9]
+    cdef double t[9]
+    cdef double z[3]
+    cdef int i
+    z[0] = 0.0
+    z[1] = 0.0
+    z[2] = 1.0
+    skew3(z, e3)
+    elementary_1(era, 3, r3)
+    mat3_mul(r3, q, rq)
+    mat3_mul(r3, q_dot, rqd)
+    mat3_mul(e3, rq, a)                       # [e3 x] R3 Q
+    for i in range(9):
+        b[i] = rqd[i] - era_rate * a[i]
+    mat3_mul(w, b, t)
+    transpose3(t, m.c_dot)
+    mat3_mul(e3, a, b)                        # [e3 x]^2 R3 Q
+    mat3_mul(e3, rqd, a)                      # [e3 x] R3 Q'
+    for i in range(9):
+        b[i] = era_rate * era_rate * b[i] - 2.0 * era_rate * a[i]
+    mat3_mul(w, b, t)
+    transpose3(t, m.c_ddot)
+    mat3_mul(w, rq, t)
+    transpose3(t, m.c)
+    mat3_mul(t, m.c_dot, a)                   # C_i^e C_e^i'
+    m.w[0] = 0.5 * (a[7] - a[5])
+    m.w[1] = 0.5 * (a[2] - a[6])
+    m.w[2] = 0.5 * (a[3] - a[1])
+
+
 cdef inline void inertial_r_1(const Motion* m, const double* r, double* out) noexcept nogil:
     # r_ib^i = C_e^i r_eb^e (eq. 2.146).
     mat3_vec(m.c, r, out)
@@ -680,6 +721,23 @@ def inertial(int kind, bint inverse, const double[:, ::1] c, const double[:, ::1
                         &m)
             inertial_op(kind, inverse, &m, &x0[i * s0, 0], &x1[i * s1, 0], &x2[i * s2, 0],
                         &out[i, 0])
+
+
+def gcrs_motion(const double[:, ::1] q, const double[:, ::1] q_dot, const double[::1] era,
+                const double[:, ::1] w, double era_rate, double[:, ::1] c, double[:, ::1] c_dot,
+                double[:, ::1] c_ddot, double[:, ::1] w_ie):
+    """The GCRS motion per state from Q, Q' (N or 1, 9), ERA (N or 1,) and W (N or 1, 9)."""
+    cdef Py_ssize_t i, n = c.shape[0], sq = q.shape[0] > 1, se = era.shape[0] > 1
+    cdef Py_ssize_t sw = w.shape[0] > 1
+    cdef Motion m
+    with nogil:
+        for i in range(n):
+            gcrs_motion_1(&q[i * sq, 0], &q_dot[i * sq, 0], era[i * se], &w[i * sw, 0],
+                          era_rate, &m)
+            copy(m.c, &c[i, 0], 9)
+            copy(m.c_dot, &c_dot[i, 0], 9)
+            copy(m.c_ddot, &c_ddot[i, 0], 9)
+            copy(m.w, &w_ie[i, 0], 3)
 
 
 def groves_motion(const double[::1] dt, double omega, double[:, ::1] c, double[:, ::1] c_dot,

@@ -24,7 +24,7 @@ import numpy as np
 from . import _core
 from ._arrays import FloatArray
 from .frames import elapsed_seconds, split_seconds
-from .gcrs import EarthOrientation, gcrs_motion
+from .gcrs import EarthOrientation, gcrs_motion, GcrsClock
 from .inertial import FrameMotion, groves_motion
 from .wgs84 import WGS84
 
@@ -92,6 +92,7 @@ class Settings:
     polar_motion_y: float = 0.0
     core: _core.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
+    gcrs_clock: GcrsClock = field(init=False, repr=False, compare=False)
     t0_split: tuple[int, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -110,6 +111,8 @@ class Settings:
             raise ValueError(f'eci_model must be one of {ECI_MODELS}, got {self.eci_model!r}')
         object.__setattr__(self, 'eop', EarthOrientation(
             self.dut1, self.polar_motion_x, self.polar_motion_y))
+        # Per-message GCRS motion from minute nodes, kept with the settings it belongs to.
+        object.__setattr__(self, 'gcrs_clock', GcrsClock(self.eop))
         if self.ned_mode not in NED_MODES:
             raise ValueError(f'ned_mode must be one of {NED_MODES}, got {self.ned_mode!r}')
         unknown = [o for o in self.outputs if o not in OUTPUT_FRAMES]
@@ -248,7 +251,7 @@ def _motion(settings: Settings, stamp: tuple[int, int],
             wanted: bool) -> tuple[float, FloatArray]:
     """(t - t0, packed motion) for the core: Groves' is built inside it from t - t0."""
     if settings.eci_model == 'gcrs' and wanted:
-        return 0.0, gcrs_motion(stamp[0], stamp[1], settings.eop).packed()
+        return 0.0, settings.gcrs_clock.packed(stamp[0], stamp[1])
     return _elapsed(settings, stamp), _NO_MOTION
 
 

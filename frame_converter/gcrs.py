@@ -20,11 +20,11 @@ import erfa
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._arrays import FloatArray
+from . import _core
+from ._arrays import batch, FloatArray, unbatch
 from .inertial import FrameMotion
-from .rotations import unskew
 
-__all__ = ['EarthOrientation', 'ERA_RATE', 'utc_julian_date', 'gcrs_motion',
+__all__ = ['EarthOrientation', 'ERA_RATE', 'utc_julian_date', 'gcrs_motion', 'GcrsClock',
            'celestial_to_terrestrial_equinox']
 
 ARCSEC = math.pi / (180.0 * 3600.0)   # rad
@@ -35,7 +35,6 @@ ERA_RATE = 2.0 * math.pi * 1.00273781191135448 / 86400.0   # rad/s
 _DQ_STEP = 60.0   # s
 _DAY = 86400.0
 _UNIX_EPOCH_JD = 2440587.5
-_E3 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])   # [e3 x]
 
 
 @dataclass(frozen=True)
@@ -133,6 +132,38 @@ def _cip(tt1: FloatArray, tt2: FloatArray,
     return xys[..., 0], xys[..., 1], xys[..., 2]
 
 
+def _orientation(sec: ArrayLike, nanosec: ArrayLike, eop: EarthOrientation,
+                 exact: bool) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
+                                       FloatArray]:
+    """Q (precession-nutation), Q' (1/s), Q'' (1/s^2), ERA (rad), W (polar motion) at stamps."""
+    utc1, utc2 = utc_julian_date(sec, nanosec)
+    tt1, tt2, ut11, ut12 = _time_scales(utc1, utc2, eop.dut1)
+    h = _DQ_STEP / _DAY
+    q = erfa.c2ixys(*_cip(tt1, tt2, exact))
+    q_plus = erfa.c2ixys(*_cip(tt1, tt2 + h, exact))
+    q_minus = erfa.c2ixys(*_cip(tt1, tt2 - h, exact))
+    q_dot = (q_plus - q_minus) / (2.0 * _DQ_STEP)
+    q_ddot = (q_plus - 2.0 * q + q_minus) / _DQ_STEP ** 2
+    era = erfa.era00(ut11, ut12)
+    w = erfa.pom00(eop.xp * ARCSEC, eop.yp * ARCSEC, erfa.sp00(tt1, tt2))
+    return q, q_dot, q_ddot, era, w
+
+
+def _assemble(q: ArrayLike, q_dot: ArrayLike, era: ArrayLike, w: ArrayLike) -> FrameMotion:
+    """C_e^i = (W R3(ERA) Q)^T with its derivatives and omega_ie^e: one compiled call."""
+    n, batched, (q_, qd_, era_, w_) = batch(
+        (np.asarray(q, dtype=np.float64), 2), (np.asarray(q_dot, dtype=np.float64), 2),
+        (np.asarray(era, dtype=np.float64), 0), (np.asarray(w, dtype=np.float64), 2))
+    c, c_dot, c_ddot, w_ie = (np.empty((n, 9)), np.empty((n, 9)), np.empty((n, 9)),
+                              np.empty((n, 3)))
+    _core.gcrs_motion(q_.reshape(-1, 9), qd_.reshape(-1, 9), era_, w_.reshape(-1, 9),
+                      ERA_RATE, c, c_dot, c_ddot, w_ie)
+    return FrameMotion(c=unbatch(c.reshape(n, 3, 3), batched),
+                       c_dot=unbatch(c_dot.reshape(n, 3, 3), batched),
+                       c_ddot=unbatch(c_ddot.reshape(n, 3, 3), batched),
+                       w_ie_e=unbatch(w_ie, batched))
+
+
 def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
                 eop: EarthOrientation = EarthOrientation(), exact: bool = False) -> FrameMotion:
     """Return C_ITRS^GCRS at UTC stamps (sec, nanosec), with its time derivatives.
@@ -142,25 +173,45 @@ def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
     relative to GCRS, resolved in ITRS. The CIP's X, Y, s come from the hourly grid (within
     1e-14 rad), or with `exact` from the full series at every stamp.
     """
-    utc1, utc2 = utc_julian_date(sec, nanosec)
-    tt1, tt2, ut11, ut12 = _time_scales(utc1, utc2, eop.dut1)
-    h = _DQ_STEP / _DAY
-    q = erfa.c2ixys(*_cip(tt1, tt2, exact))
-    q_dot = (erfa.c2ixys(*_cip(tt1, tt2 + h, exact))
-             - erfa.c2ixys(*_cip(tt1, tt2 - h, exact))) / (2.0 * _DQ_STEP)
-    era = erfa.era00(ut11, ut12)
-    w = erfa.pom00(eop.xp * ARCSEC, eop.yp * ARCSEC, erfa.sp00(tt1, tt2))
-    rq = erfa.rz(era, q)            # R3(ERA) Q
-    rq_dot = erfa.rz(era, q_dot)    # R3(ERA) Q'
-    # d/dt R3(ERA) = -[e3 x] R3(ERA) ERA'; the second derivative keeps the rotation term
-    # and its cross term with Q' (Q'' is below 1e-22 rad/s^2).
-    rc2t = w @ rq
-    rc2t_dot = w @ (rq_dot - ERA_RATE * (_E3 @ rq))
-    rc2t_ddot = w @ (ERA_RATE ** 2 * (_E3 @ (_E3 @ rq)) - 2.0 * ERA_RATE * (_E3 @ rq_dot))
-    c = rc2t.mT
-    c_dot = rc2t_dot.mT
-    omega = rc2t @ c_dot   # C_i^e C_e^i' = [omega_ie^e x]
-    return FrameMotion(c=c, c_dot=c_dot, c_ddot=rc2t_ddot.mT, w_ie_e=unskew(omega))
+    q, q_dot, _, era, w = _orientation(sec, nanosec, eop, exact)
+    return _assemble(q, q_dot, era, w)
+
+
+class GcrsClock:
+    """GCRS motion for a stream of stamps, as a node converts them, from minute nodes.
+
+    Q and W move smoothly (the fastest nutation terms of note have periods of days:
+    Q'' < 3e-17 /s^2, its rate < 2e-22 /s^3), and ERA is linear in UT1 (IERS Conventions
+    2010, eq. 5.15), with UT1 - UTC the constant dut1. So ERFA is asked once a minute, at
+    the stamp's whole minute, and each stamp takes Q + Q' dt + Q'' dt^2 / 2, Q' + Q'' dt
+    and ERA + ERA' dt from there (dt < 60 s): within 1e-12 rad of `gcrs_motion` at the
+    stamp, its rate within 1e-17 /s. A leap second inside the minute is not modelled (Unix
+    stamps cannot name it).
+    """
+
+    def __init__(self, eop: EarthOrientation) -> None:
+        self._eop = eop
+        self._node: int | None = None
+        self._q = self._q_dot = self._q_ddot = self._w = np.eye(3)
+        self._era = 0.0
+
+    def packed(self, sec: int, nanosec: int) -> FloatArray:
+        """Return the motion at the stamp (sec, nanosec) as FrameMotion.packed() has it."""
+        node = sec - sec % 60
+        if node != self._node:
+            q, q_dot, q_ddot, era, w = _orientation(node, 0, self._eop, False)
+            self._q, self._q_dot = q.reshape(1, 9), q_dot.reshape(1, 9)
+            self._q_ddot, self._w = q_ddot.reshape(1, 9), w.reshape(1, 9)
+            self._era = float(era)
+            self._node = node
+        dt = float(sec - node) + nanosec * 1e-9
+        out = np.empty(30)
+        _core.gcrs_motion(self._q + (self._q_dot + 0.5 * dt * self._q_ddot) * dt,
+                          self._q_dot + self._q_ddot * dt,
+                          np.array([self._era + ERA_RATE * dt]), self._w, ERA_RATE,
+                          out[0:9].reshape(1, 9), out[9:18].reshape(1, 9),
+                          out[18:27].reshape(1, 9), out[27:30].reshape(1, 3))
+        return out
 
 
 def celestial_to_terrestrial_equinox(sec: ArrayLike, nanosec: ArrayLike,

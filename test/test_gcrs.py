@@ -20,7 +20,7 @@ import pytest
 
 import frame_converter as fc
 from frame_converter.gcrs import _cip, celestial_to_terrestrial_equinox, EarthOrientation, \
-    ERA_RATE, gcrs_motion, utc_julian_date
+    ERA_RATE, gcrs_motion, GcrsClock, utc_julian_date
 from frame_converter.inertial import ecef2inertial, ecef2inertial_attitude, \
     ecef2inertial_rate, ecef2inertiala, ecef2inertialv, inertial2ecef, inertial2ecef_attitude, \
     inertial2ecef_rate, inertial2ecefa, inertial2ecefv
@@ -177,6 +177,24 @@ def test_one_stamp_motion_matches_the_series():
     exact = gcrs_motion(1_700_000_123, 456_000_000, EOP, exact=True)
     for a, b in ((single.c, exact.c), (single.c_dot, exact.c_dot), (single.w_ie_e, exact.w_ie_e)):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+
+
+def test_stream_of_stamps_from_minute_nodes_is_within_1e_12_rad():
+    # The node's per-message path: GcrsClock against gcrs_motion at each stamp, over stamps
+    # that cross minute boundaries, at the start, middle and end of minutes.
+    clock = GcrsClock(EOP)
+    rng = np.random.default_rng(3)
+    secs = 1_767_270_000 + np.sort(rng.integers(0, 600, 40))
+    for sec, ns in zip(secs.tolist(), rng.integers(0, 10 ** 9, 40).tolist()):
+        packed = clock.packed(sec, ns)
+        exact = gcrs_motion(sec, ns, EOP)
+        np.testing.assert_allclose(packed[:9], exact.c.ravel(), rtol=0, atol=1e-12)   # rad
+        # Rates to 1e-17 /s (4e-10 m/s at geostationary distance): the rounding of Q'' from
+        # a second difference over 60 s (1e-16 / 3600 s^2) times dt is 2e-18 /s.
+        np.testing.assert_allclose(packed[9:18], exact.c_dot.ravel(), rtol=0, atol=1e-17)
+        np.testing.assert_allclose(packed[18:27], exact.c_ddot.ravel(), rtol=0,
+                                   atol=1e-20)   # /s^2: 4e-13 m/s^2 at geostationary distance
+        np.testing.assert_allclose(packed[27:], exact.w_ie_e, rtol=0, atol=1e-17)   # rad/s
 
 
 def test_leap_seconds_as_erfa_has_them():
