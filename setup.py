@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'frame_converter = frame_converter.node:main',
+            'convert_bag = frame_converter.bag:main',
         ],
     },
 )

@@ -1,0 +1,398 @@
+"""`convert_bag`: a recorded rosbag2 (MCAP or SQLite) converted offline by the node itself.
+
+The node class, with its own parameters, defaults, validation, topic names and conversion,
+is created on a private Context with discovery off and never spun: it is fed the bag's
+Odometry and Imu in log-time order through its callbacks, and its publishers are replaced by
+sinks that serialise what it would publish. Every topic of the input is copied untouched;
+each converted message is written at the log time of its input.
+
+Run: convert_bag INPUT OUTPUT [--params-file FILE] [-r FROM:=TO] [--namespace NS]
+[--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag ...)
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import shutil
+import sys
+import tempfile
+import time
+from typing import Any, Iterator, Sequence
+
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, \
+    QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.storage_mcap import McapReader
+from rosbags.typesys import get_typestore, Stores
+from sensor_msgs.msg import Imu
+from tqdm import tqdm
+
+from .converter import REASONS
+from .node import FrameConverterNode, INTERNAL_ERROR
+
+__all__ = ['BagError', 'Summary', 'OfflineNode', 'run', 'main']
+
+ODOMETRY = 'nav_msgs/msg/Odometry'
+IMU = 'sensor_msgs/msg/Imu'
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+# Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
+BAG_VERSION = 8
+# A message whose CDR bytes do not deserialise (the node never sees one: DDS drops it).
+UNDECODABLE = 'undecodable'
+PROGRESS_STEP = 1000   # messages between progress-bar updates
+
+
+class BagError(Exception):
+    """A problem with the command line, the input or the output, said in one line."""
+
+
+class _Sink:
+    """Stands in for one of the node's publishers: serialises each message into `outbox`.
+
+    publish() serialises at once, as rclpy's does: the node refills one output message per
+    topic for the next input.
+    """
+
+    def __init__(self, topic_name: str, outbox: list[tuple[str, bytes]]) -> None:
+        self.topic_name = topic_name
+        self._outbox = outbox
+
+    def publish(self, msg: Any) -> None:
+        self._outbox.append((self.topic_name, serialize_message(msg)))
+
+
+class OfflineNode(FrameConverterNode):
+    """The node, never spun, whose Odometry and Imu outputs are collected, not published.
+
+    Feed it with `_on_odom(msg)` / `_on_imu(msg)`; after each call `outbox` holds the
+    (resolved topic, CDR bytes) it would have published, in order.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.outbox: list[tuple[str, bytes]] = []
+        self.output_publishers = [p for p in self.publishers if p.msg_type in (Odometry, Imu)]
+        self._sinks = {p.topic_name: _Sink(p.topic_name, self.outbox)
+                       for p in self.output_publishers}
+
+    def _publish(self, publishers: dict[str, Any], kind: str,
+                 messages: list[tuple[str, Any]]) -> None:
+        super()._publish({o: self._sinks[p.topic_name] for o, p in publishers.items()},
+                         kind, messages)
+
+    def input_topic(self, msg_type: Any) -> str:
+        """Return the resolved name of the input topic of `msg_type` (after remaps)."""
+        return str(next(s.topic_name for s in self.subscriptions if s.msg_type is msg_type))
+
+
+@dataclass
+class Summary:
+    """What a conversion read and wrote, per topic, and what the node dropped and skipped."""
+
+    input: Path
+    output: Path
+    storage: str
+    read: Counter[str] = field(default_factory=Counter)
+    converted: Counter[str] = field(default_factory=Counter)
+    written: Counter[str] = field(default_factory=Counter)
+    types: dict[str, str] = field(default_factory=dict)
+    inputs: tuple[str, ...] = ()
+    dropped: Counter[str] = field(default_factory=Counter)
+    skipped: Counter[str] = field(default_factory=Counter)
+    seconds: float = 0.0
+
+    def text(self) -> str:
+        """Return the summary as printed at the end of a run."""
+        total = sum(self.read.values())
+        rate = total / self.seconds if self.seconds > 0 else 0.0
+        lines = [f'convert_bag: {self.input} -> {self.output} ({self.storage}): {total} '
+                 f'messages read in {self.seconds:.1f} s ({rate:.0f} messages/s)']
+        width = max([len(t) for t in self.types] + [5])
+        lines.append(f'  {"topic":<{width}}  {"type":<22} {"read":>9} {"converted":>9} '
+                     f'{"written":>9}')
+        for topic, msgtype in self.types.items():
+            read = str(self.read[topic]) if topic in self.read else '-'
+            converted = str(self.converted[topic]) if topic in self.inputs else '-'
+            lines.append(f'  {topic:<{width}}  {msgtype:<22} {read:>9} {converted:>9} '
+                         f'{self.written[topic]:>9}')
+        reasons = [*REASONS, INTERNAL_ERROR, UNDECODABLE]
+        lines.append('  dropped: ' + ', '.join(f'{r} {self.dropped[r]}' for r in reasons))
+        lines.append('  Imu without Odometry within max_odom_age: ' + (', '.join(
+            f'{o}/imu {n}' for o, n in sorted(self.skipped.items())) or 'none'))
+        return '\n'.join(lines)
+
+
+# --- command line -------------------------------------------------------------------------
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Return the parsed command line (argparse exits with status 2 on a bad one)."""
+    parser = argparse.ArgumentParser(
+        prog='convert_bag', description='Convert the ECEF Odometry and Imu of a rosbag2 '
+        '(MCAP or SQLite) offline, exactly as the frame_converter node would.')
+    parser.add_argument('input', type=Path, help='the recorded bag (directory or file)')
+    parser.add_argument('output', type=Path, help='the bag to write (a directory)')
+    parser.add_argument('--params-file', type=Path,
+                        help="the node's parameter file (keyed /** or by node name)")
+    parser.add_argument('-r', '--remap', action='append', default=[], metavar='FROM:=TO',
+                        help='topic remap, as --ros-args -r (repeatable)')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='one parameter, as --ros-args -p (repeatable)')
+    parser.add_argument('--namespace', default='', help="the node's namespace")
+    parser.add_argument('--storage', choices=sorted(STORAGES),
+                        help="output storage (default: the input's)")
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing output')
+    return parser.parse_args(argv)
+
+
+def _ros_args(args: argparse.Namespace) -> list[str]:
+    ros = ['--ros-args']
+    if args.params_file is not None:
+        if not args.params_file.is_file():
+            raise BagError(f'parameter file {args.params_file} does not exist')
+        ros += ['--params-file', str(args.params_file)]
+    for remap in args.remap:
+        ros += ['-r', remap]
+    for param in args.param:
+        ros += ['-p', param]
+    return ros
+
+
+# --- input and output ----------------------------------------------------------------------
+
+def _open_reader(path: Path) -> Reader:
+    if not path.exists():
+        raise BagError(f'input {path} does not exist')
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        raise BagError(f'input {path} is no rosbag2 (a directory without metadata.yaml)')
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:  # noqa: B902 (rosbags, apsw, yaml and OS errors alike)
+        raise BagError(f'input {path} is not a readable rosbag2: {_one_line(exc)}') from None
+    return reader
+
+
+def _storage_of(reader: Reader) -> str:
+    storages = getattr(reader.storage, 'storages', [reader.storage])
+    return 'mcap' if storages and isinstance(storages[0], McapReader) else 'sqlite3'
+
+
+def _check_output(output: Path, source: Path, overwrite: bool) -> None:
+    if output.resolve() == source.resolve():
+        raise BagError(f'output {output} is the input')
+    if not output.parent.is_dir():
+        raise BagError(f'output directory {output.parent} does not exist')
+    if output.exists() or output.is_symlink():
+        if not overwrite:
+            raise BagError(f'output {output} exists (use --overwrite to replace it)')
+        if output.is_dir() and any(output.iterdir()) \
+                and not (output / 'metadata.yaml').exists():
+            raise BagError(f'output {output} exists and is no rosbag2; not replacing it')
+
+
+def _qos(profile: Any) -> Qos:
+    # rmw's enum values, which rclpy and rosbags both use.
+    def duration(d: Any) -> QosTime:
+        sec, nsec = divmod(int(d.nanoseconds), 1_000_000_000)
+        return QosTime(sec, nsec)
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)),
+               durability=QosDurability(int(profile.durability)),
+               deadline=duration(profile.deadline), lifespan=duration(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _copy_connection(writer: Writer, conn: Connection, typestore: Any) -> Connection:
+    ext = conn.ext
+    assert isinstance(ext, ConnectionExtRosbag2)
+    msgdef, digest = conn.msgdef.data, conn.digest
+    if not msgdef or not digest:
+        # An older bag without definitions: take them from Jazzy's, if the type is there.
+        if conn.msgtype not in typestore.fielddefs:
+            raise BagError(f'cannot copy topic {conn.topic}: the bag has no definition of '
+                           f'{conn.msgtype}')
+        msgdef, digest = None, None
+    return writer.add_connection(conn.topic, conn.msgtype, typestore=typestore, msgdef=msgdef,
+                                 rihs01=digest, serialization_format=ext.serialization_format,
+                                 offered_qos_profiles=ext.offered_qos_profiles)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 300 else text[:297] + '...'
+
+
+def _messages(reader: Reader, path: Path) -> Iterator[tuple[Connection, int, bytes]]:
+    # Errors of the reader itself (a truncated or corrupt file found mid-way), not of the
+    # conversion, become the input's error.
+    try:
+        yield from reader.messages()
+    except Exception as exc:  # noqa: B902
+        raise BagError(f'input {path} is damaged: {_one_line(exc)}') from None
+
+
+# --- the conversion ------------------------------------------------------------------------
+
+def _make_node(args: argparse.Namespace, context: rclpy.Context) -> OfflineNode:
+    try:
+        rclpy.init(args=_ros_args(args), context=context)
+        return OfflineNode(context=context, namespace=args.namespace, enable_rosout=False,
+                           start_parameter_services=False)
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: B902 (ValueError, rclpy's parameter and name errors)
+        raise BagError(f'invalid parameters: {_one_line(exc)}') from None
+
+
+def _convert(reader: Reader, node: OfflineNode, writer: Writer,
+             summary: Summary) -> None:
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    odom_topic, imu_topic = node.input_topic(Odometry), node.input_topic(Imu)
+    summary.inputs = (odom_topic, imu_topic)
+    handlers: dict[int, tuple[Any, Any]] = {}
+    copies: dict[int, Connection] = {}
+    for conn in reader.connections:
+        for topic, msgtype, cls, callback in ((odom_topic, ODOMETRY, Odometry, node._on_odom),
+                                              (imu_topic, IMU, Imu, node._on_imu)):
+            if conn.topic == topic:
+                if conn.msgtype != msgtype:
+                    raise BagError(f'input topic {topic} holds {conn.msgtype}, not {msgtype}')
+                handlers[conn.id] = (cls, callback)
+        same = [c for c in writer.connections if c.topic == conn.topic
+                and c.msgtype == conn.msgtype and c.ext == conn.ext]
+        copies[conn.id] = same[0] if same else _copy_connection(writer, conn, typestore)
+        summary.types.setdefault(conn.topic, conn.msgtype)
+    if not handlers:
+        raise BagError(f'the input has neither {odom_topic} nor {imu_topic} (remap with -r); '
+                       'its topics: ' + ', '.join(sorted(summary.types)))
+    outputs: dict[str, Connection] = {}
+    for pub in node.output_publishers:
+        if pub.topic_name in summary.types:
+            raise BagError(f'output topic {pub.topic_name} is already in the input')
+        msgtype = ODOMETRY if pub.msg_type is Odometry else IMU
+        outputs[pub.topic_name] = writer.add_connection(
+            pub.topic_name, msgtype, typestore=typestore,
+            offered_qos_profiles=[_qos(pub.qos_profile)])
+        summary.types[pub.topic_name] = msgtype
+
+    read, converted, written = summary.read, summary.converted, summary.written
+    outbox = node.outbox
+    progress = tqdm(total=reader.message_count, unit='msg', file=sys.stderr,
+                    disable=not sys.stderr.isatty())
+    try:
+        for count, (conn, log_time, data) in enumerate(_messages(reader, summary.input), 1):
+            topic = conn.topic
+            read[topic] += 1
+            writer.write(copies[conn.id], log_time, data)
+            written[topic] += 1
+            if count % PROGRESS_STEP == 0:
+                progress.update(PROGRESS_STEP)
+            handler = handlers.get(conn.id)
+            if handler is None:
+                continue
+            cls, callback = handler
+            try:
+                msg = deserialize_message(data, cls)
+            except Exception:  # noqa: B902 (rclpy raises RMWError, a RuntimeError)
+                summary.dropped[UNDECODABLE] += 1
+                continue
+            callback(msg)
+            if outbox:
+                converted[topic] += 1
+                for out_topic, blob in outbox:
+                    writer.write(outputs[out_topic], log_time, blob)
+                    written[out_topic] += 1
+                outbox.clear()
+    finally:
+        progress.close()
+    summary.dropped.update(node.dropped)
+    summary.skipped.update(node.skipped)
+
+
+def _replace(staged: Path, output: Path, aside: Path) -> None:
+    # The old output is moved aside first and back if the rename fails, so that OUTPUT is
+    # always either the old bag or the new one.
+    if not (output.exists() or output.is_symlink()):
+        staged.rename(output)
+        return
+    output.rename(aside)
+    try:
+        staged.rename(output)
+    except OSError:
+        aside.rename(output)
+        raise
+
+
+def run(argv: Sequence[str] | None = None) -> Summary:
+    """Convert as the command line says; return the summary, raise BagError on a problem.
+
+    The output is written to a temporary directory beside OUTPUT and renamed at the end,
+    so OUTPUT is the complete bag or, after a failure, what it was before.
+    """
+    args = parse_args(argv)
+    started = time.monotonic()
+    # The node must not talk to anything: no discovery, no rosout, no parameter services.
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    output: Path = args.output
+    _check_output(output, args.input, args.overwrite)
+    reader = _open_reader(args.input)
+    context = rclpy.Context()
+    node: OfflineNode | None = None
+    try:
+        storage = args.storage or _storage_of(reader)
+        summary = Summary(input=args.input, output=output, storage=storage)
+        node = _make_node(args, context)
+        try:
+            scratch = Path(tempfile.mkdtemp(prefix=f'.{output.name}.', suffix='.partial',
+                                            dir=output.parent))
+        except OSError as exc:
+            raise BagError(f'cannot write beside {output}: {_one_line(exc)}') from None
+        try:
+            staged = scratch / output.name
+            writer = Writer(staged, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+            try:
+                writer.open()
+                _convert(reader, node, writer, summary)
+                writer.close()
+            except BaseException:
+                writer.abort()
+                raise
+            _replace(staged, output, scratch / 'replaced')
+        except (OSError, WriterError) as exc:
+            raise BagError(f'cannot write {output}: {_one_line(exc)}') from None
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        reader.close()
+    summary.seconds = time.monotonic() - started
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run convert_bag; print the summary; return 0, or 1 with one line on stderr."""
+    try:
+        summary = run(argv)
+    except BagError as exc:
+        print(f'convert_bag: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('convert_bag: interrupted; no output written', file=sys.stderr)
+        return 130
+    print(summary.text())
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,395 @@
+"""convert_bag: the same outputs as the running node, every topic copied, bad input refused."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+from sensor_msgs.msg import Imu
+import yaml
+
+import frame_converter as fc
+from frame_converter import bag
+from messages import make_imu, make_odom, wxyz_to_xyzw
+from node_harness import Harness
+
+STORAGES = ['sqlite3', 'mcap']
+PLUGINS = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
+TYPES = {Odometry: 'nav_msgs/msg/Odometry', Imu: 'sensor_msgs/msg/Imu'}
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+EPOCH = 1_765_000_000          # s, a Unix-epoch stamp (2025-12-06)
+LOG_START = EPOCH * 10 ** 9    # ns
+OUTPUT_TOPICS = ['/eci/odom', '/ned/odom', '/enu/odom', '/eci/imu', '/ned/imu', '/enu/imu']
+FEED_TIMEOUT = 5.0             # s for the in-process node to take one message
+
+
+# --- bags ------------------------------------------------------------------------------------
+
+def write_bag(path: Path, storage: str, records: list[tuple[str, str, bytes]]) -> Path:
+    """Write (topic, type, CDR bytes) records at log times 1 ms apart; return `path`."""
+    with Writer(path, version=8, storage_plugin=PLUGINS[storage]) as writer:
+        conns = {}
+        for k, (topic, msgtype, data) in enumerate(records):
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            writer.write(conns[topic], LOG_START + k * 1_000_000, data)
+    return path
+
+
+def ros_records(msgs: list[tuple[str, object]]) -> list[tuple[str, str, bytes]]:
+    return [(topic, TYPES[type(m)], serialize_message(m)) for topic, m in msgs]
+
+
+def read_bag(path: Path) -> tuple[dict[str, str], list[tuple[str, int, bytes]]]:
+    """Return {topic: type} and every (topic, log time, bytes), in bag order."""
+    with Reader(path) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        return types, [(c.topic, t, bytes(d)) for c, t, d in reader.messages()]
+
+
+def string_msg(text: str) -> tuple[str, str, bytes]:
+    msg = TYPESTORE.types['std_msgs/msg/String'](data=text)
+    return ('/chatter', 'std_msgs/msg/String',
+            bytes(TYPESTORE.serialize_cdr(msg, 'std_msgs/msg/String')))
+
+
+# --- the sequence ------------------------------------------------------------------------------
+
+def covariance(n: int, scale: float, seed: int) -> np.ndarray:
+    a = np.random.default_rng(seed).normal(size=(n, n))
+    return scale * (a @ a.T + n * np.eye(n))
+
+
+def not_provided(n: int) -> np.ndarray:
+    cov = np.zeros(n * n)
+    cov[0] = -1.0
+    return cov
+
+
+def sequence() -> list[tuple[str, object]]:
+    """Odometry and Imu interleaved, 10 Hz, Unix-epoch stamps; valid and malformed ones."""
+    lat, lon, h = math.radians(45.2), math.radians(44.9), 350.0
+    r0 = fc.geodetic2ecef(lat, lon, h)
+    q = wxyz_to_xyzw(fc.dcm2quat(fc.ned_dcm(lat, lon).T @ fc.euler2dcm(0.1, -0.05, 1.2)))
+    msgs: list[tuple[str, object]] = []
+    for k in range(12):
+        t = (EPOCH + k // 10, (k % 10) * 100_000_000 + 123)
+        r = r0 + [3.0 * k, -2.0 * k, 0.5 * k]
+        marked = k % 3 == 0
+        msgs.append(('ecef/odom', make_odom(
+            r, v=[12.0, 0.4, -0.1], w=[0.01, -0.02, 0.05], q_xyzw=q, t=t,
+            pose_cov=not_provided(6) if marked else covariance(6, 0.1, k),
+            twist_cov=covariance(6, 0.01, 100 + k))))
+        msgs.append(('ecef/imu', make_imu(
+            q_xyzw=q, w=[0.001 * k, 0.02, -0.03], a=[0.2, -0.1, 0.05], t=t,
+            q_cov=covariance(3, 1e-4, 200 + k), w_cov=not_provided(3) if k % 4 == 1
+            else covariance(3, 1e-6, 300 + k), a_cov=covariance(3, 1e-3, 400 + k))))
+    late = (EPOCH + 5, 0)   # beyond max_odom_age of the last Odometry: no ECI Imu
+    nan_r = r0.copy()
+    nan_r[1] = np.nan
+    msgs += [
+        ('ecef/imu', make_imu(q_xyzw=q, w=[0.0, 0.0, 0.1], t=late)),
+        ('ecef/imu', make_imu(q_xyzw=q, w=[0.0, 0.0, 0.1], t=late, frame_id='imu_link',
+                              q_cov=covariance(3, 1e-4, 7))),
+        ('ecef/odom', make_odom(nan_r, q_xyzw=q, t=late)),
+        ('ecef/odom', make_odom(r0, q_xyzw=(0.0, 0.0, 0.0, 0.0), t=late)),
+        ('ecef/odom', make_odom(r0, q_xyzw=q, t=late, frame_id='map')),
+        ('ecef/odom', make_odom(r0, q_xyzw=q, t=(EPOCH, 1_500_000_000))),
+        ('ecef/imu', make_imu(q_xyzw=(0.5, 0.0, 0.0, 0.5), t=late)),
+        ('ecef/imu', make_imu(q_xyzw=q, t=late, w_cov=np.full(9, np.inf))),
+        ('ecef/odom', make_odom(r0 + 1.0, q_xyzw=q, t=(EPOCH + 6, 0))),
+        ('ecef/imu', make_imu(q_xyzw=q, a=[1.0, 0.0, 0.0], t=(EPOCH + 6, 1000))),
+    ]
+    return msgs
+
+
+MODES = list(itertools.product(['fixed', 'local_level'], ['child', 'parent'],
+                               ['groves', 'gcrs']))
+
+
+def params_file(path: Path, ned_mode: str, twist_frame: str, eci_model: str) -> Path:
+    params = {'latitude': 45.0, 'longitude': 45.0, 'altitude': 120.0, 't0': float(EPOCH),
+              'outputs': ['eci', 'ned', 'enu'], 'ned_mode': ned_mode,
+              'twist_frame': twist_frame, 'eci_model': eci_model, 'dut1': -0.03,
+              'polar_motion_x': 0.1, 'polar_motion_y': 0.3,
+              # For the live node only: the burst of Imu must not be lost on the way.
+              'qos_overrides': {'/ecef/imu': {'subscription': {'reliability': 'reliable',
+                                                               'depth': 100}}}}
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
+    return path
+
+
+def through_the_node(params: Path, msgs: list[tuple[str, object]]):
+    """Feed msgs one by one to the in-process node; return its outputs and counters."""
+    h = Harness(cli_args=['--ros-args', '--params-file', str(params)])
+    try:
+        for topic in OUTPUT_TOPICS:
+            h.listen(topic, Odometry if topic.endswith('odom') else Imu)
+        h.wait_connected()
+        node = h.node
+        for k, (topic, msg) in enumerate(msgs):
+            (h.odom_pub if topic == 'ecef/odom' else h.imu_pub).publish(msg)
+            # One at a time: the Imu's ECI output depends on the Odometry before it.
+            assert h.spin_until(lambda: sum(node.received.values()) == k + 1, FEED_TIMEOUT)
+        published = {f'/{k}': v for k, v in node.published.items()}
+        assert h.spin_until(lambda: all(len(h.inbox[t]) == published.get(t, 0)
+                                        for t in OUTPUT_TOPICS), FEED_TIMEOUT)
+        return dict(h.inbox), dict(node.dropped), dict(node.skipped)
+    finally:
+        h.close()
+
+
+def assert_same_odometry(a: Odometry, b: Odometry) -> None:
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id,
+            a.child_frame_id) == (b.header.stamp.sec, b.header.stamp.nanosec,
+                                  b.header.frame_id, b.child_frame_id)
+    pa, pb, ta, tb = a.pose.pose, b.pose.pose, a.twist.twist, b.twist.twist
+    close = np.testing.assert_allclose
+    close([pa.position.x, pa.position.y, pa.position.z],
+          [pb.position.x, pb.position.y, pb.position.z], rtol=0, atol=1e-9)   # m
+    close([ta.linear.x, ta.linear.y, ta.linear.z], [tb.linear.x, tb.linear.y, tb.linear.z],
+          rtol=0, atol=1e-9)   # m/s
+    o, p = pa.orientation, pb.orientation
+    close([o.x, o.y, o.z, o.w], [p.x, p.y, p.z, p.w], rtol=0, atol=1e-12)
+    close([ta.angular.x, ta.angular.y, ta.angular.z],
+          [tb.angular.x, tb.angular.y, tb.angular.z], rtol=0, atol=1e-12)   # rad/s
+    close(a.pose.covariance, b.pose.covariance, rtol=1e-12, atol=1e-18)
+    close(a.twist.covariance, b.twist.covariance, rtol=1e-12, atol=1e-18)
+
+
+def assert_same_imu(a: Imu, b: Imu) -> None:
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id) == \
+        (b.header.stamp.sec, b.header.stamp.nanosec, b.header.frame_id)
+    close = np.testing.assert_allclose
+    o, p = a.orientation, b.orientation
+    close([o.x, o.y, o.z, o.w], [p.x, p.y, p.z, p.w], rtol=0, atol=1e-12)
+    w, x = a.angular_velocity, b.angular_velocity
+    close([w.x, w.y, w.z], [x.x, x.y, x.z], rtol=0, atol=1e-12)   # rad/s
+    f, g = a.linear_acceleration, b.linear_acceleration
+    close([f.x, f.y, f.z], [g.x, g.y, g.z], rtol=0, atol=1e-9)   # m/s^2
+    for name in ('orientation_covariance', 'angular_velocity_covariance',
+                 'linear_acceleration_covariance'):
+        close(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-18)
+
+
+@pytest.mark.parametrize('ned_mode, twist_frame, eci_model', MODES)
+def test_the_bag_converts_as_the_node_publishes(tmp_path, ned_mode, twist_frame, eci_model):
+    msgs = sequence()
+    params = params_file(tmp_path / 'params.yaml', ned_mode, twist_frame, eci_model)
+    live, dropped, skipped = through_the_node(params, msgs)
+    # The sequence exercises what it claims to: drops, skips and every output topic.
+    assert sum(dropped.values()) == 6 and skipped['eci'] >= 1
+    assert all(live[t] for t in OUTPUT_TOPICS)
+    for storage in STORAGES:
+        source = write_bag(tmp_path / f'in_{storage}', storage,
+                           ros_records([(f'/{t}', m) for t, m in msgs]))
+        out = tmp_path / f'out_{storage}'
+        summary = bag.run([str(source), str(out), '--params-file', str(params)])
+        types, records = read_bag(out)
+        for topic in OUTPUT_TOPICS:
+            cls = Odometry if topic.endswith('odom') else Imu
+            assert types[topic] == TYPES[cls]
+            got = [deserialize_message(d, cls) for t, _, d in records if t == topic]
+            assert len(got) == len(live[topic]), topic
+            for a, b in zip(got, live[topic]):
+                (assert_same_odometry if cls is Odometry else assert_same_imu)(a, b)
+        assert {k: v for k, v in summary.dropped.items() if v} == dropped
+        assert {k: v for k, v in summary.skipped.items() if v} == skipped
+        assert summary.storage == storage
+
+
+# --- what the output holds -------------------------------------------------------------------
+
+def small_bag(path: Path, storage: str) -> Path:
+    records = ros_records([('/ecef/odom', make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, 0))),
+                           ('/ecef/imu', make_imu(w=[0.0, 0.0, 0.1], t=(EPOCH, 1000)))])
+    return write_bag(path, storage, [string_msg('first'), *records, string_msg('last')])
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_every_input_topic_is_copied_untouched_at_its_log_time(tmp_path, storage):
+    source = small_bag(tmp_path / 'in', storage)
+    out = tmp_path / 'out'
+    assert bag.main([str(source), str(out)]) == 0
+    in_types, inputs = read_bag(source)
+    out_types, outputs = read_bag(out)
+    assert [r for r in outputs if r[0] in in_types] == inputs
+    assert set(out_types) == set(in_types) | {'/eci/odom', '/ned/odom', '/eci/imu',
+                                              '/ned/imu'}
+    # Each converted message at its input's log time, after it.
+    for topic, source_topic in (('/eci/odom', '/ecef/odom'), ('/ned/imu', '/ecef/imu')):
+        (t_in,) = [t for s, t, _ in inputs if s == source_topic]
+        assert [t for s, t, _ in outputs if s == topic] == [t_in]
+    # Storage: the input's unless asked.
+    other = 'mcap' if storage == 'sqlite3' else 'sqlite3'
+    assert bag.run([str(source), str(tmp_path / 'other'), '--storage', other]).storage == other
+    suffix = {'mcap': '.mcap', 'sqlite3': '.db3'}
+    assert (out / f'out{suffix[storage]}').is_file()
+    assert (tmp_path / 'other' / f'other{suffix[other]}').is_file()
+
+
+def test_the_summary_counts_per_topic_and_drops_by_reason(tmp_path, capsys):
+    records = ros_records([('/ecef/odom', make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, 0))),
+                           ('/ecef/odom', make_odom([np.nan, 2.9e6, 4.0e6], t=(EPOCH, 1))),
+                           ('/ecef/imu', make_imu(t=(EPOCH, 2)))])
+    source = write_bag(tmp_path / 'in', 'mcap', [*records, string_msg('x')])
+    assert bag.main([str(source), str(tmp_path / 'out'), '-p', "outputs:=['ned']"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert '4 messages read' in lines[0]
+    rows = {line.split()[0]: line.split()[1:] for line in lines[2:-2]}
+    assert rows['/ecef/odom'] == ['nav_msgs/msg/Odometry', '2', '1', '2']
+    assert rows['/ecef/imu'] == ['sensor_msgs/msg/Imu', '1', '1', '1']
+    assert rows['/ned/odom'] == ['nav_msgs/msg/Odometry', '-', '-', '1']
+    assert rows['/chatter'] == ['std_msgs/msg/String', '1', '-', '1']
+    assert 'non_finite 1,' in lines[-2] and 'bad_quaternion 0' in lines[-2]
+
+
+def test_remaps_and_namespace_resolve_as_in_the_node(tmp_path):
+    records = ros_records([('/gnss/odom_ecef', make_odom([4.0e6, 2.9e6, 4.0e6], t=1.0)),
+                           ('/vehicle/ecef/imu', make_imu(t=1.0))])
+    source = write_bag(tmp_path / 'in', 'sqlite3', records)
+    out = tmp_path / 'out'
+    summary = bag.run([str(source), str(out), '-r', 'ecef/odom:=/gnss/odom_ecef',
+                       '--namespace', '/vehicle'])
+    assert summary.converted == {'/gnss/odom_ecef': 1, '/vehicle/ecef/imu': 1}
+    types, _ = read_bag(out)
+    assert {'/vehicle/eci/odom', '/vehicle/ned/odom', '/vehicle/eci/imu'} <= set(types)
+
+
+def test_an_undecodable_message_is_dropped_and_counted(tmp_path):
+    good = ros_records([('/ecef/odom', make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, k)))
+                        for k in range(2)])
+    broken = ('/ecef/odom', TYPES[Odometry], good[0][2][:40])
+    source = write_bag(tmp_path / 'in', 'mcap', [good[0], broken, good[1]])
+    summary = bag.run([str(source), str(tmp_path / 'out')])
+    assert summary.dropped[bag.UNDECODABLE] == 1
+    assert summary.converted['/ecef/odom'] == 2 and summary.written['/eci/odom'] == 2
+
+
+def test_python_dash_m_runs_it(tmp_path):
+    source = small_bag(tmp_path / 'in', 'mcap')
+    result = subprocess.run([sys.executable, '-m', 'frame_converter.bag', str(source),
+                             str(tmp_path / 'out')], capture_output=True, text=True,
+                            timeout=120, cwd=Path(__file__).resolve().parents[1])
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith('convert_bag: ')
+    assert (tmp_path / 'out' / 'metadata.yaml').is_file()
+
+
+def test_colcon_installs_convert_bag(install, tmp_path):
+    exe = install / 'frame_converter' / 'lib' / 'frame_converter' / 'convert_bag'
+    assert exe.is_file() and os.access(exe, os.X_OK)
+    source = small_bag(tmp_path / 'in', 'sqlite3')
+    # As a user runs it: the workspace sourced, the executable found on PATH.
+    result = subprocess.run(
+        ['sh', '-c', '. "$1/setup.sh" && PATH="$2:$PATH" exec convert_bag "$3" "$4"', 'sh',
+         str(install), str(exe.parent), str(source), str(tmp_path / 'out')],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert read_bag(tmp_path / 'out')[0]['/eci/odom'] == TYPES[Odometry]
+
+
+# --- bad input ----------------------------------------------------------------------------------
+
+def damage(path: Path, how: str) -> None:
+    """Truncate or scribble over the storage file of the bag at `path`."""
+    (data_file,) = [p for p in path.iterdir() if p.suffix in ('.mcap', '.db3')]
+    raw = data_file.read_bytes()
+    if how == 'truncated':
+        data_file.write_bytes(raw[:len(raw) // 2])
+    else:
+        middle = len(raw) // 4
+        data_file.write_bytes(raw[:middle] + b'\xa5' * (len(raw) // 2) + raw[3 * middle:])
+
+
+def many_bag(path: Path, storage: str) -> Path:
+    msg = make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, 0), pose_cov=np.eye(6))
+    return write_bag(path, storage, ros_records([('/ecef/odom', msg)] * 3000))
+
+
+def assert_refused(tmp_path: Path, capsys, argv: list[str], words: str) -> None:
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert bag.main(argv) == 1
+    out, err = capsys.readouterr()
+    assert err.count('\n') == 1 and err.startswith('convert_bag: ') and words in err, err
+    assert 'Traceback' not in err and out == ''
+    # Nothing new under the output name, nor a partial directory beside it.
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+@pytest.mark.parametrize('how', ['truncated', 'corrupted'])
+def test_a_damaged_bag_is_refused(tmp_path, capsys, storage, how):
+    source = many_bag(tmp_path / 'in', storage)
+    damage(source, how)
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')], 'input')
+
+
+def test_a_missing_input_is_refused(tmp_path, capsys):
+    assert_refused(tmp_path, capsys, [str(tmp_path / 'nothing'), str(tmp_path / 'out')],
+                   'does not exist')
+
+
+def test_a_directory_that_is_no_bag_is_refused(tmp_path, capsys):
+    (tmp_path / 'notes').mkdir()
+    (tmp_path / 'notes' / 'a.txt').write_text('hello')
+    assert_refused(tmp_path, capsys, [str(tmp_path / 'notes'), str(tmp_path / 'out')],
+                   'no rosbag2')
+
+
+def test_a_wrong_message_type_on_an_input_topic_is_refused(tmp_path, capsys):
+    (_, msgtype, data) = string_msg('not odometry')
+    source = write_bag(tmp_path / 'in', 'mcap', [('/ecef/odom', msgtype, data)])
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')],
+                   '/ecef/odom holds std_msgs/msg/String, not nav_msgs/msg/Odometry')
+
+
+def test_an_existing_output_needs_overwrite(tmp_path, capsys):
+    source = small_bag(tmp_path / 'in', 'mcap')
+    out = tmp_path / 'out'
+    assert bag.main([str(source), str(out)]) == 0
+    capsys.readouterr()
+    first = sorted(p.name for p in out.iterdir())
+    assert_refused(tmp_path, capsys, [str(source), str(out)], '--overwrite')
+    assert sorted(p.name for p in out.iterdir()) == first
+    assert bag.main([str(source), str(out), '--overwrite', '--storage', 'sqlite3']) == 0
+    assert sorted(p.name for p in out.iterdir()) == ['metadata.yaml', 'out.db3']
+
+
+def test_an_unwritable_output_is_refused(tmp_path, capsys):
+    source = small_bag(tmp_path / 'in', 'mcap')
+    (tmp_path / 'file').write_text('')
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'file' / 'out')],
+                   'does not exist')
+
+
+def test_a_failure_while_writing_leaves_no_output(tmp_path, capsys, monkeypatch):
+    source = many_bag(tmp_path / 'in', 'mcap')
+
+    def full(*args):
+        raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(Writer, 'write', full)
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')],
+                   'No space left on device')
+
+
+@pytest.mark.parametrize('param, words', [
+    ('outputs:=[eci, ecef]', 'outputs'),
+    ('latitude:=95.0', 'latitude'),
+    ('ned_mode:=tilted', 'ned_mode'),
+])
+def test_invalid_parameters_are_refused(tmp_path, capsys, param, words):
+    source = small_bag(tmp_path / 'in', 'mcap')
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out'), '-p', param],
+                   words)
