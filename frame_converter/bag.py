@@ -21,7 +21,7 @@ import shutil
 import sys
 import tempfile
 import time
-from typing import Any, Iterator, Sequence
+from typing import Any, Final, Iterator, Literal, Sequence
 
 from nav_msgs.msg import Odometry
 import rclpy
@@ -43,7 +43,7 @@ ODOMETRY = 'nav_msgs/msg/Odometry'
 IMU = 'sensor_msgs/msg/Imu'
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
-BAG_VERSION = 8
+BAG_VERSION: Final[Literal[8]] = 8
 # A message whose CDR bytes do not deserialise (the node never sees one: DDS drops it).
 UNDECODABLE = 'undecodable'
 PROGRESS_STEP = 1000   # messages between progress-bar updates
@@ -214,7 +214,8 @@ def _qos(profile: Any) -> Qos:
 def _copy_connection(writer: Writer, conn: Connection, typestore: Any) -> Connection:
     ext = conn.ext
     assert isinstance(ext, ConnectionExtRosbag2)
-    msgdef, digest = conn.msgdef.data, conn.digest
+    msgdef: str | None = conn.msgdef.data
+    digest: str | None = conn.digest
     if not msgdef or not digest:
         # An older bag without definitions: take them from Jazzy's, if the type is there.
         if conn.msgtype not in typestore.fielddefs:

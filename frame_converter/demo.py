@@ -4,8 +4,9 @@ A tracking station at the configured latitude/longitude follows a satellite at r
 d = 8000 + 10 t km along the tracking frame's axis b1, with phi(t) = 75 - 1.5 t deg and
 theta(t) = 80 + 0.75 t deg, for t from 0 to 60 s. A source node publishes that as ECEF
 Odometry and ECEF-framed Imu (simulated stamps, faster than real time), the frame_converter
-executable converts it, and a recorder node collects the outputs. The NED output must equal
-the seed's analytic track to 1 mm.
+executable converts it, and a recorder node collects the outputs. The same input is then
+recorded to an MCAP bag and converted offline by the installed `convert_bag`. Both NED
+outputs must equal the seed's analytic track to 1 mm.
 
 Run: python -m frame_converter.demo [--output DIR]
 """
@@ -16,6 +17,7 @@ import argparse
 from dataclasses import dataclass
 import math
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 import time
@@ -33,7 +35,8 @@ import yaml
 from . import frames, rotations, wgs84
 from .conversions import quaternion_from_msg, quaternion_to_msg, vector_from_msg, \
     vector_to_msg
-from .processes import build_workspace, installed_config, isolate_ros, start_node, stop_node
+from .processes import build_workspace, installed_config, isolate_ros, run_installed, \
+    start_node, stop_node
 
 OUTPUT_TOPICS = ['eci/odom', 'ned/odom', 'enu/odom', 'eci/imu', 'ned/imu', 'enu/imu']
 TOLERANCE = 1e-3         # m, NED output against the analytic track
@@ -42,6 +45,7 @@ DURATION = 60.0          # s
 TABLE_TIMES = (0.0, 30.0, 60.0)
 STEP_TIMEOUT = 10.0      # s of wall time for one sample's outputs
 CONNECT_TIMEOUT = 30.0   # s of wall time for discovery
+IMU_LOG_DELAY_NS = 1000  # the recorded Imu is logged this long after its Odometry
 DEG = math.pi / 180.0
 
 
@@ -132,13 +136,14 @@ def ecef_inputs(track: Track, station: Station) -> dict[str, np.ndarray]:
             'a': track.a_enu @ c.T, 'c_b_e': c @ track.c_b_enu}
 
 
-class TrackingSource(Node):
-    """Publish the track as ECEF Odometry (twist in the tracking frame) and ECEF-framed Imu."""
+class TrackingMessages:
+    """The track as ECEF Odometry (twist in the tracking frame) and ECEF-framed Imu messages.
 
-    def __init__(self, track: Track, station: Station, **kwargs: Any) -> None:
-        super().__init__('tracking_source', **kwargs)
-        self.odom_pub = self.create_publisher(Odometry, 'ecef/odom', RELIABLE)
-        self.imu_pub = self.create_publisher(Imu, 'ecef/imu', RELIABLE)
+    One generator for both routes of the demo: the source node publishes these, and the
+    recorded bag holds the same.
+    """
+
+    def __init__(self, track: Track, station: Station) -> None:
         ecef = ecef_inputs(track, station)
         self.r_e, self.v_e, self.a_e = ecef['r'], ecef['v'], ecef['a']
         self.c_b_e = ecef['c_b_e']
@@ -146,9 +151,13 @@ class TrackingSource(Node):
         self.w_b = track.w_b
         self.t = track.t
 
+    def stamp_ns(self, k: int) -> int:
+        """Return sample k's stamp, ns (simulated time from 0)."""
+        return int(round(self.t[k] * 1e9))
+
     def _stamp(self, msg: Any, k: int) -> None:
-        ns = int(round(self.t[k] * 1e9))
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.stamp_ns(k),
+                                                                1_000_000_000)
         msg.header.frame_id = 'earth'
 
     def odometry(self, k: int) -> Odometry:
@@ -170,6 +179,16 @@ class TrackingSource(Node):
         vector_to_msg(self.c_b_e[k] @ self.w_b[k], msg.angular_velocity)
         vector_to_msg(self.a_e[k], msg.linear_acceleration)
         return msg
+
+
+class TrackingSource(Node):
+    """Publish the track's TrackingMessages on ecef/odom and ecef/imu."""
+
+    def __init__(self, track: Track, station: Station, **kwargs: Any) -> None:
+        super().__init__('tracking_source', **kwargs)
+        self.odom_pub = self.create_publisher(Odometry, 'ecef/odom', RELIABLE)
+        self.imu_pub = self.create_publisher(Imu, 'ecef/imu', RELIABLE)
+        self.messages = TrackingMessages(track, station)
 
 
 class Recorder(Node):
@@ -221,11 +240,11 @@ def exchange(track: Track, station: Station, proc: subprocess.Popen[str]) -> Rec
         for k in range(n):
             # Odometry first and its outputs awaited, so the Imu finds it: its ECI
             # acceleration needs the Odometry's r and v.
-            source.odom_pub.publish(source.odometry(k))
+            source.odom_pub.publish(source.messages.odometry(k))
             if not _spin_until(executor, _have(recorder, OUTPUT_TOPICS[:3], k + 1),
                                STEP_TIMEOUT):
                 raise RuntimeError(f'no Odometry outputs for sample {k}')
-            source.imu_pub.publish(source.imu(k))
+            source.imu_pub.publish(source.messages.imu(k))
             if not _spin_until(executor, _have(recorder, OUTPUT_TOPICS[3:], k + 1),
                                STEP_TIMEOUT):
                 raise RuntimeError(f'no Imu outputs for sample {k}')
@@ -238,6 +257,58 @@ def exchange(track: Track, station: Station, proc: subprocess.Popen[str]) -> Rec
         recorder.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
+
+
+# --- the recorded bag ------------------------------------------------------------------------
+
+def record_bag(path: Path, messages: TrackingMessages) -> None:
+    """Write the scenario's input, the messages the source publishes, to an MCAP rosbag2."""
+    from rclpy.serialization import serialize_message
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_typestore, Stores
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        odom = writer.add_connection('/ecef/odom', 'nav_msgs/msg/Odometry', typestore=typestore)
+        imu = writer.add_connection('/ecef/imu', 'sensor_msgs/msg/Imu', typestore=typestore)
+        for k in range(len(messages.t)):
+            # Logged at the stamp, the Odometry first, as the live run feeds them.
+            writer.write(odom, messages.stamp_ns(k), serialize_message(messages.odometry(k)))
+            writer.write(imu, messages.stamp_ns(k) + IMU_LOG_DELAY_NS,
+                         serialize_message(messages.imu(k)))
+
+
+def bag_odometry(path: Path, topic: str) -> list[Odometry]:
+    """Return the Odometry on `topic` of a rosbag2, in bag order."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.rosbag2 import Reader
+
+    with Reader(path) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [deserialize_message(data, Odometry) for _, _, data in reader.messages(conns)]
+
+
+def convert_recorded(install: Path, messages: TrackingMessages,
+                     out_dir: Path) -> tuple[list[Odometry], str]:
+    """Record the input to a bag, convert it with the installed convert_bag; return ned/odom.
+
+    Returns the converted NED Odometry and convert_bag's summary; RuntimeError if it fails.
+    """
+    recorded, converted = out_dir / 'scenario_bag', out_dir / 'scenario_converted'
+    shutil.rmtree(recorded, ignore_errors=True)
+    record_bag(recorded, messages)
+    args = [str(recorded), str(converted), '--params-file', str(installed_config(install)),
+            '--overwrite']
+    print('  converting it offline: convert_bag ' + ' '.join(args), flush=True)
+    result = run_installed(install, 'convert_bag', *args)
+    if result.returncode != 0:
+        raise RuntimeError(f'convert_bag failed ({result.returncode}): {result.stderr}')
+    return bag_odometry(converted, '/ned/odom'), result.stdout
+
+
+def track_error(ned: np.ndarray, t: np.ndarray) -> float:
+    """Return the largest difference of NED positions (N, 3) from the analytic track, m."""
+    return float(np.abs(ned - frames.enu2ned(seed_track_enu(t))).max())
 
 
 def positions(msgs: list[Odometry]) -> np.ndarray:
@@ -343,9 +414,17 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
     print_table(track, ecef_inputs(track, station)['r'], recorder)
-    ned = positions(recorder.inbox['ned/odom'])
-    expected = frames.enu2ned(seed_track_enu(t))
-    error = np.abs(ned - expected).max()
+    error = track_error(positions(recorder.inbox['ned/odom']), t)
+    print('\n  the same input recorded to a bag, '
+          f'{out_dir / "scenario_bag"} (MCAP) ...', flush=True)
+    try:
+        bag_ned, bag_summary = convert_recorded(install, TrackingMessages(track, station),
+                                                out_dir)
+    except RuntimeError as exc:
+        print(f'demo FAILED: {exc}')
+        return 1
+    print(bag_summary.rstrip())
+    bag_error = track_error(positions(bag_ned), t) if len(bag_ned) == len(t) else math.inf
     png = out_dir / 'frame_converter_demo.png'
     plot(png, track, recorder, station)
     print(f'\n  plot written to {png}')
@@ -354,8 +433,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f'  {len(t)} Odometry and {len(t)} Imu messages in, '
           f'{sum(len(v) for v in recorder.inbox.values())} out, '
           f'in {time.monotonic() - started:.1f} s')
+    print(f"  convert_bag's NED output against the same track: {len(bag_ned)} messages, max "
+          f'error {bag_error * 1e3:.2e} mm (tolerance {TOLERANCE * 1e3:g} mm)')
     if not error <= TOLERANCE:
         print('demo FAILED: the NED output does not follow the analytic track')
+        return 1
+    if not bag_error <= TOLERANCE:
+        print("demo FAILED: the converted bag's NED output does not follow the analytic track")
         return 1
     print('demo passed')
     return 0

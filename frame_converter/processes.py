@@ -21,7 +21,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 __all__ = ['PACKAGE_FILES', 'build_workspace', 'installed_config', 'start_node', 'stop_node',
-           'isolate_ros', 'processes_using', 'SpinningNode']
+           'run_installed', 'isolate_ros', 'processes_using', 'SpinningNode']
 
 PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
                  'config', 'README.md']
@@ -88,6 +88,17 @@ def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0,
         out, _ = proc.communicate()
         return -9, out
     return proc.returncode, out
+
+
+def run_installed(install: Path, executable: str, *args: str,
+                  timeout: float = 300.0) -> subprocess.CompletedProcess[str]:
+    """Run an installed executable of the package to its end, as a user would (sourced)."""
+    command = '. "$1/setup.sh" && shift && exec "$0" "$@"'
+    env = {**os.environ,
+           'PATH': f'{install}/frame_converter/lib/frame_converter:' + os.environ['PATH']}
+    return subprocess.run(['sh', '-c', command, executable, str(install), *args],
+                          capture_output=True, text=True, env=env, timeout=timeout,
+                          preexec_fn=_die_with_parent)
 
 
 def isolate_ros() -> None:

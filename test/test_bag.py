@@ -20,6 +20,7 @@ import yaml
 
 import frame_converter as fc
 from frame_converter import bag
+from frame_converter.processes import run_installed
 from messages import make_imu, make_odom, wxyz_to_xyzw
 from node_harness import Harness
 
@@ -140,7 +141,7 @@ def through_the_node(params: Path, msgs: list[tuple[str, object]]):
         for k, (topic, msg) in enumerate(msgs):
             (h.odom_pub if topic == 'ecef/odom' else h.imu_pub).publish(msg)
             # One at a time: the Imu's ECI output depends on the Odometry before it.
-            assert h.spin_until(lambda: sum(node.received.values()) == k + 1, FEED_TIMEOUT)
+            assert h.spin_until(lambda n=k + 1: sum(node.received.values()) == n, FEED_TIMEOUT)
         published = {f'/{k}': v for k, v in node.published.items()}
         assert h.spin_until(lambda: all(len(h.inbox[t]) == published.get(t, 0)
                                         for t in OUTPUT_TOPICS), FEED_TIMEOUT)
@@ -290,11 +291,7 @@ def test_colcon_installs_convert_bag(install, tmp_path):
     exe = install / 'frame_converter' / 'lib' / 'frame_converter' / 'convert_bag'
     assert exe.is_file() and os.access(exe, os.X_OK)
     source = small_bag(tmp_path / 'in', 'sqlite3')
-    # As a user runs it: the workspace sourced, the executable found on PATH.
-    result = subprocess.run(
-        ['sh', '-c', '. "$1/setup.sh" && PATH="$2:$PATH" exec convert_bag "$3" "$4"', 'sh',
-         str(install), str(exe.parent), str(source), str(tmp_path / 'out')],
-        capture_output=True, text=True, timeout=120)
+    result = run_installed(install, 'convert_bag', str(source), str(tmp_path / 'out'))
     assert result.returncode == 0, result.stderr
     assert read_bag(tmp_path / 'out')[0]['/eci/odom'] == TYPES[Odometry]
 

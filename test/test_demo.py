@@ -40,3 +40,17 @@ def test_demo_check_can_fail(tmp_path, monkeypatch, capsys):
                         lambda t: demo.tracking_track(t).r_enu + [0.0, 0.0, 0.002])
     assert demo.main(['--output', str(tmp_path)]) == 1
     assert 'FAILED' in capsys.readouterr().out
+
+
+def test_demo_bag_check_can_fail(tmp_path, monkeypatch, capsys):
+    # convert_bag's NED output is checked on its own: 2 mm off in one message fails the demo.
+    convert = demo.convert_recorded
+
+    def off_by_2_mm(*args):
+        ned, text = convert(*args)
+        ned[len(ned) // 2].pose.pose.position.z += 0.002
+        return ned, text
+
+    monkeypatch.setattr(demo, 'convert_recorded', off_by_2_mm)
+    assert demo.main(['--output', str(tmp_path)]) == 1
+    assert "FAILED: the converted bag's NED output" in capsys.readouterr().out

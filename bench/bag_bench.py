@@ -1,0 +1,169 @@
+"""convert_bag's throughput and peak RSS, against a plain rosbags copy of the same bag.
+
+The bag: half ECEF Odometry, half ECEF-framed Imu (100 Hz each, with covariances), MCAP.
+Timed, alternately and repeated, each in a process of its own: (a) `convert_bag` on it
+(outputs eci, ned), (b) a plain copy with rosbags (read, deserialize_cdr, serialize_cdr,
+write; no conversion). Reports messages read per second for both, their ratio (target
+>= 0.5) and each process's peak RSS (target < 500 MB for convert_bag).
+
+Run: python bench/bag_bench.py [--messages N] [--repeats R] [--output DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import shutil
+import statistics
+import struct
+import subprocess
+import sys
+import time
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402
+from rosbags.typesys import get_typestore, Stores  # noqa: E402
+
+MESSAGES = 1_000_000
+REPEATS = 3
+TARGET_RATIO = 0.5
+TARGET_RSS_MB = 500.0
+STEP_NS = 10_000_000    # 100 Hz of Odometry, and as many Imu, 1 ms after each
+START_NS = 1_765_000_000 * 10 ** 9
+CONVERT_ARGS = ['-p', 'outputs:=[eci, ned]']
+# A CDR message starts with a 4-byte encapsulation header, then header.stamp (int32 sec,
+# uint32 nanosec): the bag's messages are one of each serialised once, re-stamped.
+STAMP = struct.Struct('<iI')
+STAMP_OFFSET = 4
+
+
+def summary(values: list[float]) -> dict[str, float]:
+    return {'median': statistics.median(values), 'min': min(values), 'max': max(values)}
+
+
+def make_bag(path: Path, messages: int) -> None:
+    """Write `messages` messages, Odometry and Imu alternating, each at its stamp."""
+    from rclpy.serialization import serialize_message
+
+    sys.path.insert(0, str(ROOT / 'bench'))
+    from publisher import imu, odometry   # the node benchmark's messages, covariances in
+
+    templates = [('/ecef/odom', 'nav_msgs/msg/Odometry', bytearray(serialize_message(odometry()))),
+                 ('/ecef/imu', 'sensor_msgs/msg/Imu', bytearray(serialize_message(imu())))]
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = [writer.add_connection(topic, msgtype, typestore=typestore)
+                 for topic, msgtype, _ in templates]
+        for k in range(messages):
+            data = templates[k % 2][2]
+            t = START_NS + (k // 2) * STEP_NS + (k % 2) * 1_000_000
+            STAMP.pack_into(data, STAMP_OFFSET, *divmod(t, 10 ** 9))
+            writer.write(conns[k % 2], t, bytes(data))
+
+
+def plain_copy(source: Path, target: Path) -> int:
+    """Copy a bag with rosbags, every message deserialised and serialised again."""
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    count = 0
+    with Reader(source) as reader, Writer(target, version=8,
+                                          storage_plugin=StoragePlugin.MCAP) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=typestore)
+                 for c in reader.connections}
+        for conn, log_time, data in reader.messages():
+            msg = typestore.deserialize_cdr(data, conn.msgtype)
+            writer.write(conns[conn.id], log_time, typestore.serialize_cdr(msg, conn.msgtype))
+            count += 1
+    return count
+
+
+def _die_with_parent() -> None:
+    from frame_converter.processes import _die_with_parent as die
+    die()
+
+
+def timed(command: list[str]) -> tuple[float, float]:
+    """Run `command`; return its wall time (s) and its own peak RSS (MB)."""
+    started = time.perf_counter()
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=_die_with_parent)
+    try:
+        # wait4 gives this child's own rusage, not the maximum over all children.
+        assert proc.stderr is not None
+        err = proc.stderr.read()
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+    seconds = time.perf_counter() - started
+    if proc.returncode != 0:
+        raise RuntimeError(f'{command} failed ({proc.returncode}): {err.decode()[-2000:]}')
+    return seconds, usage.ru_maxrss / 1024.0   # KiB on Linux
+
+
+def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS) -> dict[str, Any]:
+    """Make the bag in output_dir, time convert_bag and the plain copy; return the figures."""
+    output_dir.mkdir(parents=True, exist_ok=True)
+    work = output_dir / 'bag_bench'
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir()
+    source = work / 'input'
+    started = time.perf_counter()
+    make_bag(source, messages)
+    made = time.perf_counter() - started
+    env_python = [sys.executable]
+    commands = {
+        'convert_bag': [*env_python, '-m', 'frame_converter.bag', str(source),
+                        str(work / 'converted'), *CONVERT_ARGS, '--overwrite'],
+        'rosbags_copy': [*env_python, str(Path(__file__).resolve()), '--copy', str(source),
+                         str(work / 'copied')],
+    }
+    rates: dict[str, list[float]] = {name: [] for name in commands}
+    rss: dict[str, list[float]] = {name: [] for name in commands}
+    for _ in range(repeats):
+        for name, command in commands.items():   # alternately: the machine's load drifts
+            shutil.rmtree(work / 'copied', ignore_errors=True)
+            seconds, peak = timed(command)
+            rates[name].append(messages / seconds)
+            rss[name].append(peak)
+            print(f'  {name}: {messages} messages in {seconds:.1f} s '
+                  f'({messages / seconds:.0f}/s), peak RSS {peak:.0f} MB', flush=True)
+    ratio = statistics.median(rates['convert_bag']) / statistics.median(rates['rosbags_copy'])
+    peak_rss = max(rss['convert_bag'])
+    shutil.rmtree(work, ignore_errors=True)
+    return {
+        'messages': messages, 'repeats': repeats, 'bag_made_s': made,
+        'convert_bag_per_s': summary(rates['convert_bag']),
+        'rosbags_copy_per_s': summary(rates['rosbags_copy']),
+        'ratio': ratio, 'ratio_target': TARGET_RATIO, 'ratio_met': ratio >= TARGET_RATIO,
+        'convert_bag_peak_rss_mb': peak_rss, 'rosbags_copy_peak_rss_mb': max(
+            rss['rosbags_copy']),
+        'rss_target_mb': TARGET_RSS_MB, 'rss_met': peak_rss < TARGET_RSS_MB,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--messages', type=int, default=MESSAGES)
+    parser.add_argument('--repeats', type=int, default=REPEATS)
+    parser.add_argument('--output', type=Path, default=ROOT / 'bench_output')
+    parser.add_argument('--copy', nargs=2, type=Path, metavar=('SOURCE', 'TARGET'),
+                        help=argparse.SUPPRESS)   # the timed plain copy's own process
+    args = parser.parse_args()
+    if args.copy:
+        plain_copy(*args.copy)
+        return 0
+    results = run(args.output, args.messages, args.repeats)
+    print(json.dumps(results, indent=2))
+    (args.output / 'bag_bench.json').write_text(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
