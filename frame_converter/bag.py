@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import os
 from pathlib import Path
 import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -26,6 +27,7 @@ from typing import Any, Final, Iterator, Literal, Sequence
 from nav_msgs.msg import Odometry
 import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, \
     QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
@@ -51,6 +53,18 @@ PROGRESS_STEP = 1000   # messages between progress-bar updates
 
 class BagError(Exception):
     """A problem with the command line, the input or the output, said in one line."""
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived: stop, clean up, exit with 128 + the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise Interrupted(signum)
 
 
 class _Sink:
@@ -245,7 +259,10 @@ def _messages(reader: Reader, path: Path) -> Iterator[tuple[Connection, int, byt
 
 def _make_node(args: argparse.Namespace, context: rclpy.Context) -> OfflineNode:
     try:
-        rclpy.init(args=_ros_args(args), context=context)
+        # No rclpy signal handlers: they would shut the context down and let the loop run
+        # on; main() turns SIGINT and SIGTERM into Interrupted, which cleans up.
+        rclpy.init(args=_ros_args(args), context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
         return OfflineNode(context=context, namespace=args.namespace, enable_rosout=False,
                            start_parameter_services=False)
     except BagError:
@@ -382,15 +399,23 @@ def run(argv: Sequence[str] | None = None) -> Summary:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run convert_bag; print the summary; return 0, or 1 with one line on stderr."""
+    """Run convert_bag; print the summary; return 0, or 1 with one line on stderr.
+
+    SIGINT and SIGTERM stop it with 128 + the signal's number, the output not written.
+    """
+    handled = (signal.SIGINT, signal.SIGTERM)
+    previous = {s: signal.signal(s, _interrupt) for s in handled}
     try:
         summary = run(argv)
     except BagError as exc:
         print(f'convert_bag: {exc}', file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print('convert_bag: interrupted; no output written', file=sys.stderr)
-        return 130
+    except Interrupted as exc:
+        print(f'convert_bag: stopped by {exc}; no output written', file=sys.stderr)
+        return 128 + exc.signum
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     print(summary.text())
     return 0
 

@@ -6,8 +6,10 @@ import itertools
 import math
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
+import time
 
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -390,3 +392,28 @@ def test_invalid_parameters_are_refused(tmp_path, capsys, param, words):
     source = small_bag(tmp_path / 'in', 'mcap')
     assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out'), '-p', param],
                    words)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_it_and_leaves_no_output(tmp_path, sig):
+    msg = make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, 0), pose_cov=np.eye(6))
+    source = write_bag(tmp_path / 'in', 'mcap', ros_records([('/ecef/odom', msg)] * 30_000))
+    proc = subprocess.Popen([sys.executable, '-m', 'frame_converter.bag', str(source),
+                             str(tmp_path / 'out')], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).resolve().parents[1])
+    try:
+        deadline = time.monotonic() + 60.0
+        while not list(tmp_path.glob('.out.*.partial')) and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.05)
+        assert list(tmp_path.glob('.out.*.partial')), 'the conversion did not start'
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 128 + sig, err
+    assert err == f'convert_bag: stopped by {signal.Signals(sig).name}; no output written\n'
+    assert out == '' and sorted(p.name for p in tmp_path.iterdir()) == ['in']
