@@ -289,6 +289,7 @@ def _convert(reader: Reader, node: OfflineNode, writer: Writer,
                 and c.msgtype == conn.msgtype and c.ext == conn.ext]
         copies[conn.id] = same[0] if same else _copy_connection(writer, conn, typestore)
         summary.types.setdefault(conn.topic, conn.msgtype)
+        summary.read[conn.topic] += 0   # listed even when it holds no message
     if not handlers:
         raise BagError(f'the input has neither {odom_topic} nor {imu_topic} (remap with -r); '
                        'its topics: ' + ', '.join(sorted(summary.types)))
@@ -361,11 +362,11 @@ def run(argv: Sequence[str] | None = None) -> Summary:
     # The node must not talk to anything: no discovery, no rosout, no parameter services.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
     output: Path = args.output
-    _check_output(output, args.input, args.overwrite)
     reader = _open_reader(args.input)
     context = rclpy.Context()
     node: OfflineNode | None = None
     try:
+        _check_output(output, args.input, args.overwrite)
         storage = args.storage or _storage_of(reader)
         summary = Summary(input=args.input, output=output, storage=storage)
         node = _make_node(args, context)

@@ -307,8 +307,14 @@ def convert_recorded(install: Path, messages: TrackingMessages,
 
 
 def track_error(ned: np.ndarray, t: np.ndarray) -> float:
-    """Return the largest difference of NED positions (N, 3) from the analytic track, m."""
-    return float(np.abs(ned - frames.enu2ned(seed_track_enu(t))).max())
+    """Return the largest difference of NED positions (N, 3) from the analytic track, m.
+
+    Infinite if the count is not one per sample (a lost or a stray message).
+    """
+    expected = frames.enu2ned(seed_track_enu(t))
+    if ned.shape != expected.shape:
+        return math.inf
+    return float(np.abs(ned - expected).max())
 
 
 def positions(msgs: list[Odometry]) -> np.ndarray:
@@ -424,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'demo FAILED: {exc}')
         return 1
     print(bag_summary.rstrip())
-    bag_error = track_error(positions(bag_ned), t) if len(bag_ned) == len(t) else math.inf
+    bag_error = track_error(positions(bag_ned), t)
     png = out_dir / 'frame_converter_demo.png'
     plot(png, track, recorder, station)
     print(f'\n  plot written to {png}')

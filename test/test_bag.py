@@ -257,16 +257,26 @@ def test_the_summary_counts_per_topic_and_drops_by_reason(tmp_path, capsys):
     assert 'non_finite 1,' in lines[-2] and 'bad_quaternion 0' in lines[-2]
 
 
-def test_remaps_and_namespace_resolve_as_in_the_node(tmp_path):
+@pytest.mark.parametrize('key, outputs', [
+    ('/**', ['ned']),
+    ('/vehicle/frame_converter', ['eci', 'enu']),
+    ('/other/frame_converter', ['eci', 'ned']),   # not this node's: the defaults apply
+])
+def test_remaps_namespace_and_parameter_file_apply_as_in_the_node(tmp_path, key, outputs):
     records = ros_records([('/gnss/odom_ecef', make_odom([4.0e6, 2.9e6, 4.0e6], t=1.0)),
                            ('/vehicle/ecef/imu', make_imu(t=1.0))])
     source = write_bag(tmp_path / 'in', 'sqlite3', records)
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({key: {'ros__parameters': {'outputs': outputs}}}))
     out = tmp_path / 'out'
     summary = bag.run([str(source), str(out), '-r', 'ecef/odom:=/gnss/odom_ecef',
-                       '--namespace', '/vehicle'])
+                       '--namespace', '/vehicle', '--params-file', str(params)])
     assert summary.converted == {'/gnss/odom_ecef': 1, '/vehicle/ecef/imu': 1}
     types, _ = read_bag(out)
-    assert {'/vehicle/eci/odom', '/vehicle/ned/odom', '/vehicle/eci/imu'} <= set(types)
+    want = key != '/other/frame_converter'
+    assert set(types) == {'/gnss/odom_ecef', '/vehicle/ecef/imu'} | {
+        f'/vehicle/{o}/{kind}' for o in (outputs if want else ['eci', 'ned'])
+        for kind in ('odom', 'imu')}
 
 
 def test_an_undecodable_message_is_dropped_and_counted(tmp_path):
@@ -351,6 +361,14 @@ def test_a_wrong_message_type_on_an_input_topic_is_refused(tmp_path, capsys):
     source = write_bag(tmp_path / 'in', 'mcap', [('/ecef/odom', msgtype, data)])
     assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')],
                    '/ecef/odom holds std_msgs/msg/String, not nav_msgs/msg/Odometry')
+
+
+def test_an_output_topic_already_in_the_input_is_refused(tmp_path, capsys):
+    source = write_bag(tmp_path / 'in', 'mcap', ros_records([
+        ('/ecef/odom', make_odom([4.0e6, 2.9e6, 4.0e6], t=1.0)),
+        ('/ned/odom', make_odom([1.0, 2.0, 3.0], t=1.0, frame_id='ned'))]))
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')],
+                   'output topic /ned/odom is already in the input')
 
 
 def test_an_existing_output_needs_overwrite(tmp_path, capsys):
