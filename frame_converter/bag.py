@@ -126,8 +126,8 @@ class Summary:
         """Return the summary as printed at the end of a run."""
         total = sum(self.read.values())
         rate = total / self.seconds if self.seconds > 0 else 0.0
-        lines = [f'convert_bag: {self.input} -> {self.output} ({self.storage}): {total} '
-                 f'messages read in {self.seconds:.1f} s ({rate:.0f} messages/s)']
+        lines = [f'convert_bag: {self.input} -> {self.output} ({self.storage})',
+                 f'  {total} messages read in {self.seconds:.1f} s ({rate:.0f} messages/s)']
         width = max([len(t) for t in self.types] + [5])
         lines.append(f'  {"topic":<{width}}  {"type":<22} {"read":>9} {"converted":>9} '
                      f'{"written":>9}')
@@ -137,7 +137,8 @@ class Summary:
             lines.append(f'  {topic:<{width}}  {msgtype:<22} {read:>9} {converted:>9} '
                          f'{self.written[topic]:>9}')
         reasons = [*REASONS, INTERNAL_ERROR, UNDECODABLE]
-        lines.append('  dropped: ' + ', '.join(f'{r} {self.dropped[r]}' for r in reasons))
+        lines.append('  dropped: ' + (', '.join(
+            f'{r} {self.dropped[r]}' for r in reasons if self.dropped[r]) or 'none'))
         lines.append('  Imu without Odometry within max_odom_age: ' + (', '.join(
             f'{o}/imu {n}' for o, n in sorted(self.skipped.items())) or 'none'))
         return '\n'.join(lines)

@@ -244,17 +244,20 @@ def test_every_input_topic_is_copied_untouched_at_its_log_time(tmp_path, storage
 def test_the_summary_counts_per_topic_and_drops_by_reason(tmp_path, capsys):
     records = ros_records([('/ecef/odom', make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, 0))),
                            ('/ecef/odom', make_odom([np.nan, 2.9e6, 4.0e6], t=(EPOCH, 1))),
-                           ('/ecef/imu', make_imu(t=(EPOCH, 2)))])
+                           ('/ecef/imu', make_imu(t=(EPOCH + 10, 0)))])   # too late for eci
     source = write_bag(tmp_path / 'in', 'mcap', [*records, string_msg('x')])
-    assert bag.main([str(source), str(tmp_path / 'out'), '-p', "outputs:=['ned']"]) == 0
+    assert bag.main([str(source), str(tmp_path / 'out')]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert '4 messages read' in lines[0]
-    rows = {line.split()[0]: line.split()[1:] for line in lines[2:-2]}
+    assert lines[0] == f'convert_bag: {source} -> {tmp_path / "out"} (mcap)'
+    assert lines[1].startswith('  4 messages read in ')
+    rows = {line.split()[0]: line.split()[1:] for line in lines[3:-2]}
     assert rows['/ecef/odom'] == ['nav_msgs/msg/Odometry', '2', '1', '2']
     assert rows['/ecef/imu'] == ['sensor_msgs/msg/Imu', '1', '1', '1']
     assert rows['/ned/odom'] == ['nav_msgs/msg/Odometry', '-', '-', '1']
+    assert rows['/eci/imu'] == ['sensor_msgs/msg/Imu', '-', '-', '0']
     assert rows['/chatter'] == ['std_msgs/msg/String', '1', '-', '1']
-    assert 'non_finite 1,' in lines[-2] and 'bad_quaternion 0' in lines[-2]
+    assert lines[-2] == '  dropped: non_finite 1'
+    assert lines[-1] == '  Imu without Odometry within max_odom_age: eci/imu 1'
 
 
 @pytest.mark.parametrize('key, outputs', [
