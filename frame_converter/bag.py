@@ -207,8 +207,8 @@ def _check_output(output: Path, source: Path, overwrite: bool) -> None:
     if output.exists() or output.is_symlink():
         if not overwrite:
             raise BagError(f'output {output} exists (use --overwrite to replace it)')
-        if output.is_dir() and any(output.iterdir()) \
-                and not (output / 'metadata.yaml').exists():
+        if not output.is_dir() or (any(output.iterdir())
+                                   and not (output / 'metadata.yaml').exists()):
             raise BagError(f'output {output} exists and is no rosbag2; not replacing it')
 
 

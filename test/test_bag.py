@@ -386,6 +386,17 @@ def test_an_existing_output_needs_overwrite(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ['metadata.yaml', 'out.db3']
 
 
+@pytest.mark.parametrize('make', [
+    lambda path: path.write_text('my notes'),
+    lambda path: (path.mkdir(), (path / 'notes.txt').write_text('my notes')),
+])
+def test_overwrite_replaces_only_a_bag(tmp_path, capsys, make):
+    source = small_bag(tmp_path / 'in', 'mcap')
+    make(tmp_path / 'out')
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out'), '--overwrite'],
+                   'is no rosbag2; not replacing it')
+
+
 def test_an_unwritable_output_is_refused(tmp_path, capsys):
     source = small_bag(tmp_path / 'in', 'mcap')
     (tmp_path / 'file').write_text('')
