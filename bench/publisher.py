@@ -1,12 +1,24 @@
-"""The benchmark's publisher process: ECEF Odometry or Imu at a paced rate, on command.
+"""The benchmark's publisher process: ECEF Odometry or Imu at a paced rate, or a burst.
 
-Reads lines from stdin: `odom RATE N` or `imu RATE N` publishes N messages at RATE per
-second, each stamped with CLOCK_MONOTONIC at its send (the node keeps stamps, so the
-subscriber reads the latency off them), and answers `sent N SECONDS`; `quit` ends.
+One publisher per target namespace (`--namespaces relay,node,...`: /<ns>/ecef/odom and
+/<ns>/ecef/imu), reliable, `--depth` deep. The messages are serialized once; each send
+writes CLOCK_MONOTONIC into the header stamp of the bytes and publishes them raw, so the
+publisher costs little of the CPU the target and the subscriber need, and the subscriber
+reads the latency off the stamp (the node and the relays keep stamps).
+
+Commands on stdin, one answer line each on stdout:
+  `send NS KIND RATE N`  N messages to /NS/ecef/KIND at RATE per second (0: as fast as
+                         possible); answers `sent N SECONDS`. An Imu send is preceded by
+                         one Odometry (the node needs r and v for the ECI acceleration).
+  `matched`              `matched {topic: subscription count, ...}` (JSON)
+  `quit`
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import struct
 import sys
 import time
 
@@ -14,10 +26,13 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 
 import frame_converter as fc
 from frame_converter.conversions import quaternion_to_msg, vector_to_msg
+
+STAMP_OFFSET = 4    # CDR: the 4-byte encapsulation header, then header.stamp (int32, uint32)
 
 
 def odometry() -> Odometry:
@@ -45,46 +60,62 @@ def imu() -> Imu:
     return msg
 
 
-def stamp_now(msg: Odometry | Imu) -> None:
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.monotonic_ns(), 10 ** 9)
+class Template:
+    """A serialized message whose stamp is rewritten in place for each send."""
+
+    def __init__(self, msg: Odometry | Imu) -> None:
+        self.buffer = bytearray(serialize_message(msg))
+        if self.buffer[1] != 1:
+            raise RuntimeError('expected little-endian CDR from serialize_message')
+
+    def stamped(self) -> bytes:
+        sec, nanosec = divmod(time.monotonic_ns(), 10 ** 9)
+        struct.pack_into('<iI', self.buffer, STAMP_OFFSET, sec, nanosec)
+        return bytes(self.buffer)
 
 
 def main() -> int:
-    rclpy.init()
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--namespaces', default='node')
+    parser.add_argument('--depth', type=int, default=10)
+    args, ros_args = parser.parse_known_args()
+    rclpy.init(args=[sys.argv[0], *ros_args])
     node = rclpy.create_node('bench_publisher')
-    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-    pubs = {'odom': node.create_publisher(Odometry, 'ecef/odom', qos),
-            'imu': node.create_publisher(Imu, 'ecef/imu', qos)}
-    templates = {'odom': odometry(), 'imu': imu()}
-    deadline = time.monotonic() + 30.0
-    while any(p.get_subscription_count() == 0 for p in pubs.values()):
-        if time.monotonic() > deadline:
-            print('error no subscriber', flush=True)
-            return 1
-        time.sleep(0.05)
+    pubs = {}
+    for ns in args.namespaces.split(','):
+        for kind, msg_type in (('odom', Odometry), ('imu', Imu)):
+            qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
+            pubs[ns, kind] = node.create_publisher(msg_type, f'/{ns}/ecef/{kind}', qos)
+    templates = {'odom': Template(odometry()), 'imu': Template(imu())}
     print('ready', flush=True)
     for line in sys.stdin:
         words = line.split()
         if not words or words[0] == 'quit':
             break
-        kind, rate, n = words[0], float(words[1]), int(words[2])
-        pub, msg = pubs[kind], templates[kind]
+        if words[0] == 'matched':
+            counts = {p.topic_name: p.get_subscription_count() for p in pubs.values()}
+            print('matched ' + json.dumps(counts), flush=True)
+            continue
+        ns, kind, rate, n = words[1], words[2], float(words[3]), int(words[4])
+        pub, template = pubs[ns, kind], templates[kind]
         if kind == 'imu':
             # The ECI acceleration needs r and v: one Odometry first, as a GNSS would give.
-            stamp_now(templates['odom'])
-            pubs['odom'].publish(templates['odom'])
+            pubs[ns, 'odom'].publish(templates['odom'].stamped())
             time.sleep(0.2)
-        # Paced in 0.5 ms steps: publish what is due, then sleep, so that the publisher
-        # does not spin a core the node and the subscriber need.
         start = time.perf_counter()
-        k = 0
-        while k < n:
-            due = min(n, int((time.perf_counter() - start) * rate) + 1)
-            while k < due:
-                stamp_now(msg)
-                pub.publish(msg)
-                k += 1
-            time.sleep(0.0005)
+        if rate <= 0:
+            for _ in range(n):
+                pub.publish(template.stamped())
+        else:
+            # Paced in 0.5 ms steps: publish what is due, then sleep, so that the
+            # publisher does not spin a core the target and the subscriber need.
+            k = 0
+            while k < n:
+                due = min(n, int((time.perf_counter() - start) * rate) + 1)
+                while k < due:
+                    pub.publish(template.stamped())
+                    k += 1
+                time.sleep(0.0005)
         print(f'sent {n} {time.perf_counter() - start:.6f}', flush=True)
     node.destroy_node()
     rclpy.try_shutdown()

@@ -1,14 +1,17 @@
-"""The benchmark's baseline: a pass-through relay with the node's topics, QoS and publishers.
+"""The benchmark's baselines: pass-through relays with the node's topics, QoS and publishers.
 
-It subscribes to ecef/odom and ecef/imu exactly as frame_converter does and republishes each
-message unchanged on as many output topics as the node publishes, so that the difference
-between the two is frame_converter's own work.
+It subscribes to ecef/odom and ecef/imu exactly as frame_converter does (the same QoS,
+the same qos_overrides parameters) and republishes each message unchanged on as many output
+topics as the node publishes, so that the difference between the two is frame_converter's
+own work. `--raw`: the floor, a relay that never builds message objects (subscribes with
+raw=True and publishes the received serialized bytes).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from nav_msgs.msg import Odometry
 import rclpy
@@ -22,8 +25,8 @@ from frame_converter.node import imu_input_qos, reliable_qos, spin_until_shutdow
 class Relay(Node):
     """Republish ecef/odom and ecef/imu unchanged on <output>/odom and <output>/imu."""
 
-    def __init__(self, outputs: list[str]) -> None:
-        super().__init__('relay')
+    def __init__(self, outputs: list[str], raw: bool = False) -> None:
+        super().__init__('raw_relay' if raw else 'relay')
         overrides = QoSOverridingOptions.with_default_policies()
         self.odom_pubs = [self.create_publisher(Odometry, f'{o}/odom', reliable_qos(),
                                                 qos_overriding_options=overrides)
@@ -32,15 +35,15 @@ class Relay(Node):
                                                qos_overriding_options=overrides)
                          for o in outputs]
         self.create_subscription(Odometry, 'ecef/odom', self.on_odom, reliable_qos(),
-                                 qos_overriding_options=overrides)
+                                 qos_overriding_options=overrides, raw=raw)
         self.create_subscription(Imu, 'ecef/imu', self.on_imu, imu_input_qos(),
-                                 qos_overriding_options=overrides)
+                                 qos_overriding_options=overrides, raw=raw)
 
-    def on_odom(self, msg: Odometry) -> None:
+    def on_odom(self, msg: Any) -> None:
         for pub in self.odom_pubs:
             pub.publish(msg)
 
-    def on_imu(self, msg: Imu) -> None:
+    def on_imu(self, msg: Any) -> None:
         for pub in self.imu_pubs:
             pub.publish(msg)
 
@@ -48,9 +51,10 @@ class Relay(Node):
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument('--outputs', default='eci,ned')
+    parser.add_argument('--raw', action='store_true', help='pass serialized bytes through')
     args, ros_args = parser.parse_known_args()
     rclpy.init(args=[sys.argv[0], *ros_args])
-    node = Relay(args.outputs.split(','))
+    node = Relay(args.outputs.split(','), args.raw)
     try:
         spin_until_shutdown(node)
     finally:

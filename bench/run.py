@@ -1,328 +1,509 @@
-"""`make bench`: the node against a pass-through relay, the batch core against pymap3d.
+"""`make bench`: the node against pass-through relays, the batch core against pymap3d.
 
 Every figure is a ratio against a baseline measured in the same run (these machines are
-shared and noisy), a median of several repeats with their min and max. Prints each figure
-with its target and whether it is met, and writes bench_output/results.json.
+shared and noisy): node and relay alternate within each repeat, the ratio is taken per
+repeat, and its median is printed with the min and max over the repeats, the target and
+whether it is met. bench_output/results.json keeps every number.
+
+The processes (each in a session of its own, all stopped when this one ends or is killed):
+one publisher (serialized messages, stamped at send), one subscriber (raw, so that the
+instrument costs little and never falls behind), and the targets, each in a namespace of
+its own, all running for the whole benchmark: the node, the message-object relay, the
+raw-bytes relay, the node with its conversion timed (groves and gcrs), all with queues
+20,000 deep on every hop; and the node and the relay at their default depth, for the
+loss-free rate search.
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
+from dataclasses import asdict, dataclass
+import importlib.util
+import inspect
 import json
 import os
 from pathlib import Path
 import platform
+import signal
 import statistics
 import subprocess
 import sys
 import time
-from typing import Any, Callable
+from types import FrameType
+from typing import Any, Callable, IO
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / 'bench'))
 
-from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
 import pymap3d  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import Imu  # noqa: E402
 
 import frame_converter as fc  # noqa: E402
-from frame_converter.processes import build_workspace, installed_config, isolate_ros, \
-    SpinningNode, start_node, stop_node  # noqa: E402
-from frame_converter.node import FrameConverterNode, NodeConfig, PARAMETERS  # noqa: E402
+from frame_converter.processes import build_workspace, die_with_parent, installed_config, \
+    isolate_ros, start_node  # noqa: E402
 
 OUTPUTS = ['eci', 'ned']
 KINDS = ['odom', 'imu']
-TRIAL_MESSAGES = 1500
-REPEATS = 3
-START_RATE = 250.0      # messages/s
-MAX_RATE = 32000.0
-BISECTIONS = 4
-LATENCY_MESSAGES = 3000
-MEMORY_MESSAGES = 100_000
-CORE_STATES = 1_000_000
-CORE_REPEATS = 11
-GCRS_ASTROPY_STATES = 100_000   # astropy needs about 30 s for these; 1e6 with --full-astropy
-DRAIN = 1.0             # s to wait after the last publish for stragglers
-RELIABLE_IMU = ['-p', 'qos_overrides./ecef/imu.subscription.reliability:=reliable']
-NODE_ARGS = ['-p', f'outputs:=[{", ".join(OUTPUTS)}]', '-p', 'max_odom_age:=3600.0',
-             *RELIABLE_IMU]
+DEEP = 20_000           # queue depth on every hop for the burst and the fixed-rate trials
+FIXED_RATE = 300.0      # messages/s: the fixed rate for CPU and latency (issue 13's)
+NODE_ARGS = ['-p', f'outputs:=[{", ".join(OUTPUTS)}]', '-p', 'max_odom_age:=3600.0']
+# name: (namespace, kind of process, deep queues, extra node parameters)
+TARGETS = {
+    'relay': ('relay', 'relay', True, []),
+    'raw': ('raw', 'raw', True, []),
+    'node': ('node', 'node', True, []),
+    'timed': ('timed', 'timed', True, []),
+    'gcrs': ('gcrs', 'timed', True, ['-p', 'eci_model:=gcrs']),
+    'relay_default': ('relay_default', 'relay', False, []),
+    'node_default': ('node_default', 'node', False, []),
+}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How much to measure: the full benchmark, or --quick for developing the harness."""
+
+    repeats: int = 3
+    burst: int = 20_000             # messages per saturation burst
+    fixed_messages: int = 900       # per fixed-rate trial (3 s at 300/s)
+    timed_messages: int = 600       # per timed-conversion trial
+    trial_messages: int = 500       # per loss-free search trial
+    bisections: int = 4
+    core_states: int = 1_000_000
+    core_repeats: int = 11
+    gcrs_repeats: int = 5
+    astropy_states: int = 30_000    # astropy needs about 1 s per 3,000 states
+    warm_loop: int = 2000
+
+
+QUICK = Plan(repeats=1, burst=2000, fixed_messages=300, timed_messages=200,
+             trial_messages=200, bisections=2, core_states=100_000, core_repeats=3,
+             gcrs_repeats=2, astropy_states=1000, warm_loop=200)
 
 
 def summary(values: list[float]) -> dict[str, float]:
-    return {'median': statistics.median(values), 'min': min(values), 'max': max(values)}
+    return {'median': statistics.median(values), 'min': min(values), 'max': max(values),
+            'values': list(values)}
 
 
-# --- processes ------------------------------------------------------------------------------
+# --- the processes this one starts, and stopping them whatever happens -------------------
 
-class Subscriber(SpinningNode):
-    """The subscriber process's side (this process): counts arrivals and latencies."""
+class Children:
+    """Every process this benchmark starts, each the leader of a process group of its own."""
 
     def __init__(self) -> None:
-        super().__init__('bench_subscriber')
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.counts = dict.fromkeys(KINDS, 0)
-        self.latencies: list[int] = []
-        self.subs = []
-        for kind, msg_type in (('odom', Odometry), ('imu', Imu)):
-            for out in OUTPUTS:
-                self.subs.append(self.node.create_subscription(
-                    msg_type, f'{out}/{kind}', self._callback(kind), qos))
-        self.start()
+        self.procs: list[subprocess.Popen[str]] = []
 
-    def _callback(self, kind: str) -> Callable[[Any], None]:
-        def store(msg: Any) -> None:
-            now = time.monotonic_ns()
-            self.counts[kind] += 1
-            stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
-            self.latencies.append(now - stamp)
-        return store
+    def spawn(self, args: list[str], stdin: int | None = None, stdout: int | IO[str] | None = None,
+              stderr: int | IO[str] | None = None) -> subprocess.Popen[str]:
+        proc = subprocess.Popen(args, stdin=stdin, stdout=stdout, stderr=stderr, text=True,
+                                env={**os.environ, 'PYTHONPATH': str(ROOT)},
+                                preexec_fn=die_with_parent, start_new_session=True)
+        self.procs.append(proc)
+        return proc
 
-    def connected(self) -> bool:
-        return all(s.get_publisher_count() > 0 for s in self.subs)
+    def add(self, proc: subprocess.Popen[str]) -> subprocess.Popen[str]:
+        self.procs.append(proc)
+        return proc
 
-    def reset(self) -> None:
-        self.counts = dict.fromkeys(KINDS, 0)
-        self.latencies = []
+    def kill_all(self, grace: float = 3.0) -> None:
+        """SIGTERM every child's group and every other descendant; SIGKILL what remains."""
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            for proc in self.procs:
+                if proc.poll() is None:
+                    try:
+                        os.killpg(proc.pid, sig)
+                    except (ProcessLookupError, PermissionError):
+                        pass
+            for pid in descendants():
+                try:
+                    os.kill(pid, sig)
+                except (ProcessLookupError, PermissionError):
+                    pass
+            deadline = time.monotonic() + grace
+            while time.monotonic() < deadline:
+                alive = [p for p in self.procs if p.poll() is None] + descendants()
+                if not alive:
+                    return
+                time.sleep(0.05)
 
 
-class Rig:
-    """A target (node or relay) process, the publisher process, and this subscriber."""
+def descendants() -> list[int]:
+    """Return the live (not zombie) processes below this one, found through /proc."""
+    parents: dict[int, list[int]] = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != 'Z':
+            parents.setdefault(int(fields[1]), []).append(int(entry.name))
+    found, todo = [], [os.getpid()]
+    while todo:
+        for child in parents.get(todo.pop(), []):
+            found.append(child)
+            todo.append(child)
+    return found
 
-    def __init__(self, target: str, install: Path) -> None:
-        self.name = target
-        if target == 'node':
-            self.proc = start_node(install, *NODE_ARGS)
-        elif target == 'timed':
-            # The same node, from the same parameter file, with its conversion timed.
-            self.proc = subprocess.Popen(
-                [sys.executable, str(ROOT / 'bench' / 'timed_node.py'), '--ros-args',
-                 '--params-file', str(installed_config(install)), *NODE_ARGS],
-                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                text=True, env={**os.environ, 'PYTHONPATH': str(ROOT)})
-        else:
-            self.proc = subprocess.Popen(
-                [sys.executable, str(ROOT / 'bench' / 'relay.py'), '--outputs',
-                 ','.join(OUTPUTS), '--ros-args', *RELIABLE_IMU],
-                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                env={**os.environ, 'PYTHONPATH': str(ROOT)})
-        self.sub = Subscriber()
-        self.pub = subprocess.Popen([sys.executable, str(ROOT / 'bench' / 'publisher.py')],
-                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-                                    env={**os.environ, 'PYTHONPATH': str(ROOT)})
-        assert self.pub.stdout is not None and self.pub.stdin is not None
-        ready = self.pub.stdout.readline().strip()
-        deadline = time.monotonic() + 30.0
-        while not self.sub.connected() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        if ready != 'ready' or not self.sub.connected():
-            self.close()
-            raise RuntimeError(f'{target}: processes did not connect ({ready!r})')
-        # Matched is not yet acknowledged: a short warm-up, not counted, settles the
-        # reliable handshakes before the first measured trial.
-        for kind in KINDS:
-            self.send(kind, 100.0, 50)
 
-    def conversion_seconds(self) -> dict[str, tuple[int, float]]:
-        """Ask the timed node for its conversion totals since the last request."""
-        assert self.name == 'timed' and self.proc.stdin and self.proc.stdout
-        self.proc.stdin.write('\n')
-        self.proc.stdin.flush()
+CHILDREN = Children()
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    print(f'\n{signal.Signals(signum).name}: stopping every process the benchmark started',
+          file=sys.stderr, flush=True)
+    CHILDREN.kill_all()
+    raise SystemExit(128 + signum)
+
+
+def guard_processes() -> None:
+    """Stop every child on exit, SIGINT or SIGTERM, and die (SIGTERM) with the parent.
+
+    The children are in sessions of their own (a terminal's Ctrl-C reaches only this
+    process, which stops them in order) and get SIGTERM from the kernel should this
+    process die without cleaning up. As a subreaper, this process also inherits (and
+    stops) anything a child left behind.
+    """
+    die_with_parent()
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(36, 1)   # PR_SET_CHILD_SUBREAPER
+    except (OSError, AttributeError):
+        pass
+    atexit.register(CHILDREN.kill_all)
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+
+
+def ask(proc: subprocess.Popen[str], command: str, answer: str) -> str:
+    """Send a command line to a child, return the rest of its answer line."""
+    assert proc.stdin is not None and proc.stdout is not None
+    proc.stdin.write(command + '\n')
+    proc.stdin.flush()
+    while True:
+        line = proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f'{proc.args[:3]} stopped (exit {proc.poll()})')
+        if line.startswith(answer):
+            return line[len(answer):].strip()
+
+
+def cpu_seconds(session: int) -> float:
+    """Return utime + stime of every process of a session (the target and any wrapper)."""
+    total = 0
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == session:
+            total += int(fields[11]) + int(fields[12])
+    return total / os.sysconf('SC_CLK_TCK')
+
+
+def peak_rss_kb(session: int) -> int:
+    """Return the peak RSS of the session's largest process, kB."""
+    peak = 0
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[3]) != session:
+                continue
+            for line in (entry / 'status').read_text().splitlines():
+                if line.startswith('VmHWM:'):
+                    peak = max(peak, int(line.split()[1]))
+        except (OSError, ValueError):
+            continue
+    return peak
+
+
+def depth_overrides(ns: str, depth: int) -> list[str]:
+    topics = [f'/{ns}/ecef/{k}.subscription' for k in KINDS] + \
+        [f'/{ns}/{o}/{k}.publisher' for o in OUTPUTS for k in KINDS]
+    return [a for t in topics for a in ('-p', f'qos_overrides.{t}.depth:={depth}')]
+
+
+class Bench:
+    """The publisher, the subscriber and every target, started once, matched and warm."""
+
+    def __init__(self, install: Path, logs: Path) -> None:
+        logs.mkdir(parents=True, exist_ok=True)
+        self.handled: dict[str, int] = dict.fromkeys(TARGETS, 0)
+        self.targets: dict[str, subprocess.Popen[str]] = {}
+        namespaces = ','.join(ns for ns, *_ in TARGETS.values())
+        for name, (ns, what, deep, extra) in TARGETS.items():
+            log = (logs / f'{name}.log').open('w')
+            ros = ['-r', f'__ns:=/{ns}',
+                   '-p', f'qos_overrides./{ns}/ecef/imu.subscription.reliability:=reliable',
+                   *(depth_overrides(ns, DEEP) if deep else [])]
+            if what == 'node':
+                proc = CHILDREN.add(start_node(install, *NODE_ARGS, *ros, *extra,
+                                               new_session=True, output=log))
+            elif what == 'timed':
+                proc = CHILDREN.spawn(
+                    [sys.executable, str(ROOT / 'bench' / 'timed_node.py'), '--ros-args',
+                     '--params-file', str(installed_config(install)), *NODE_ARGS, *ros,
+                     *extra], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log)
+            else:
+                proc = CHILDREN.spawn(
+                    [sys.executable, str(ROOT / 'bench' / 'relay.py'), '--outputs',
+                     ','.join(OUTPUTS), *(['--raw'] if what == 'raw' else []),
+                     '--ros-args', *ros], stdout=log, stderr=subprocess.STDOUT)
+            self.targets[name] = proc
+        common = ['--namespaces', namespaces, '--depth', str(DEEP)]
+        self.pub = CHILDREN.spawn([sys.executable, str(ROOT / 'bench' / 'publisher.py'),
+                                   *common], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.sub = CHILDREN.spawn([sys.executable, str(ROOT / 'bench' / 'subscriber.py'),
+                                   '--outputs', ','.join(OUTPUTS), *common],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        for proc in (self.pub, self.sub):
+            assert proc.stdout is not None
+            if proc.stdout.readline().strip() != 'ready':
+                raise RuntimeError(f'{proc.args[:2]} did not start')
+        self.wait_matched()
+        self.warm_up()
+
+    def wait_matched(self, timeout: float = 60.0) -> None:
+        """Wait until every hop is matched: publisher -> target -> subscriber."""
+        deadline = time.monotonic() + timeout
+        while True:
+            for name, proc in self.targets.items():
+                if proc.poll() is not None:
+                    raise RuntimeError(f'{name} exited with {proc.returncode}')
+            counts = {**json.loads(ask(self.pub, 'matched', 'matched')),
+                      **json.loads(ask(self.sub, 'matched', 'matched'))}
+            missing = [topic for topic, count in counts.items() if count < 1]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'not matched after {timeout} s: {missing}')
+            time.sleep(0.1)
+
+    def warm_up(self, n: int = 40) -> None:
+        """Settle the reliable handshakes: matched is not yet acknowledged.
+
+        Found by experiment: the first messages after a match can be lost on a hop even
+        with deep queues (about 20 at 250/s); a few messages, not counted, that must all
+        arrive on every output of every target, settle it.
+        """
+        for name in TARGETS:
+            for kind in KINDS:
+                for _ in range(5):
+                    if self.trial(name, kind, 200.0, n, quiet=1.0)['complete']:
+                        break
+                else:
+                    raise RuntimeError(f'{name} {kind}: warm-up messages do not arrive')
+
+    def trial(self, name: str, kind: str, rate: float, n: int,
+              quiet: float = 1.0) -> dict[str, Any]:
+        """Publish n messages at rate (0: a burst) to a target; arrivals, latency, CPU."""
+        ns = TARGETS[name][0]
+        session = self.targets[name].pid
+        ask(self.sub, 'reset', 'reset')
+        cpu_before = cpu_seconds(session)
+        sub_before = cpu_seconds(self.sub.pid)
+        sent = ask(self.pub, f'send {ns} {kind} {rate} {n}', 'sent').split()
+        got = json.loads(ask(self.sub, f'collect {ns} {kind} {n} {quiet}', 'collected'))
+        cpu = cpu_seconds(session) - cpu_before
+        sub_cpu = cpu_seconds(self.sub.pid) - sub_before
+        handled = n + (1 if kind == 'imu' else 0)   # an Odometry before every Imu send
+        self.handled[name] += handled
+        delivered = min(got['count'].values())
+        span = (got['last_ns'] - got['first_ns']) / 1e9 if delivered > 1 else float('nan')
+        return {'complete': delivered == n, 'delivered': delivered, 'send_s': float(sent[1]),
+                'rate_per_s': delivered / span if span > 0 else float('nan'),
+                'cpu_us_per_msg': cpu / handled * 1e6,
+                # The instrument's own cost, to show it is not what limits a burst.
+                'subscriber_cpu_us_per_msg': sub_cpu / max(delivered, 1) * 1e6,
+                'p50_us': got.get('p50_us', np.nan),
+                'p99_us': got.get('p99_us', np.nan)}
+
+    def conversion_totals(self, name: str) -> dict[str, tuple[int, float]]:
+        """Ask a timed node for its conversion totals since the last request."""
+        proc = self.targets[name]
+        assert proc.stdin is not None and proc.stdout is not None
+        proc.stdin.write('\n')
+        proc.stdin.flush()
         totals: dict[str, tuple[int, float]] = {}
         while len(totals) < len(KINDS):
-            words = self.proc.stdout.readline().split()
+            words = proc.stdout.readline().split()
             if not words:
-                raise RuntimeError('the timed node stopped')
+                raise RuntimeError(f'the timed node {name} stopped')
             if words[0] == 'conversion':
                 totals[words[1]] = (int(words[2]), float(words[3]))
         return totals
 
-    def cpu_seconds(self) -> float:
-        fields = Path(f'/proc/{self.proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    def timed_conversion(self, name: str, kind: str, rate: float, n: int) -> float:
+        """Return the conversion time per message inside the running timed node, us."""
+        self.conversion_totals(name)
+        self.trial(name, kind, rate, n)
+        count, seconds = self.conversion_totals(name)[kind]
+        return seconds / max(count, 1) * 1e6
 
-    def peak_rss_kb(self) -> int:
-        for line in Path(f'/proc/{self.proc.pid}/status').read_text().splitlines():
-            if line.startswith('VmHWM:'):
-                return int(line.split()[1])
-        raise RuntimeError('no VmHWM')
-
-    def send(self, kind: str, rate: float, n: int) -> bool:
-        """Publish n messages at rate; return whether every output arrived."""
-        assert self.pub.stdin is not None and self.pub.stdout is not None
-        self.sub.reset()
-        self.pub.stdin.write(f'{kind} {rate} {n}\n')
-        self.pub.stdin.flush()
-        answer = self.pub.stdout.readline()
-        if not answer.startswith('sent'):
-            raise RuntimeError(f'publisher: {answer!r}')
-        expected = n * len(OUTPUTS)
-        deadline = time.monotonic() + DRAIN
-        while self.sub.counts[kind] < expected and time.monotonic() < deadline:
-            time.sleep(0.01)
-        return self.sub.counts[kind] == expected
-
-    def max_rate(self, kind: str) -> float:
-        """Return the highest rate with no message lost: doubling, then bisection."""
-        good, rate = 0.0, START_RATE
-        while rate <= MAX_RATE and self.send(kind, rate, TRIAL_MESSAGES):
-            good, rate = rate, rate * 2
-        bad = rate
-        for _ in range(BISECTIONS):
-            mid = (good + bad) / 2
-            if self.send(kind, mid, TRIAL_MESSAGES):
-                good = mid
+    def loss_free_rate(self, name: str, kind: str, ceiling: float, plan: Plan) -> float:
+        """Return the highest rate found loss-free, bisecting between 0 and `ceiling`."""
+        good, bad = 0.0, ceiling
+        for _ in range(plan.bisections):
+            rate = (good + bad) / 2
+            if self.trial(name, kind, rate, plan.trial_messages, quiet=0.5)['complete']:
+                good = rate
             else:
-                bad = mid
+                bad = rate
         return good
 
-    def __enter__(self) -> Rig:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def close(self) -> str:
-        if self.pub.poll() is None and self.pub.stdin is not None:
-            self.pub.stdin.write('quit\n')
-            self.pub.stdin.flush()
+    def close(self) -> None:
+        for proc in (self.pub, self.sub):
+            if proc.poll() is None and proc.stdin is not None:
+                proc.stdin.write('quit\n')
+                proc.stdin.flush()
+        for proc in self.targets.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        for proc in [self.pub, self.sub, *self.targets.values()]:
             try:
-                self.pub.wait(timeout=10)
+                proc.wait(timeout=15)
             except subprocess.TimeoutExpired:
-                self.pub.kill()
-        self.sub.close()
-        code, out = stop_node(self.proc)
-        if code != 0:
-            print(f'  warning: {self.name} exited with {code}:\n{out}')
-        return out
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
 
 
-# --- the figures ----------------------------------------------------------------------------
+# --- the node figures ------------------------------------------------------------------
 
-def each_rig(install: Path,
-             measure: Callable[[Rig, str], tuple[Any, str]]) -> dict[str, Any]:
-    """Run measure(rig, kind) for the relay, then the node, on each message kind."""
-    result: dict[str, Any] = {}
-    for target in ('relay', 'node'):
-        with Rig(target, install) as rig:
+def node_figures(install: Path, output: Path, plan: Plan) -> dict[str, Any]:
+    """Run every node figure, node and relays alternating within each repeat."""
+    bench = Bench(install, output / 'logs')
+    raw: dict[str, Any] = {}
+
+    def record(key: str, value: Any) -> None:
+        raw.setdefault(key, []).append(value)
+
+    rate = FIXED_RATE
+    try:
+        for repeat in range(plan.repeats):
+            forward = repeat % 2 == 0
+            pair = ['relay', 'node'] if forward else ['node', 'relay']
+            print(f'  repeat {repeat + 1}/{plan.repeats}', flush=True)
             for kind in KINDS:
-                value, text = measure(rig, kind)
-                result[f'{target}_{kind}'] = value
-                print(f'  {target:5s} {kind:4s}{text}', flush=True)
-    return result
+                for name in pair:
+                    t = bench.trial(name, kind, 0.0, plan.burst, quiet=3.0)
+                    if not t['complete']:
+                        print(f'    note: {name} {kind} burst delivered {t["delivered"]} of '
+                              f'{plan.burst}')
+                    record(f'saturation_{name}_{kind}', t['rate_per_s'])
+                    record(f'burst_cpu_us_per_msg_{name}_{kind}', t['cpu_us_per_msg'])
+                    record(f'burst_subscriber_cpu_us_per_msg_{name}_{kind}',
+                           t['subscriber_cpu_us_per_msg'])
+                    print(f'    burst of {plan.burst} {kind:4s} {name:6s} '
+                          f'{t["rate_per_s"]:7.0f}/s (CPU {t["cpu_us_per_msg"]:4.0f} us/message,'
+                          f' subscriber {t["subscriber_cpu_us_per_msg"]:4.0f})', flush=True)
+            if repeat == 0:
+                slowest = min(min(raw[f'saturation_{n}_{k}']) for n in pair for k in KINDS)
+                rate = min(FIXED_RATE, round(0.5 * slowest))
+            trio = ['relay', 'raw', 'node'] if forward else ['node', 'raw', 'relay']
+            for kind in KINDS:
+                for name in trio:
+                    t = bench.trial(name, kind, rate, plan.fixed_messages, quiet=2.0)
+                    if not t['complete']:
+                        print(f'    note: {name} lost {kind} messages at {rate:.0f}/s')
+                    for field in ('cpu_us_per_msg', 'p50_us', 'p99_us'):
+                        record(f'{field}_{name}_{kind}', t[field])
+                    print(f'    {kind:4s} {name:6s} at {rate:.0f}/s: CPU '
+                          f'{t["cpu_us_per_msg"]:6.0f} us/message, p50 {t["p50_us"]:6.0f} us, '
+                          f'p99 {t["p99_us"]:6.0f} us', flush=True)
+                for name in ('timed', 'gcrs'):
+                    us = bench.timed_conversion(name, kind, rate, plan.timed_messages)
+                    record(f'conversion_{name}_{kind}', us)
+                    print(f'    {kind:4s} conversion in the running node ({name}): {us:6.1f} us',
+                          flush=True)
+            for kind in KINDS:
+                for name in pair:
+                    ceiling = max(raw[f'saturation_{name}_{kind}'][-1], 100.0)
+                    found = bench.loss_free_rate(f'{name}_default', kind, ceiling, plan)
+                    record(f'loss_free_{name}_{kind}', found)
+                    print(f'    loss-free at default depth {kind:4s} {name:6s} '
+                          f'{found:7.0f}/s (of {ceiling:.0f})', flush=True)
+        raw['fixed_rate'] = rate
+        raw['peak_rss_kb'] = {name: peak_rss_kb(proc.pid)
+                              for name, proc in bench.targets.items()}
+        raw['messages_handled'] = dict(bench.handled)
+    finally:
+        bench.close()
+    return raw
 
 
-def throughput(install: Path) -> dict[str, Any]:
-    def measure(rig: Rig, kind: str) -> tuple[Any, str]:
-        rates = [rig.max_rate(kind) for _ in range(REPEATS)]
-        return summary(rates), (f': highest rate with no loss {statistics.median(rates):7.0f}/s'
-                                f' (min {min(rates):.0f}, max {max(rates):.0f})')
-    return each_rig(install, measure)
+def ratios(raw: dict[str, Any], key: str, over: str, kind: str) -> dict[str, float]:
+    """Summarise the per-repeat ratio of two recorded series, key/over."""
+    a, b = raw[f'{key}_{kind}'], raw[f'{over}_{kind}']
+    return summary([x / y for x, y in zip(a, b)])
 
 
-def latency_and_cpu(install: Path, rates: dict[str, float]) -> dict[str, Any]:
-    def measure(rig: Rig, kind: str) -> tuple[Any, str]:
-        p50s, p99s, cpus = [], [], []
-        for _ in range(REPEATS):
-            before = rig.cpu_seconds()
-            complete = rig.send(kind, rates[kind], LATENCY_MESSAGES)
-            cpus.append((rig.cpu_seconds() - before) / LATENCY_MESSAGES * 1e6)   # us
-            lat = np.array(rig.sub.latencies) / 1e3   # us
-            p50s.append(float(np.percentile(lat, 50)))
-            p99s.append(float(np.percentile(lat, 99)))
-            if not complete:
-                print(f'  note: {rig.name} lost {kind} messages at {rates[kind]:.0f}/s')
-        value = {'p50_us': summary(p50s), 'p99_us': summary(p99s),
-                 'cpu_us_per_msg': summary(cpus)}
-        return value, (f' at {rates[kind]:.0f}/s: p50 {statistics.median(p50s):7.1f} us, '
-                       f'p99 {statistics.median(p99s):7.1f} us, '
-                       f'CPU {statistics.median(cpus):6.1f} us/message')
-    return each_rig(install, measure)
+def warm_conversion_cost(plan: Plan) -> dict[str, Any]:
+    """Return the node's callback work without DDS, in a warm loop in this process, us.
 
-
-def memory(install: Path, rates: dict[str, float]) -> dict[str, Any]:
-    result: dict[str, Any] = {}
-    for target in ('relay', 'node'):
-        with Rig(target, install) as rig:
-            half = MEMORY_MESSAGES // 2
-            rig.send('odom', rates['odom'], half)
-            rig.send('imu', rates['imu'], MEMORY_MESSAGES - half)
-            result[target] = rig.peak_rss_kb()
-            print(f'  {target:5s}: peak RSS {result[target]} kB after {MEMORY_MESSAGES} '
-                  'messages', flush=True)
-    return result
-
-
-def conversion_cost(install: Path, rates: dict[str, float]) -> dict[str, Any]:
-    """Return the node's conversion work per message, us: in the running node, and warm.
-
-    `in_node` is the figure: the callback's reading, math and filling, timed inside the
-    node while it runs at the latency rate. `warm_loop` is the same code called back to
-    back in this process, with caches kept hot; the difference is what the executor and
-    DDS, running between two messages, cost the conversion.
+    A real FrameConverterNode on a context of its own, its `_publish` replaced by a no-op:
+    the same work the timed node measures (callback less publish), with caches kept hot.
     """
-    result: dict[str, Any] = {'in_node': {}, 'warm_loop': warm_conversion_cost()}
-    with Rig('timed', install) as rig:
-        for kind in KINDS:
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from frame_converter.node import FrameConverterNode
+    from publisher import imu, odometry
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = FrameConverterNode(context=context, parameter_overrides=[
+        Parameter('outputs', value=OUTPUTS), Parameter('max_odom_age', value=3600.0)])
+    try:
+        node._publish = lambda *_: None   # type: ignore[method-assign]
+        odom, imu_msg = odometry(), imu()
+        node._on_odom(odom)
+        result = {}
+        for kind, call in (('odom', lambda: node._on_odom(odom)),
+                           ('imu', lambda: node._on_imu(imu_msg))):
             times = []
-            for _ in range(REPEATS):
-                rig.conversion_seconds()
-                rig.send(kind, rates[kind], LATENCY_MESSAGES)
-                count, seconds = rig.conversion_seconds()[kind]
-                times.append(seconds / max(count, 1) * 1e6)
-            result['in_node'][kind] = summary(times)
+            for _ in range(plan.core_repeats):
+                start = time.perf_counter()
+                for _ in range(plan.warm_loop):
+                    call()
+                times.append((time.perf_counter() - start) / plan.warm_loop * 1e6)
+            result[kind] = summary(times)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
     return result
 
 
-def warm_conversion_cost() -> dict[str, Any]:
-    """Return the node's callback work without rclpy, called in a loop here, us."""
-    sys.path.insert(0, str(ROOT / 'bench'))
-    from publisher import imu, odometry   # noqa: E402
+# --- the batch core --------------------------------------------------------------------
 
-    values = {name: spec[0] for name, spec in PARAMETERS.items()}
-    values.update(outputs=OUTPUTS, max_odom_age=3600.0)
-    config = NodeConfig.from_values(values)
-    odom, imu_msg = odometry(), imu()
-
-    class Bare:
-        # The node's own conversion methods, without a running rclpy node.
-        _fix = None
-        _fix_stamp_ns = 0
-        _odom_out = {o: Odometry() for o in OUTPUTS}
-        _imu_out = {o: Imu() for o in OUTPUTS}
-        _convert_imu = FrameConverterNode._convert_imu
-        _convert_odom = FrameConverterNode._convert_odom
-
-    bare = Bare()
-    _, bare._fix = bare._convert_odom(odom, config)
-    result = {}
-    for kind, call in (('odom', lambda: bare._convert_odom(odom, config)),
-                       ('imu', lambda: bare._convert_imu(imu_msg, config))):
-        times = []
-        for _ in range(CORE_REPEATS):
-            n = 2000
+def interleaved(funcs: dict[str, Callable[[], Any]],
+                repeats: int) -> tuple[dict[str, list[float]], dict[str, Any]]:
+    """Time each function once per repeat, in turn; return the times and last results."""
+    outs = {name: func() for name, func in funcs.items()}   # warm: first-touch page faults
+    times: dict[str, list[float]] = {name: [] for name in funcs}
+    for _ in range(repeats):
+        for name, func in funcs.items():
             start = time.perf_counter()
-            for _ in range(n):
-                call()
-            times.append((time.perf_counter() - start) / n * 1e6)
-        result[kind] = summary(times)
-    return result
+            outs[name] = func()
+            times[name].append(time.perf_counter() - start)
+    return times, outs
 
 
-def timed(func: Callable[[], Any]) -> tuple[list[float], Any]:
-    func()   # warm: first-touch page faults and caches are not the function's cost
-    times, out = [], None
-    for _ in range(CORE_REPEATS):
-        start = time.perf_counter()
-        out = func()
-        times.append(time.perf_counter() - start)
-    return times, out
+def paired(times: dict[str, list[float]], num: str, den: str) -> dict[str, Any]:
+    return summary([a / b for a, b in zip(times[num], times[den])])
 
 
-def core() -> dict[str, Any]:
+def core(plan: Plan) -> dict[str, Any]:
     rng = np.random.default_rng(1)
-    n = CORE_STATES
+    n = plan.core_states
     lat = np.arcsin(rng.uniform(-1, 1, n))
     lon = rng.uniform(-np.pi, np.pi, n)
     h = rng.uniform(-1e4, 4e7, n)
@@ -330,18 +511,21 @@ def core() -> dict[str, Any]:
     x, y, z = (np.ascontiguousarray(r[:, i]) for i in range(3))
     lat0, lon0, h0 = 0.7, -1.2, 50.0
     ell = pymap3d.Ellipsoid.from_name('wgs84')
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {'states': n}
 
-    ours, ned = timed(lambda: fc.ecef2ned(r, lat0, lon0, h0))
-    theirs, ned_p = timed(lambda: pymap3d.ecef2ned(x, y, z, lat0, lon0, h0, ell=ell,
-                                                   deg=False))
-    diff = float(np.abs(ned - np.stack(ned_p, axis=1)).max())
-    out['ecef2ned'] = {'ours_s': summary(ours), 'pymap3d_s': summary(theirs),
-                       'speedup': statistics.median(theirs) / statistics.median(ours),
-                       'max_difference_m': diff}
+    times, res = interleaved({
+        'ours': lambda: fc.ecef2ned(r, lat0, lon0, h0),
+        'pymap3d': lambda: pymap3d.ecef2ned(x, y, z, lat0, lon0, h0, ell=ell, deg=False),
+        'copy': lambda: r.copy()}, plan.core_repeats)
+    diff = float(np.abs(res['ours'] - np.stack(res['pymap3d'], axis=1)).max())
+    out['ecef2ned'] = {**{f'{k}_s': summary(v) for k, v in times.items()},
+                       'speedup': paired(times, 'pymap3d', 'ours'),
+                       'over_copy': paired(times, 'ours', 'copy'), 'max_difference_m': diff}
 
-    ours, geo = timed(lambda: fc.ecef2geodetic(r))
-    theirs, geo_p = timed(lambda: pymap3d.ecef2geodetic(x, y, z, ell=ell, deg=False))
+    times, res = interleaved({
+        'ours': lambda: fc.ecef2geodetic(r),
+        'pymap3d': lambda: pymap3d.ecef2geodetic(x, y, z, ell=ell, deg=False)},
+        plan.core_repeats)
 
     def error(g: Any) -> float:
         r_n, r_e = fc.radii_of_curvature(lat)
@@ -350,9 +534,10 @@ def core() -> dict[str, Any]:
                                         np.abs(dlon) * (r_e + h) * np.cos(lat),
                                         np.abs(g[2] - h)]).max())
 
-    out['ecef2geodetic'] = {'ours_s': summary(ours), 'pymap3d_s': summary(theirs),
-                            'speedup': statistics.median(theirs) / statistics.median(ours),
-                            'our_error_m': error(geo), 'pymap3d_error_m': error(geo_p)}
+    out['ecef2geodetic'] = {**{f'{k}_s': summary(v) for k, v in times.items()},
+                            'speedup': paired(times, 'pymap3d', 'ours'),
+                            'our_error_m': error(res['ours']),
+                            'pymap3d_error_m': error(res['pymap3d'])}
 
     v = rng.normal(scale=300, size=(n, 3))
     a = rng.normal(scale=10, size=(n, 3))
@@ -360,32 +545,27 @@ def core() -> dict[str, Any]:
     q = rng.normal(size=(n, 4))
     c = fc.quat2dcm(q / np.linalg.norm(q, axis=1, keepdims=True))
     dt = rng.uniform(0, 86400, n)
-
-    def full() -> Any:
-        return (fc.ecef2eci(r, dt), fc.ecef2eciv(r, v, dt), fc.ecef2ecia(r, v, a, dt),
-                fc.ecef2eci_rate(w, dt), fc.ecef2eci_attitude(c, dt))
-
-    def copy() -> Any:
-        return (r.copy(), v.copy(), a.copy(), w.copy(), c.copy(), dt.copy())
-
-    ours, _ = timed(full)
-    base, _ = timed(copy)
-    out['ecef2eci_full'] = {
-        'states_per_s': n / statistics.median(ours), 'copy_states_per_s':
-        n / statistics.median(base), 'ratio': statistics.median(base) / statistics.median(ours),
-        'ours_s': summary(ours), 'copy_s': summary(base)}
+    times, _ = interleaved({
+        'ours': lambda: (fc.ecef2eci(r, dt), fc.ecef2eciv(r, v, dt), fc.ecef2ecia(r, v, a, dt),
+                         fc.ecef2eci_rate(w, dt), fc.ecef2eci_attitude(c, dt)),
+        'copy': lambda: (r.copy(), v.copy(), a.copy(), w.copy(), c.copy(), dt.copy())},
+        plan.core_repeats)
+    out['ecef2eci_full'] = {**{f'{k}_s': summary(v) for k, v in times.items()},
+                            'states_per_s': n / statistics.median(times['ours']),
+                            'copy_states_per_s': n / statistics.median(times['copy']),
+                            'ratio': paired(times, 'copy', 'ours')}
     return out
 
 
-def gcrs(astropy_states: int) -> dict[str, Any]:
+def gcrs(plan: Plan) -> dict[str, Any]:
     """GCRS: position and velocity of 1e6 states at distinct times (a day at 11.6 Hz)."""
     sys.path.insert(0, str(ROOT / 'test'))
-    from test_gcrs import astropy_itrs_to_gcrs, EOP   # noqa: E402
+    from test_gcrs import astropy_itrs_to_gcrs, EOP
 
     from frame_converter.gcrs import gcrs_motion
     from frame_converter.inertial import ecef2inertial, ecef2inertialv
     rng = np.random.default_rng(2)
-    n = CORE_STATES
+    n = plan.core_states
     sec = 1_765_000_000 + np.sort(rng.integers(0, 86400, n))
     ns = rng.integers(0, 10 ** 9, n)
     # Distinct times: nanoseconds drawn per state (a repeat is one in 1e9 per pair).
@@ -396,17 +576,33 @@ def gcrs(astropy_states: int) -> dict[str, Any]:
         m = gcrs_motion(sec[:k], ns[:k], EOP)
         return ecef2inertial(m, r[:k]), ecef2inertialv(m, r[:k], v[:k])
 
-    times, (p_ours, v_ours) = timed(lambda: ours(n))
-    k = min(astropy_states, n)
+    times, res = interleaved({'ours': lambda: ours(n)}, plan.gcrs_repeats)
+    p_ours, v_ours = res['ours']
+    k = min(plan.astropy_states, n)
     start = time.perf_counter()
     p_ref, v_ref = astropy_itrs_to_gcrs(sec[:k], ns[:k], r[:k], v[:k], EOP)
     astropy_s = time.perf_counter() - start
-    per_ours = statistics.median(times) / n
-    return {'ours_s': summary(times), 'states': n, 'astropy_states': k,
-            'astropy_s': astropy_s, 'speedup': (astropy_s / k) / per_ours,
+    return {'ours_s': summary(times['ours']), 'states': n, 'astropy_states': k,
+            'astropy_s': astropy_s,
+            'speedup': summary([(astropy_s / k) / (t / n) for t in times['ours']]),
             'max_position_difference_m': float(np.abs(p_ours[:k] - p_ref).max()),
             'max_velocity_difference_m_s': float(np.abs(v_ours[:k] - v_ref).max())}
 
+
+def bag(output: Path, quick: bool) -> dict[str, Any] | None:
+    """Run bench/bag_bench.py's `run(output_dir)` if that module exists."""
+    if importlib.util.find_spec('bag_bench') is None:
+        return None
+    import bag_bench
+    kwargs: dict[str, Any] = {}
+    if quick:
+        params = inspect.signature(bag_bench.run).parameters
+        kwargs = {k: v for k, v in (('messages', 20_000), ('repeats', 1)) if k in params}
+    result: dict[str, Any] = bag_bench.run(output, **kwargs)
+    return result
+
+
+# --- the table -------------------------------------------------------------------------
 
 def machine() -> dict[str, str]:
     cpu = 'unknown'
@@ -415,99 +611,188 @@ def machine() -> dict[str, str]:
             cpu = line.split(':', 1)[1].strip()
             break
     return {'cpu': cpu, 'cores': str(os.cpu_count()), 'python': platform.python_version(),
-            'numpy': np.__version__, 'date': time.strftime('%Y-%m-%d')}
+            'numpy': np.__version__, 'date': time.strftime('%Y-%m-%d %H:%M %Z'),
+            'load_average': ' '.join(f'{x:.2f}' for x in os.getloadavg())}
 
 
-def verdict(ok: bool) -> str:
-    return 'met' if ok else 'MISSED'
+class Table:
+    """Figure lines: name, value, min-max, target, met/MISSED."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[str, str, str, str, str]] = []
+
+    def add(self, name: str, s: dict[str, float] | float, fmt: str, target: str = '',
+            ok: bool | None = None, suffix: str = '') -> None:
+        if isinstance(s, dict):
+            value = format(s['median'], fmt) + suffix
+            spread = f"{format(s['min'], fmt)}-{format(s['max'], fmt)}"
+        else:
+            value, spread = format(s, fmt) + suffix, ''
+        verdict = '' if ok is None else ('met' if ok else 'MISSED')
+        self.rows.append((name, value, spread, target, verdict))
+
+    def print(self) -> None:
+        width = 78
+        print(f"\n{'figure':{width}s} {'value':>9s} {'min-max':>13s}  {'target':14s} result")
+        for name, value, spread, target, verdict in self.rows:
+            if len(name) > width:
+                print(name)
+                name = ''
+            print(f'{name:{width}s} {value:>9s} {spread:>13s}  {target:14s} {verdict}')
+
+
+def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
+              plan: Plan) -> dict[str, Any]:
+    fig: dict[str, Any] = {}
+    rate = raw['fixed_rate']
+    for model, name, target in (('groves', 'timed', 0.10), ('gcrs', 'gcrs', 0.15)):
+        for kind in KINDS:
+            s = ratios(raw, f'conversion_{name}', 'cpu_us_per_msg_relay', kind)
+            fig[f'conversion_over_rclpy_{model}_{kind}'] = s
+            conv = statistics.median(raw[f'conversion_{name}_{kind}'])
+            rclpy_us = statistics.median(raw[f'cpu_us_per_msg_relay_{kind}'])
+            extra = f", warm loop {warm[kind]['median']:.0f} us" if model == 'groves' else ''
+            table.add(f'conversion in the running node / rclpy per-message cost, {kind}, '
+                      f'{model} ({conv:.0f} / {rclpy_us:.0f} us{extra})', s, '.3f',
+                      f'<= {target}', s['median'] <= target)
+    for over, label, target in (('relay', 'message-object relay', 1.15),
+                                ('raw', 'raw-bytes relay (the floor, issue 13)', 1.10)):
+        for kind in KINDS:
+            s = ratios(raw, 'cpu_us_per_msg_node', f'cpu_us_per_msg_{over}', kind)
+            fig[f'cpu_node_over_{over}_{kind}'] = s
+            us = [statistics.median(raw[f'cpu_us_per_msg_{t}_{kind}']) for t in ('node', over)]
+            table.add(f'node CPU per message / {label}, {kind} at {rate:.0f}/s '
+                      f'({us[0]:.0f} / {us[1]:.0f} us)', s, '.2f', f'<= {target}',
+                      s['median'] <= target)
+    for kind in KINDS:
+        s = ratios(raw, 'cpu_us_per_msg_node', 'cpu_us_per_msg_relay', kind)
+        table.add(f"  the same against the message-object relay, issue 13's target, {kind}",
+                  s, '.2f', '<= 0.80 (13)', s['median'] <= 0.80)
+    for kind in KINDS:
+        s = ratios(raw, 'saturation_node', 'saturation_relay', kind)
+        fig[f'saturation_node_over_relay_{kind}'] = s
+        per_s = [statistics.median(raw[f'saturation_{t}_{kind}']) for t in ('node', 'relay')]
+        table.add(f'saturation rate node / relay, burst of {plan.burst:,} {kind}, queues deep '
+                  f'({per_s[0]:.0f} / {per_s[1]:.0f} per s)', s, '.2f', '>= 0.90',
+                  s['median'] >= 0.90)
+    for kind in KINDS:
+        s = ratios(raw, 'p99_us_node', 'p99_us_relay', kind)
+        fig[f'p99_node_over_relay_{kind}'] = s
+        us = [statistics.median(raw[f'p99_us_{t}_{kind}']) for t in ('node', 'relay')]
+        p50 = ratios(raw, 'p50_us_node', 'p50_us_relay', kind)['median']
+        table.add(f'p99 latency node / relay, {kind} at {rate:.0f}/s ({us[0]:.0f} / '
+                  f'{us[1]:.0f} us; p50 ratio {p50:.2f})', s, '.2f', '<= 1.2',
+                  s['median'] <= 1.2)
+    for kind in KINDS:
+        s = ratios(raw, 'loss_free_node', 'loss_free_relay', kind) \
+            if min(raw[f'loss_free_relay_{kind}']) > 0 else {'median': float('nan'),
+                                                            'min': float('nan'),
+                                                            'max': float('nan')}
+        fig[f'loss_free_node_over_relay_{kind}'] = s
+        per_s = [statistics.median(raw[f'loss_free_{t}_{kind}']) for t in ('node', 'relay')]
+        table.add(f'highest loss-free rate node / relay at default depth, {kind} '
+                  f'({per_s[0]:.0f} / {per_s[1]:.0f} per s)', s, '.2f', '(reported)')
+    rss, handled = raw['peak_rss_kb'], raw['messages_handled']
+    table.add(f"peak RSS node / relay after {handled['node']:,} / {handled['relay']:,} "
+              f"messages, queues 20,000 deep ({rss['node'] / 1024:.0f} / "
+              f"{rss['relay'] / 1024:.0f} MB)", rss['node'] / rss['relay'], '.2f',
+              '(reported)')
+    return fig
+
+
+def core_rows(table: Table, cr: dict[str, Any], gc: dict[str, Any] | None) -> None:
+    e = cr['ecef2ned']
+    table.add(f"ecef2ned, {cr['states']:,} states, over pymap3d (max difference "
+              f"{e['max_difference_m']:.0e} m)", e['speedup'], '.1f', '>= 4x, <= 1e-6 m',
+              e['speedup']['median'] >= 4 and e['max_difference_m'] <= 1e-6, 'x')
+    table.add(f"ecef2ned time / a numpy copy of the same (N, 3) array "
+              f"({statistics.median(e['ours_s']['values']) * 1e3:.1f} / "
+              f"{statistics.median(e['copy_s']['values']) * 1e3:.1f} ms)", e['over_copy'],
+              '.2f', '<= 1.5', e['over_copy']['median'] <= 1.5)
+    g = cr['ecef2geodetic']
+    table.add(f"ecef2geodetic over pymap3d (error {g['our_error_m']:.0e} m vs "
+              f"{g['pymap3d_error_m']:.0e} m)", g['speedup'], '.1f', '>= 4x, error <=',
+              g['speedup']['median'] >= 4 and g['our_error_m'] <= g['pymap3d_error_m'], 'x')
+    f = cr['ecef2eci_full']
+    table.add(f"full ECEF->ECI kinematics, states/s / a numpy copy of the arrays "
+              f"({f['states_per_s'] / 1e6:.2f} / {f['copy_states_per_s'] / 1e6:.1f} M/s)",
+              f['ratio'], '.2f', '>= 0.5', f['ratio']['median'] >= 0.5)
+    if gc is not None:
+        table.add(f"GCRS per state over astropy ({gc['states']:,} ours, "
+                  f"{gc['astropy_states']:,} astropy; differences "
+                  f"{gc['max_position_difference_m']:.0e} m, "
+                  f"{gc['max_velocity_difference_m_s']:.0e} m/s)", gc['speedup'], '.0f',
+                  '>= 5x', gc['speedup']['median'] >= 5, 'x')
+
+
+def bag_rows(table: Table, result: dict[str, Any]) -> None:
+    if 'ratio' in result:
+        target = result.get('ratio_target')
+        table.add('bag conversion / a plain rosbags copy, messages/s (bench/bag_bench.py)',
+                  float(result['ratio']), '.2f',
+                  f'>= {target}' if target is not None else '(reported)',
+                  result.get('ratio_met') if target is not None else None)
+    if 'convert_bag_peak_rss_mb' in result:
+        target = result.get('rss_target_mb')
+        table.add('convert_bag peak RSS, MB', float(result['convert_bag_peak_rss_mb']), '.0f',
+                  f'< {target:.0f}' if target is not None else '(reported)',
+                  result.get('rss_met') if target is not None else None)
 
 
 def main(argv: list[str] | None = None) -> int:
+    guard_processes()
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--output', type=Path, default=ROOT / 'bench_output')
-    parser.add_argument('--skip-node', action='store_true', help='only the batch core')
+    parser.add_argument('--quick', action='store_true',
+                        help='small trials, one repeat: for developing the harness')
+    parser.add_argument('--skip-node', action='store_true', help='no node figures')
+    parser.add_argument('--skip-core', action='store_true', help='no batch-core figures')
+    parser.add_argument('--skip-bag', action='store_true', help='no bag figures')
     parser.add_argument('--full-astropy', action='store_true',
-                        help='run astropy on all 1e6 GCRS states (about 5 minutes)')
+                        help='run astropy on all GCRS states (about 5 minutes for 1e6)')
     args = parser.parse_args(argv)
+    plan = QUICK if args.quick else Plan()
+    if args.full_astropy:
+        plan = Plan(**{**asdict(plan), 'astropy_states': plan.core_states})
     isolate_ros()
     args.output.mkdir(parents=True, exist_ok=True)
-    results: dict[str, Any] = {'machine': machine()}
+    started = time.monotonic()
+    results: dict[str, Any] = {'machine': machine(), 'plan': asdict(plan)}
     print(f"frame_converter benchmark on {results['machine']['cpu']}, "
-          f"{results['machine']['cores']} cores", flush=True)
-    lines = []
-    print('4. the batch core on 1,000,000 states')
-    cr = core()
-    results['core'] = cr
-    lines.append(('ecef2ned speed-up over pymap3d '
-                  f"(max difference {cr['ecef2ned']['max_difference_m']:.1e} m)",
-                  f"{cr['ecef2ned']['speedup']:.1f}x", '>= 3x, <= 1e-6 m',
-                  verdict(cr['ecef2ned']['speedup'] >= 3
-                          and cr['ecef2ned']['max_difference_m'] <= 1e-6)))
-    g = cr['ecef2geodetic']
-    lines.append((f"ecef2geodetic speed-up over pymap3d (error {g['our_error_m']:.1e} m vs "
-                  f"{g['pymap3d_error_m']:.1e} m)", f"{g['speedup']:.1f}x",
-                  '>= 2x, error no larger',
-                  verdict(g['speedup'] >= 2 and g['our_error_m'] <= g['pymap3d_error_m'])))
-    e = cr['ecef2eci_full']
-    lines.append((f"full ECEF->ECI kinematics {e['states_per_s'] / 1e6:.2f} M states/s vs "
-                  f"copy {e['copy_states_per_s'] / 1e6:.1f} M/s", f"{e['ratio']:.2f}",
-                  '(reported)', ''))
-    print('6. GCRS on 1,000,000 states at distinct times, against astropy', flush=True)
-    gc = gcrs(CORE_STATES if args.full_astropy else GCRS_ASTROPY_STATES)
-    results['gcrs'] = gc
-    lines.append((f"GCRS speed-up over astropy per state ({gc['states']:,} ours, "
-                  f"{gc['astropy_states']:,} astropy; differences "
-                  f"{gc['max_position_difference_m']:.0e} m, "
-                  f"{gc['max_velocity_difference_m_s']:.0e} m/s)", f"{gc['speedup']:.0f}x",
-                  '>= 5x', verdict(gc['speedup'] >= 5)))
+          f"{results['machine']['cores']} cores, load {results['machine']['load_average']}",
+          flush=True)
+    table = Table()
+
     if not args.skip_node:
+        print('building the workspace (colcon)', flush=True)
         install = build_workspace(ROOT, args.output / 'ws')
-        print('1. throughput, reliable QoS, publisher -> node/relay -> subscriber processes')
-        tp = throughput(install)
-        rates = {k: min(1000.0, 0.5 * min(tp[f'node_{k}']['median'],
-                                          tp[f'relay_{k}']['median'])) for k in KINDS}
-        print('2. latency and CPU per message at a rate both sustain')
-        lat = latency_and_cpu(install, rates)
-        print('3. conversion cost inside the callback (math and message filling)')
-        conv = conversion_cost(install, rates)
-        for kind in KINDS:
-            print(f"  {kind:4s} {conv['in_node'][kind]['median']:6.1f} us in the running node "
-                  f"(min {conv['in_node'][kind]['min']:.1f}, max "
-                  f"{conv['in_node'][kind]['max']:.1f}), "
-                  f"{conv['warm_loop'][kind]['median']:6.1f} us in a warm loop", flush=True)
-        print('5. memory')
-        mem = memory(install, {k: 0.9 * tp[f'node_{k}']['median'] for k in KINDS})
-        results.update(throughput=tp, latency=lat, latency_rates=rates, conversion_us=conv,
-                       peak_rss_kb=mem)
-        for kind in KINDS:
-            ratio = tp[f'node_{kind}']['median'] / tp[f'relay_{kind}']['median']
-            lines.append((f'throughput node/relay, {kind}', f'{ratio:.2f}', '>= 0.85',
-                          verdict(ratio >= 0.85)))
-        for kind in KINDS:
-            ratio = lat[f'node_{kind}']['p99_us']['median'] / \
-                lat[f'relay_{kind}']['p99_us']['median']
-            p50 = lat[f'node_{kind}']['p50_us']['median'] / \
-                lat[f'relay_{kind}']['p50_us']['median']
-            lines.append((f'latency p99 node/relay, {kind} at {rates[kind]:.0f}/s '
-                          f'(p50 ratio {p50:.2f})', f'{ratio:.2f}', '<= 1.2',
-                          verdict(ratio <= 1.2)))
-        for kind in KINDS:
-            rclpy_cost = lat[f'relay_{kind}']['cpu_us_per_msg']['median']
-            in_node = conv['in_node'][kind]['median']
-            ratio = in_node / rclpy_cost
-            lines.append((f'conversion in the node / rclpy per-message cost, {kind} '
-                          f"({in_node:.0f} / {rclpy_cost:.0f} us; warm loop "
-                          f"{conv['warm_loop'][kind]['median']:.0f} us)",
-                          f'{ratio:.2f}', '<= 0.15', verdict(ratio <= 0.15)))
-        lines.append(('peak RSS node/relay after 100,000 messages',
-                      f"{mem['node'] / mem['relay']:.2f}", '(reported)',
-                      f"{mem['node'] / 1024:.0f} / {mem['relay'] / 1024:.0f} MB"))
-    print('\nfigure' + ' ' * 74 + 'value     target            result')
-    for name, value, target, result in lines:
-        print(f'{name:80s}{value:10s}{target:18s}{result}' if len(name) <= 80 else
-              f'{name}\n{"":80s}{value:10s}{target:18s}{result}')
-    (args.output / 'results.json').write_text(json.dumps(results, indent=2))
-    print(f"\nresults written to {args.output / 'results.json'}")
+        print('the node against the relays: publisher -> target -> subscriber processes',
+              flush=True)
+        raw = node_figures(install, args.output, plan)
+        print('the conversion in a warm loop (no DDS)', flush=True)
+        warm = warm_conversion_cost(plan)
+        results['node'] = {'raw': raw, 'warm_loop_us': warm,
+                           'figures': node_rows(table, raw, warm, plan)}
+    if not args.skip_core:
+        print(f'the batch core on {plan.core_states:,} states', flush=True)
+        cr = core(plan)
+        print('GCRS against astropy', flush=True)
+        gc = gcrs(plan)
+        results.update(core=cr, gcrs=gc)
+        core_rows(table, cr, gc)
+    if not args.skip_bag:
+        print('the bag converter (bench/bag_bench.py)', flush=True)
+        bag_result = bag(args.output, args.quick)
+        if bag_result is None:
+            print('  bench/bag_bench.py not there: skipped')
+        else:
+            results['bag'] = bag_result
+            bag_rows(table, bag_result)
+    results['seconds'] = time.monotonic() - started
+    table.print()
+    (args.output / 'results.json').write_text(json.dumps(results, indent=2, default=float))
+    print(f"\n{results['seconds'] / 60:.1f} min; results written to "
+          f"{args.output / 'results.json'}")
     return 0
 
 

@@ -1,12 +1,13 @@
-"""frame_converter with its conversion timed in place: `make bench` figure 3.
+"""frame_converter with its conversion timed in place: `make bench`'s conversion figure.
 
-The node's own `_convert_odom` and `_convert_imu` (reading the message, the math, filling
-the outputs: everything of the callback but rclpy's take and publish) are wrapped in a
-perf_counter; a line on stdin asks for the totals since the last request, answered with
-one line `conversion <kind> <count> <seconds>` per kind on stdout. Measured inside the
-running node rather than in a loop of its own: between two messages the executor and DDS
-run and take the caches, and a loop that keeps numpy's code and data hot reports less than
-half of what a message costs in the node.
+The node's callbacks `_on_odom` and `_on_imu` are timed with perf_counter, less the time
+spent in `_publish` (rclpy's serialisation and DDS): what is left is the node's own work
+per message (reading the message, the checks, the math, filling the outputs). A line on
+stdin asks for the totals since the last request, answered with one line
+`conversion <kind> <count> <seconds>` per kind on stdout. Measured inside the running node
+rather than in a loop of its own: between two messages the executor and DDS run and take
+the caches, and a loop that keeps the code and data hot reports less than a message costs
+in the node.
 """
 
 from __future__ import annotations
@@ -19,17 +20,29 @@ from typing import Any, Callable
 from frame_converter import node
 
 TOTALS: dict[str, list[float]] = {'odom': [0, 0.0], 'imu': [0, 0.0]}
+PUBLISHING = [0.0]   # seconds spent in _publish during the current callback
 
 
 def _timed(kind: str, method: Callable[..., Any]) -> Callable[..., Any]:
-    def wrapper(self: Any, msg: Any, config: Any) -> Any:
+    def wrapper(self: Any, msg: Any) -> Any:
+        PUBLISHING[0] = 0.0
         start = time.perf_counter()
         try:
-            return method(self, msg, config)
+            return method(self, msg)
         finally:
             total = TOTALS[kind]
             total[0] += 1
-            total[1] += time.perf_counter() - start
+            total[1] += time.perf_counter() - start - PUBLISHING[0]
+    return wrapper
+
+
+def _untimed(method: Callable[..., Any]) -> Callable[..., Any]:
+    def wrapper(self: Any, *args: Any) -> Any:
+        start = time.perf_counter()
+        try:
+            return method(self, *args)
+        finally:
+            PUBLISHING[0] += time.perf_counter() - start
     return wrapper
 
 
@@ -43,8 +56,9 @@ def _report_on_request() -> None:
 
 def main() -> int:
     cls = node.FrameConverterNode
-    cls._convert_odom = _timed('odom', cls._convert_odom)   # type: ignore[method-assign]
-    cls._convert_imu = _timed('imu', cls._convert_imu)      # type: ignore[method-assign]
+    cls._on_odom = _timed('odom', cls._on_odom)   # type: ignore[method-assign]
+    cls._on_imu = _timed('imu', cls._on_imu)      # type: ignore[method-assign]
+    cls._publish = _untimed(cls._publish)         # type: ignore[method-assign]
     threading.Thread(target=_report_on_request, daemon=True).start()
     return node.main()
 

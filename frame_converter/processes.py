@@ -16,12 +16,13 @@ import subprocess
 import sys
 import tempfile
 import threading
+from typing import IO
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-__all__ = ['PACKAGE_FILES', 'build_workspace', 'installed_config', 'start_node', 'stop_node',
-           'isolate_ros', 'processes_using', 'SpinningNode']
+__all__ = ['PACKAGE_FILES', 'build_workspace', 'installed_config', 'die_with_parent',
+           'start_node', 'stop_node', 'isolate_ros', 'processes_using', 'SpinningNode']
 
 PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
                  'config', 'README.md']
@@ -53,9 +54,12 @@ def installed_config(install: Path) -> Path:
         / 'frame_converter.yaml'
 
 
-def _die_with_parent() -> None:
-    # Linux: the node gets SIGTERM if this process dies first (a killed test run, say), so
-    # that no node outlives the program that started it. The flag survives the exec.
+def die_with_parent() -> None:
+    """Ask Linux for SIGTERM to the calling process when its parent dies (elsewhere: no-op).
+
+    Called in a child before its exec (the flag survives the exec), so that no node
+    outlives the program that started it (a killed test run, say).
+    """
     try:
         import ctypes
         libc = ctypes.CDLL(None, use_errno=True)
@@ -64,16 +68,22 @@ def _die_with_parent() -> None:
         pass
 
 
-def start_node(install: Path, *ros_args: str) -> subprocess.Popen[str]:
-    """Start the installed executable as a user would: sourced workspace, shipped YAML."""
+def start_node(install: Path, *ros_args: str, new_session: bool = False,
+               output: int | IO[str] = subprocess.PIPE) -> subprocess.Popen[str]:
+    """Start the installed executable as a user would: sourced workspace, shipped YAML.
+
+    `new_session`: in a session (and process group) of its own, out of reach of the
+    terminal's Ctrl-C, for a parent that stops its children itself. `output`: where its
+    stdout and stderr go (a pipe, or a log file for a node that runs long).
+    """
     command = '. "$1/setup.sh" && shift && exec frame_converter "$@"'
     env = {**os.environ,
            'PATH': f'{install}/frame_converter/lib/frame_converter:' + os.environ['PATH']}
     return subprocess.Popen(
         ['sh', '-c', command, 'sh', str(install), '--ros-args', '--params-file',
          str(installed_config(install)), *ros_args],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-        preexec_fn=_die_with_parent)
+        stdout=output, stderr=subprocess.STDOUT, text=True, env=env,
+        preexec_fn=die_with_parent, start_new_session=new_session)
 
 
 def stop_node(proc: subprocess.Popen[str], timeout: float = 15.0,

@@ -1,0 +1,128 @@
+"""The benchmark's subscriber process: counts arrivals, reads latencies off the stamps.
+
+A process of its own (not a thread of the harness), with raw subscriptions (no message
+objects built: the stamp is read off the CDR bytes), reliable and `--depth` deep, on
+/<ns>/<output>/<kind> for every target namespace, output and kind, so that the instrument
+neither falls behind nor drops what the target delivers.
+
+Commands on stdin, one answer line each on stdout:
+  `reset`                      forget all arrivals
+  `collect NS KIND N QUIET`    wait until N arrivals on /NS/*/KIND, or none for QUIET s;
+                               answers `collected {...}` (JSON: count per output, first and
+                               last arrival, latency percentiles in us)
+  `matched`                    `matched {topic: publisher count, ...}` (JSON)
+  `quit`
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import struct
+import sys
+import threading
+import time
+from typing import Any, Callable
+
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+
+STAMP = struct.Struct('<iI')   # header.stamp after the 4-byte CDR encapsulation header
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--namespaces', default='node')
+    parser.add_argument('--outputs', default='eci,ned')
+    parser.add_argument('--depth', type=int, default=10)
+    args, ros_args = parser.parse_known_args()
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    node = rclpy.create_node('bench_subscriber')
+    lock = threading.Lock()
+    # (ns, kind) -> output -> list of (arrival ns, stamp ns)
+    arrivals: dict[tuple[str, str], dict[str, list[tuple[int, int]]]] = {}
+    subs = []
+
+    def store(key: tuple[str, str], out: str) -> Callable[[Any], None]:
+        def callback(data: bytes) -> None:
+            now = time.monotonic_ns()
+            sec, nanosec = STAMP.unpack_from(data, 4)
+            with lock:
+                arrivals[key][out].append((now, sec * 10 ** 9 + nanosec))
+        return callback
+
+    for ns in args.namespaces.split(','):
+        for kind, msg_type in (('odom', Odometry), ('imu', Imu)):
+            arrivals[ns, kind] = {}
+            for out in args.outputs.split(','):
+                arrivals[ns, kind][out] = []
+                qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
+                subs.append(node.create_subscription(
+                    msg_type, f'/{ns}/{out}/{kind}', store((ns, kind), out), qos, raw=True))
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    print('ready', flush=True)
+    for line in sys.stdin:
+        words = line.split()
+        if not words or words[0] == 'quit':
+            break
+        if words[0] == 'reset':
+            with lock:
+                for outputs in arrivals.values():
+                    for out in outputs:
+                        outputs[out] = []
+            print('reset', flush=True)
+        elif words[0] == 'matched':
+            counts = {s.topic_name: s.get_publisher_count() for s in subs}
+            print('matched ' + json.dumps(counts), flush=True)
+        elif words[0] == 'collect':
+            key, expected, quiet = (words[1], words[2]), int(words[3]), float(words[4])
+            print('collected ' + json.dumps(collect(arrivals[key], lock, expected, quiet)),
+                  flush=True)
+    stop.set()
+    thread.join(timeout=5.0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def collect(outputs: dict[str, list[tuple[int, int]]], lock: threading.Lock, expected: int,
+            quiet: float) -> dict[str, Any]:
+    """Wait for `expected` arrivals on each output (or `quiet` s without one); summarise."""
+    last_total, last_change = -1, time.monotonic()
+    while True:
+        with lock:
+            counts = [len(v) for v in outputs.values()]
+        if min(counts) >= expected:
+            break
+        if sum(counts) != last_total:
+            last_total, last_change = sum(counts), time.monotonic()
+        elif time.monotonic() - last_change > quiet:
+            break
+        time.sleep(0.005)
+    with lock:
+        pairs = np.array([p for v in outputs.values() for p in v], dtype=np.int64)
+        result: dict[str, Any] = {'count': {out: len(v) for out, v in outputs.items()}}
+    if len(pairs):
+        latency = (pairs[:, 0] - pairs[:, 1]) / 1e3
+        result.update(first_ns=int(pairs[:, 0].min()), last_ns=int(pairs[:, 0].max()),
+                      p50_us=float(np.percentile(latency, 50)),
+                      p99_us=float(np.percentile(latency, 99)),
+                      max_us=float(latency.max()))
+    return result
+
+
+if __name__ == '__main__':
+    sys.exit(main())
