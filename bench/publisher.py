@@ -25,6 +25,7 @@ import time
 from nav_msgs.msg import Odometry
 import numpy as np
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
@@ -79,7 +80,8 @@ def main() -> int:
     parser.add_argument('--namespaces', default='node')
     parser.add_argument('--depth', type=int, default=10)
     args, ros_args = parser.parse_known_args()
-    rclpy.init(args=[sys.argv[0], *ros_args])
+    # No rclpy signal handlers: SIGTERM or SIGINT from the harness ends the process.
+    rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('bench_publisher')
     pubs = {}
     for ns in args.namespaces.split(','):

@@ -259,13 +259,17 @@ class Bench:
                      ','.join(OUTPUTS), *(['--raw'] if what == 'raw' else []),
                      '--ros-args', *ros], stdout=log, stderr=subprocess.STDOUT)
             self.targets[name] = proc
-        common = ['--namespaces', namespaces, '--depth', str(DEEP)]
         self.pub = CHILDREN.spawn([sys.executable, str(ROOT / 'bench' / 'publisher.py'),
-                                   *common], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-        self.sub = CHILDREN.spawn([sys.executable, str(ROOT / 'bench' / 'subscriber.py'),
-                                   '--outputs', ','.join(OUTPUTS), *common],
+                                   '--namespaces', namespaces, '--depth', str(DEEP)],
                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-        for proc in (self.pub, self.sub):
+        # A subscriber process per target: an executor's cost per callback grows with the
+        # entities it waits on, and one subscriber for every target (28 subscriptions)
+        # spent as much CPU per message as the relay it measured.
+        self.subs = {name: CHILDREN.spawn(
+            [sys.executable, str(ROOT / 'bench' / 'subscriber.py'), '--outputs',
+             ','.join(OUTPUTS), '--namespaces', ns, '--depth', str(DEEP)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE) for name, (ns, *_) in TARGETS.items()}
+        for proc in (self.pub, *self.subs.values()):
             assert proc.stdout is not None
             if proc.stdout.readline().strip() != 'ready':
                 raise RuntimeError(f'{proc.args[:2]} did not start')
@@ -279,8 +283,9 @@ class Bench:
             for name, proc in self.targets.items():
                 if proc.poll() is not None:
                     raise RuntimeError(f'{name} exited with {proc.returncode}')
-            counts = {**json.loads(ask(self.pub, 'matched', 'matched')),
-                      **json.loads(ask(self.sub, 'matched', 'matched'))}
+            counts = json.loads(ask(self.pub, 'matched', 'matched'))
+            for sub in self.subs.values():
+                counts.update(json.loads(ask(sub, 'matched', 'matched')))
             missing = [topic for topic, count in counts.items() if count < 1]
             if not missing:
                 return
@@ -307,14 +312,14 @@ class Bench:
               quiet: float = 1.0) -> dict[str, Any]:
         """Publish n messages at rate (0: a burst) to a target; arrivals, latency, CPU."""
         ns = TARGETS[name][0]
-        session = self.targets[name].pid
-        ask(self.sub, 'reset', 'reset')
+        session, sub = self.targets[name].pid, self.subs[name]
+        ask(sub, 'reset', 'reset')
         cpu_before = cpu_seconds(session)
-        sub_before = cpu_seconds(self.sub.pid)
+        sub_before = cpu_seconds(sub.pid)
         sent = ask(self.pub, f'send {ns} {kind} {rate} {n}', 'sent').split()
-        got = json.loads(ask(self.sub, f'collect {ns} {kind} {n} {quiet}', 'collected'))
+        got = json.loads(ask(sub, f'collect {ns} {kind} {n} {quiet}', 'collected'))
         cpu = cpu_seconds(session) - cpu_before
-        sub_cpu = cpu_seconds(self.sub.pid) - sub_before
+        sub_cpu = cpu_seconds(sub.pid) - sub_before
         handled = n + (1 if kind == 'imu' else 0)   # an Odometry before every Imu send
         self.handled[name] += handled
         delivered = min(got['count'].values())
@@ -361,14 +366,14 @@ class Bench:
         return good
 
     def close(self) -> None:
-        for proc in (self.pub, self.sub):
+        for proc in (self.pub, *self.subs.values()):
             if proc.poll() is None and proc.stdin is not None:
                 proc.stdin.write('quit\n')
                 proc.stdin.flush()
         for proc in self.targets.values():
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGINT)
-        for proc in [self.pub, self.sub, *self.targets.values()]:
+        for proc in [self.pub, *self.subs.values(), *self.targets.values()]:
             try:
                 proc.wait(timeout=15)
             except subprocess.TimeoutExpired:

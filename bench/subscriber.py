@@ -27,7 +27,8 @@ from typing import Any, Callable
 from nav_msgs.msg import Odometry
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
@@ -40,7 +41,8 @@ def main() -> int:
     parser.add_argument('--outputs', default='eci,ned')
     parser.add_argument('--depth', type=int, default=10)
     args, ros_args = parser.parse_known_args()
-    rclpy.init(args=[sys.argv[0], *ros_args])
+    # No rclpy signal handlers: SIGTERM or SIGINT from the harness ends the process.
+    rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('bench_subscriber')
     lock = threading.Lock()
     # (ns, kind) -> output -> list of (arrival ns, stamp ns)
@@ -63,13 +65,23 @@ def main() -> int:
                 qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
                 subs.append(node.create_subscription(
                     msg_type, f'/{ns}/{out}/{kind}', store((ns, kind), out), qos, raw=True))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     stop = threading.Event()
+    callbacks = [(sub.handle, sub.msg_type, sub.callback) for sub in subs]
+    context = node.context
 
     def spin() -> None:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+        # Not an executor: one wait, then every subscription drained of all it holds.
+        # rclpy's executor takes one message per wait and rebuilds its wait set each time,
+        # which made this instrument cost as much CPU per message as the relay it measures.
+        wait_set = _rclpy.WaitSet(len(callbacks), 0, 0, 0, 0, 0, context.handle)
+        while not stop.is_set() and context.ok():
+            wait_set.clear_entities()
+            for handle, _, _ in callbacks:
+                wait_set.add_subscription(handle)
+            wait_set.wait(50_000_000)   # ns
+            for handle, msg_type, callback in callbacks:
+                while (taken := handle.take_message(msg_type, True)) is not None:
+                    callback(taken[0])
 
     thread = threading.Thread(target=spin, daemon=True)
     thread.start()
