@@ -5,13 +5,14 @@ shared and noisy): node and relay alternate within each repeat, the ratio is tak
 repeat, and its median is printed with the min and max over the repeats, the target and
 whether it is met. bench_output/results.json keeps every number.
 
-The processes (each in a session of its own, all stopped when this one ends or is killed):
-one publisher (serialized messages, stamped at send), one subscriber (raw, so that the
-instrument costs little and never falls behind), and the targets, each in a namespace of
-its own, all running for the whole benchmark: the node, the message-object relay, the
-raw-bytes relay, the node with its conversion timed (groves and gcrs), all with queues
-20,000 deep on every hop; and the node and the relay at their default depth, for the
-loss-free rate search.
+The processes, each in a session of its own, all stopped when this one ends or is killed:
+the targets, each in a namespace of its own and running for the whole benchmark (the node,
+the message-object relay, the raw-bytes relay, the node with its conversion timed, groves
+and gcrs, all with queues 20,000 deep on every hop; the node and the relay at their default
+depth, for the loss-free rate search); one publisher (serialized messages, stamped at
+send); and a subscriber per target (raw, draining its queues at each wake-up, so that the
+instrument costs a fraction of what it measures and never falls behind). Every hop is
+matched, then warmed up with messages that are not counted, before the first trial.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import subprocess
 import sys
 import time
 from types import FrameType
-from typing import Any, Callable, IO
+from typing import Any, Callable, IO, Iterator
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -130,16 +131,24 @@ class Children:
                 time.sleep(0.05)
 
 
+def proc_stats() -> Iterator[tuple[Path, list[str]]]:
+    """Yield each process's /proc directory and its stat fields after the command name.
+
+    Fields (0-based, proc(5) numbering less 3): 0 state, 1 ppid, 3 session, 11 utime,
+    12 stime (clock ticks, all threads).
+    """
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                yield entry, (entry / 'stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+
+
 def descendants() -> list[int]:
     """Return the live (not zombie) processes below this one, found through /proc."""
     parents: dict[int, list[int]] = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-        except OSError:
-            continue
+    for entry, fields in proc_stats():
         if fields[0] != 'Z':
             parents.setdefault(int(fields[1]), []).append(int(entry.name))
     found, todo = [], [os.getpid()]
@@ -196,32 +205,22 @@ def ask(proc: subprocess.Popen[str], command: str, answer: str) -> str:
 
 def cpu_seconds(session: int) -> float:
     """Return utime + stime of every process of a session (the target and any wrapper)."""
-    total = 0
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / 'stat').read_text().rsplit(')', 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[3]) == session:
-            total += int(fields[11]) + int(fields[12])
+    total = sum(int(fields[11]) + int(fields[12]) for _, fields in proc_stats()
+                if int(fields[3]) == session)
     return total / os.sysconf('SC_CLK_TCK')
 
 
 def peak_rss_kb(session: int) -> int:
     """Return the peak RSS of the session's largest process, kB."""
     peak = 0
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
+    for entry, fields in proc_stats():
+        if int(fields[3]) != session:
             continue
         try:
-            if int((entry / 'stat').read_text().rsplit(')', 1)[1].split()[3]) != session:
-                continue
             for line in (entry / 'status').read_text().splitlines():
                 if line.startswith('VmHWM:'):
                     peak = max(peak, int(line.split()[1]))
-        except (OSError, ValueError):
+        except OSError:
             continue
     return peak
 
