@@ -475,10 +475,10 @@ def warm_conversion_cost(plan: Plan) -> dict[str, Any]:
                            ('imu', lambda: node._on_imu(imu_msg))):
             times = []
             for _ in range(plan.core_repeats):
-                start = time.perf_counter()
+                start = time.thread_time()   # CPU time, as in the timed node
                 for _ in range(plan.warm_loop):
                     call()
-                times.append((time.perf_counter() - start) / plan.warm_loop * 1e6)
+                times.append((time.thread_time() - start) / plan.warm_loop * 1e6)
             result[kind] = summary(times)
     finally:
         node.destroy_node()

@@ -1,8 +1,11 @@
 """frame_converter with its conversion timed in place: `make bench`'s conversion figure.
 
-The node's callbacks `_on_odom` and `_on_imu` are timed with perf_counter, less the time
-spent in `_publish` (rclpy's serialisation and DDS): what is left is the node's own work
-per message (reading the message, the checks, the math, filling the outputs). A line on
+The node's callbacks `_on_odom` and `_on_imu` are timed in the CPU time of the thread
+that runs them (time.thread_time: on a shared machine a wall clock would count the
+moments another process has the core), less the time spent in `_publish` (rclpy's
+serialisation and DDS): what is left is the node's own work per message (reading the
+message, the checks, the math, filling the outputs), comparable with the CPU time per
+message the harness reads off /proc for a relay. A line on
 stdin asks for the totals since the last request, answered with one line
 `conversion <kind> <count> <seconds>` per kind on stdout. Measured inside the running node
 rather than in a loop of its own: between two messages the executor and DDS run and take
@@ -26,23 +29,23 @@ PUBLISHING = [0.0]   # seconds spent in _publish during the current callback
 def _timed(kind: str, method: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(self: Any, msg: Any) -> Any:
         PUBLISHING[0] = 0.0
-        start = time.perf_counter()
+        start = time.thread_time()
         try:
             return method(self, msg)
         finally:
             total = TOTALS[kind]
             total[0] += 1
-            total[1] += time.perf_counter() - start - PUBLISHING[0]
+            total[1] += time.thread_time() - start - PUBLISHING[0]
     return wrapper
 
 
 def _untimed(method: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(self: Any, *args: Any) -> Any:
-        start = time.perf_counter()
+        start = time.thread_time()
         try:
             return method(self, *args)
         finally:
-            PUBLISHING[0] += time.perf_counter() - start
+            PUBLISHING[0] += time.thread_time() - start
     return wrapper
 
 
