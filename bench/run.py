@@ -502,7 +502,9 @@ def interleaved(funcs: dict[str, Callable[[], Any]],
 
 
 def paired(times: dict[str, list[float]], num: str, den: str) -> dict[str, Any]:
-    return summary([a / b for a, b in zip(times[num], times[den])])
+    """Summarise the per-repeat ratio num/den; `best` is the ratio of the fastest times."""
+    return {**summary([a / b for a, b in zip(times[num], times[den])]),
+            'best': min(times[num]) / min(times[den])}
 
 
 def core(plan: Plan) -> dict[str, Any]:
@@ -707,19 +709,23 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
 def core_rows(table: Table, cr: dict[str, Any], gc: dict[str, Any] | None) -> None:
     e = cr['ecef2ned']
     table.add(f"ecef2ned, {cr['states']:,} states, over pymap3d (max difference "
-              f"{e['max_difference_m']:.0e} m)", e['speedup'], '.1f', '>= 4x, <= 1e-6 m',
+              f"{e['max_difference_m']:.0e} m; fastest/fastest {e['speedup']['best']:.1f}x)",
+              e['speedup'], '.1f', '>= 4x, <= 1e-6 m',
               e['speedup']['median'] >= 4 and e['max_difference_m'] <= 1e-6, 'x')
     table.add(f"ecef2ned time / a numpy copy of the same (N, 3) array "
               f"({statistics.median(e['ours_s']['values']) * 1e3:.1f} / "
-              f"{statistics.median(e['copy_s']['values']) * 1e3:.1f} ms)", e['over_copy'],
+              f"{statistics.median(e['copy_s']['values']) * 1e3:.1f} ms; fastest/fastest "
+              f"{e['over_copy']['best']:.2f})", e['over_copy'],
               '.2f', '<= 1.5', e['over_copy']['median'] <= 1.5)
     g = cr['ecef2geodetic']
     table.add(f"ecef2geodetic over pymap3d (error {g['our_error_m']:.0e} m vs "
-              f"{g['pymap3d_error_m']:.0e} m)", g['speedup'], '.1f', '>= 4x, error <=',
+              f"{g['pymap3d_error_m']:.0e} m; fastest/fastest {g['speedup']['best']:.1f}x)",
+              g['speedup'], '.1f', '>= 4x, error <=',
               g['speedup']['median'] >= 4 and g['our_error_m'] <= g['pymap3d_error_m'], 'x')
     f = cr['ecef2eci_full']
     table.add(f"full ECEF->ECI kinematics, states/s / a numpy copy of the arrays "
-              f"({f['states_per_s'] / 1e6:.2f} / {f['copy_states_per_s'] / 1e6:.1f} M/s)",
+              f"({f['states_per_s'] / 1e6:.2f} / {f['copy_states_per_s'] / 1e6:.1f} M/s; "
+              f"fastest/fastest {f['ratio']['best']:.2f})",
               f['ratio'], '.2f', '>= 0.5', f['ratio']['median'] >= 0.5)
     if gc is not None:
         table.add(f"GCRS per state over astropy ({gc['states']:,} ours, "
