@@ -234,7 +234,7 @@ def depth_overrides(ns: str, depth: int) -> list[str]:
 class Bench:
     """The publisher, the subscriber and every target, started once, matched and warm."""
 
-    def __init__(self, install: Path, logs: Path) -> None:
+    def __init__(self, install: Path, logs: Path, pin: int | None = None) -> None:
         logs.mkdir(parents=True, exist_ok=True)
         self.handled: dict[str, int] = dict.fromkeys(TARGETS, 0)
         self.targets: dict[str, subprocess.Popen[str]] = {}
@@ -257,6 +257,9 @@ class Bench:
                     [sys.executable, str(ROOT / 'bench' / 'relay.py'), '--outputs',
                      ','.join(OUTPUTS), *(['--raw'] if what == 'raw' else []),
                      '--ros-args', *ros], stdout=log, stderr=subprocess.STDOUT)
+            if pin is not None:
+                # Before rclpy starts its threads (they inherit the main thread's mask).
+                os.sched_setaffinity(proc.pid, {pin})
             self.targets[name] = proc
         self.pub = CHILDREN.spawn([sys.executable, str(ROOT / 'bench' / 'publisher.py'),
                                    '--namespaces', namespaces, '--depth', str(DEEP)],
@@ -382,9 +385,10 @@ class Bench:
 
 # --- the node figures ------------------------------------------------------------------
 
-def node_figures(install: Path, output: Path, plan: Plan) -> dict[str, Any]:
+def node_figures(install: Path, output: Path, plan: Plan,
+                 pin: int | None = None) -> dict[str, Any]:
     """Run every node figure, node and relays alternating within each repeat."""
-    bench = Bench(install, output / 'logs')
+    bench = Bench(install, output / 'logs', pin)
     raw: dict[str, Any] = {}
 
     def record(key: str, value: Any) -> None:
@@ -758,6 +762,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--skip-node', action='store_true', help='no node figures')
     parser.add_argument('--skip-core', action='store_true', help='no batch-core figures')
     parser.add_argument('--skip-bag', action='store_true', help='no bag figures')
+    parser.add_argument('--pin', type=int, metavar='CPU',
+                        help='pin every target (node, relays) to this CPU; nothing is pinned '
+                        'by default')
     parser.add_argument('--full-astropy', action='store_true',
                         help='run astropy on all GCRS states (about 5 minutes for 1e6)')
     args = parser.parse_args(argv)
@@ -778,7 +785,8 @@ def main(argv: list[str] | None = None) -> int:
         install = build_workspace(ROOT, args.output / 'ws')
         print('the node against the relays: publisher -> target -> subscriber processes',
               flush=True)
-        raw = node_figures(install, args.output, plan)
+        raw = node_figures(install, args.output, plan, args.pin)
+        raw['pinned_to_cpu'] = args.pin
         print('the conversion in a warm loop (no DDS)', flush=True)
         warm = warm_conversion_cost(plan)
         results['node'] = {'raw': raw, 'warm_loop_us': warm,
