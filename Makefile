@@ -39,7 +39,7 @@ demo: $(STAMP) $(CORE)
 	$(PY) -m frame_converter.demo --output demo_output
 
 bench: $(STAMP) $(CORE)
-	$(PY) bench/run.py --output bench_output
+	$(PY) bench/run.py --output bench_output $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache
