@@ -15,6 +15,8 @@ except ImportError as exc:   # one clear word at build time, not an ImportError 
 
 extensions = cythonize(
     [Extension(f'{package_name}._core', [f'{package_name}/_core.pyx'],
+               extra_compile_args=['-O3']),
+     Extension(f'{package_name}._cdr', [f'{package_name}/_cdr.pyx'],
                extra_compile_args=['-O3'])],
     compiler_directives={'language_level': 3}, quiet=True)
 
@@ -23,7 +25,8 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     ext_modules=extensions,
-    package_data={package_name: ['_core.pyx', '_linalg.pxd', '_core.pyi']},
+    package_data={package_name: ['_core.pyx', '_linalg.pxd', '_core.pyi', '_cdr.pyx',
+                                 '_cdr.pxd', '_cdr.pyi']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
