@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+import ctypes
 from dataclasses import dataclass
+import mmap
 import struct
 from typing import Any, Callable
 
@@ -21,6 +24,7 @@ from messages import make_imu, make_odom
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 LENGTHS = range(65)   # frame id lengths: every alignment of what follows, several times over
 U64 = np.uint64
+PROT_NONE = 0   # <sys/mman.h>; the mmap module names only PROT_READ and PROT_WRITE
 
 # Bit patterns a codec could lose by moving doubles through arithmetic or the x87 FPU:
 # negative zero, the smallest subnormal, a subnormal, the largest finite, infinities, quiet
@@ -194,6 +198,28 @@ def test_big_endian_input_reads_the_same_numbers(kind, frame_id_len):
     assert struct.unpack('>i', big[4:8])[0] == msg.header.stamp.sec
 
 
+@pytest.fixture
+def at_page_end() -> Iterator[Callable[[bytes], memoryview]]:
+    """Place bytes so that they end where an inaccessible page begins.
+
+    A read one byte past the end of the input is then a segmentation fault, not a silent
+    read of whatever follows.
+    """
+    page = mmap.PAGESIZE
+    area = mmap.mmap(-1, 2 * page)
+    base = ctypes.addressof(ctypes.c_char.from_buffer(area))
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.mprotect.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+    assert libc.mprotect(base + page, page, PROT_NONE) == 0, ctypes.get_errno()
+
+    def place(data: bytes) -> memoryview:
+        area[page - len(data):page] = data
+        return memoryview(area)[page - len(data):page]
+
+    yield place
+    assert libc.mprotect(base + page, page, mmap.PROT_READ | mmap.PROT_WRITE) == 0
+
+
 def valid(kind: Kind, frame_id_len: int, child_len: int, big: bool = False) -> tuple[Any, bytes]:
     rng = np.random.default_rng(1000 + frame_id_len * 100 + child_len)
     msg = kind.message(rng, name(rng, frame_id_len), name(rng, child_len))
@@ -207,11 +233,11 @@ def valid(kind: Kind, frame_id_len: int, child_len: int, big: bool = False) -> t
 @KINDS
 @pytest.mark.parametrize('big', [False, True], ids=['le', 'be'])
 @pytest.mark.parametrize('frame_id_len,child_len', [(0, 0), (1, 6), (3, 4), (4, 0), (7, 1)])
-def test_every_prefix_is_truncated(kind, big, frame_id_len, child_len):
+def test_every_prefix_is_truncated(kind, big, frame_id_len, child_len, at_page_end):
     msg, data = valid(kind, frame_id_len, child_len, big)
-    check_decoded(kind, data, msg)
+    check_decoded(kind, at_page_end(data), msg)
     for n in range(len(data)):
-        code, sec, nanosec, frame_id, child, row = kind.decoded(data[:n])
+        code, sec, nanosec, frame_id, child, row = kind.decoded(at_page_end(data[:n]))
         assert code == _cdr.TRUNCATED, n
         assert (sec, nanosec, frame_id, child) == (0, 0, b'', b'') and np.isnan(row).all()
 
@@ -233,7 +259,7 @@ def with_length(data: bytes, offset: int, length: int, big: bool) -> bytes:
 @pytest.mark.parametrize('big', [False, True], ids=['le', 'be'])
 @pytest.mark.parametrize('kind,which', [(ODOMETRY, 'frame_id'), (ODOMETRY, 'child_frame_id'),
                                         (IMU, 'frame_id')], ids=['odometry', 'child', 'imu'])
-def test_corrupt_string_lengths_are_refused(kind, big, which):
+def test_corrupt_string_lengths_are_refused(kind, big, which, at_page_end):
     frame_id_len, child_len = 5, 3
     _, data = valid(kind, frame_id_len, child_len, big)
     # Where the length field is: the frame id's after the stamp; the child's after the
@@ -251,7 +277,8 @@ def test_corrupt_string_lengths_are_refused(kind, big, which):
              remaining + 1: _cdr.TRUNCATED,              # past the end
              min(remaining + 1000, _cdr.STRING_LIMIT): _cdr.TRUNCATED}
     for value, expected in cases.items():
-        assert kind.decoded(with_length(data, offset, value, big))[0] == expected, value
+        corrupt = at_page_end(with_length(data, offset, value, big))
+        assert kind.decoded(corrupt)[0] == expected, value
     start = offset + 4
     no_nul = data[:start + length] + b'x' + data[start + length + 1:]
     assert kind.decoded(no_nul)[0] == _cdr.BAD_STRING
