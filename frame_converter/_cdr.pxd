@@ -59,8 +59,6 @@ cdef enum:
     # Which message.
     KIND_ODOMETRY = 0
     KIND_IMU = 1
-    # Both messages' numbers are 7 runs of consecutive doubles (see `run`).
-    RUNS = 7
 
     # The encapsulation header's length; alignment is relative to the payload after it.
     PAYLOAD = 4
@@ -93,61 +91,7 @@ ctypedef struct Header:
     Py_ssize_t child_len
 
 
-cdef inline int run(int kind, int k, int* n) noexcept nogil:
-    # The k-th run of doubles in the message's order: its offset in the core's buffer, and
-    # its length in n. The message order is defined here once, for reading and writing.
-    # ROS quaternions are (x, y, z, w) and the core's (w, x, y, z): runs 1-2 (Odometry),
-    # 0-1 (Imu) swap them; conversions.py's quaternion_from_msg / quaternion_to_msg are the
-    # one other place where that order is converted.
-    if kind == KIND_ODOMETRY:
-        if k == 0:
-            n[0] = 3                 # pose.pose.position
-            return O_R
-        if k == 1:
-            n[0] = 3                 # pose.pose.orientation x, y, z
-            return O_Q + 1
-        if k == 2:
-            n[0] = 1                 # pose.pose.orientation w
-            return O_Q
-        if k == 3:
-            n[0] = 36                # pose.covariance
-            return O_POSE
-        if k == 4:
-            n[0] = 3                 # twist.twist.linear
-            return O_V
-        if k == 5:
-            n[0] = 3                 # twist.twist.angular
-            return O_W
-        n[0] = 36                    # twist.covariance
-        return O_TWIST
-    if k == 0:
-        n[0] = 3                     # orientation x, y, z
-        return I_Q + 1
-    if k == 1:
-        n[0] = 1                     # orientation w
-        return I_Q
-    if k == 2:
-        n[0] = 9                     # orientation_covariance
-        return I_Q_COV
-    if k == 3:
-        n[0] = 3                     # angular_velocity
-        return I_W
-    if k == 4:
-        n[0] = 9                     # angular_velocity_covariance
-        return I_W_COV
-    if k == 5:
-        n[0] = 3                     # linear_acceleration
-        return I_A
-    n[0] = 9                         # linear_acceleration_covariance
-    return I_A_COV
-
-
-cdef inline Py_ssize_t align(Py_ssize_t pos, Py_ssize_t a) noexcept nogil:
-    # The first offset >= pos that is a multiple of a (a power of 2) from the payload start.
-    return pos + ((PAYLOAD - pos) & (a - 1))
-
-
-# --- reading --------------------------------------------------------------------------------
+# --- bytes ----------------------------------------------------------------------------------
 
 cdef inline uint32_t load_u32(const unsigned char* p, bint swap) noexcept nogil:
     cdef uint32_t v
@@ -167,6 +111,67 @@ cdef inline void load_f64(const unsigned char* p, double* out, int n, bint swap)
         v = bswap64(v)
         memcpy(out + k, &v, 8)
 
+
+cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
+    if HOST_BIG_ENDIAN:
+        v = bswap32(v)
+    memcpy(p, &v, 4)
+
+
+cdef inline void store_f64(unsigned char* p, const double* x, int n) noexcept nogil:
+    cdef uint64_t v
+    cdef int k
+    if not HOST_BIG_ENDIAN:
+        memcpy(p, x, 8 * n)
+        return
+    for k in range(n):
+        memcpy(&v, x + k, 8)
+        v = bswap64(v)
+        memcpy(p + 8 * k, &v, 8)
+
+
+cdef inline unsigned char* move(bint read, bint swap, unsigned char* wire, double* buf,
+                                int n) noexcept nogil:
+    # n doubles between the message and the buffer (read: into buf); returns the next
+    # message position. n is a constant at each call site, so the copies compile to moves.
+    if read:
+        load_f64(wire, buf, n, swap)
+    else:
+        store_f64(wire, buf, n)
+    return wire + 8 * n
+
+
+cdef inline void numbers(int kind, bint read, bint swap, unsigned char* wire,
+                         double* buf) noexcept nogil:
+    # The message's doubles, in the message's order, to or from the core's buffer: the
+    # order is defined here once, for reading and writing (a reader's wire is const; it is
+    # only written when not read). ROS quaternions are (x, y, z, w) and the core's
+    # (w, x, y, z): conversions.py's quaternion_from_msg / quaternion_to_msg are the one
+    # other place where that order is converted.
+    if kind == KIND_ODOMETRY:
+        wire = move(read, swap, wire, buf + O_R, 3)          # pose.pose.position
+        wire = move(read, swap, wire, buf + O_Q + 1, 3)      # pose.pose.orientation x, y, z
+        wire = move(read, swap, wire, buf + O_Q, 1)          # pose.pose.orientation w
+        wire = move(read, swap, wire, buf + O_POSE, 36)      # pose.covariance
+        wire = move(read, swap, wire, buf + O_V, 3)          # twist.twist.linear
+        wire = move(read, swap, wire, buf + O_W, 3)          # twist.twist.angular
+        move(read, swap, wire, buf + O_TWIST, 36)            # twist.covariance
+    else:
+        wire = move(read, swap, wire, buf + I_Q + 1, 3)      # orientation x, y, z
+        wire = move(read, swap, wire, buf + I_Q, 1)          # orientation w
+        wire = move(read, swap, wire, buf + I_Q_COV, 9)      # orientation_covariance
+        wire = move(read, swap, wire, buf + I_W, 3)          # angular_velocity
+        wire = move(read, swap, wire, buf + I_W_COV, 9)      # angular_velocity_covariance
+        wire = move(read, swap, wire, buf + I_A, 3)          # linear_acceleration
+        move(read, swap, wire, buf + I_A_COV, 9)             # linear_acceleration_covariance
+
+
+cdef inline Py_ssize_t align(Py_ssize_t pos, Py_ssize_t a) noexcept nogil:
+    # The first offset >= pos that is a multiple of a (a power of 2) from the payload start.
+    return pos + ((PAYLOAD - pos) & (a - 1))
+
+
+# --- reading --------------------------------------------------------------------------------
 
 cdef inline int read_string(const unsigned char* data, Py_ssize_t size, bint swap,
                             Py_ssize_t* pos, Py_ssize_t* start,
@@ -198,7 +203,7 @@ cdef inline int read_message(int kind, const unsigned char* data, Py_ssize_t siz
     # shorter than 4 bytes is truncated unless its bytes already say it is not CDR.
     cdef Py_ssize_t pos, count
     cdef bint swap
-    cdef int code, k, n, offset
+    cdef int code
     if (size >= 1 and data[0] != 0) or (size >= 2 and data[1] > 1):
         return CDR_BAD_ENCAPSULATION
     if size < PAYLOAD + 8:
@@ -223,10 +228,7 @@ cdef inline int read_message(int kind, const unsigned char* data, Py_ssize_t siz
         return CDR_TRUNCATED
     if size - pos - count > MAX_PADDING:
         return CDR_OVERSIZED
-    for k in range(RUNS):
-        offset = run(kind, k, &n)
-        load_f64(data + pos, inp + offset, n, swap)
-        pos += 8 * n
+    numbers(kind, True, swap, <unsigned char*>data + pos, inp)
     return CDR_OK
 
 
@@ -271,24 +273,6 @@ cdef inline Py_ssize_t imu_size(Py_ssize_t frame_id_len) noexcept nogil:
     return message_size(KIND_IMU, frame_id_len, 0)
 
 
-cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
-    if HOST_BIG_ENDIAN:
-        v = bswap32(v)
-    memcpy(p, &v, 4)
-
-
-cdef inline void store_f64(unsigned char* p, const double* x, int n) noexcept nogil:
-    cdef uint64_t v
-    cdef int k
-    if not HOST_BIG_ENDIAN:
-        memcpy(p, x, 8 * n)
-        return
-    for k in range(n):
-        memcpy(&v, x + k, 8)
-        v = bswap64(v)
-        memcpy(p + 8 * k, &v, 8)
-
-
 cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:
     if to > pos:
         memset(out + pos, 0, to - pos)
@@ -310,7 +294,6 @@ cdef inline void write_message(int kind, unsigned char* out, int32_t sec, uint32
                                const char* child, Py_ssize_t child_len,
                                const double* row) noexcept nogil:
     cdef Py_ssize_t pos, p
-    cdef int k, n, offset
     out[0] = 0
     out[1] = 1                       # CDR_LE
     out[2] = 0
@@ -322,11 +305,7 @@ cdef inline void write_message(int kind, unsigned char* out, int32_t sec, uint32
         pos = write_string(out, pos, child, child_len)
     p = align(pos, 8)
     pad(out, pos, p)
-    pos = p
-    for k in range(RUNS):
-        offset = run(kind, k, &n)
-        store_f64(out + pos, row + offset, n)
-        pos += 8 * n
+    numbers(kind, False, False, out + p, <double*>row)
 
 
 cdef inline void write_odometry(unsigned char* out, int32_t sec, uint32_t nanosec,
