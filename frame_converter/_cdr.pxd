@@ -99,17 +99,18 @@ cdef inline uint32_t load_u32(const unsigned char* p, bint swap) noexcept nogil:
     return bswap32(v) if swap else v
 
 
-cdef inline void load_f64(const unsigned char* p, double* out, int n, bint swap) noexcept nogil:
-    # Bit for bit (NaN payloads included): the bytes move as integers, never as doubles.
+cdef inline void copy_f64(void* dst, const void* src, int n, bint swap) noexcept nogil:
+    # n doubles, each byte-swapped if asked, bit for bit (NaN payloads included): the bytes
+    # move as integers, never as doubles.
     cdef uint64_t v
     cdef int k
     if not swap:
-        memcpy(out, p, 8 * n)
+        memcpy(dst, src, 8 * n)
         return
     for k in range(n):
-        memcpy(&v, p + 8 * k, 8)
+        memcpy(&v, <const unsigned char*>src + 8 * k, 8)
         v = bswap64(v)
-        memcpy(out + k, &v, 8)
+        memcpy(<unsigned char*>dst + 8 * k, &v, 8)
 
 
 cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
@@ -118,26 +119,15 @@ cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
     memcpy(p, &v, 4)
 
 
-cdef inline void store_f64(unsigned char* p, const double* x, int n) noexcept nogil:
-    cdef uint64_t v
-    cdef int k
-    if not HOST_BIG_ENDIAN:
-        memcpy(p, x, 8 * n)
-        return
-    for k in range(n):
-        memcpy(&v, x + k, 8)
-        v = bswap64(v)
-        memcpy(p + 8 * k, &v, 8)
-
-
 cdef inline unsigned char* move(bint read, bint swap, unsigned char* wire, double* buf,
                                 int n) noexcept nogil:
-    # n doubles between the message and the buffer (read: into buf); returns the next
-    # message position. n is a constant at each call site, so the copies compile to moves.
+    # n doubles between the message and the buffer (read: into buf), swapped if the
+    # message's byte order is not the host's; returns the next message position. n is a
+    # constant at each call site, so the copies compile to moves.
     if read:
-        load_f64(wire, buf, n, swap)
+        copy_f64(buf, wire, n, swap)
     else:
-        store_f64(wire, buf, n)
+        copy_f64(wire, buf, n, swap)
     return wire + 8 * n
 
 
@@ -305,7 +295,7 @@ cdef inline void write_message(int kind, unsigned char* out, int32_t sec, uint32
         pos = write_string(out, pos, child, child_len)
     p = align(pos, 8)
     pad(out, pos, p)
-    numbers(kind, False, False, out + p, <double*>row)
+    numbers(kind, False, HOST_BIG_ENDIAN, out + p, <double*>row)
 
 
 cdef inline void write_odometry(unsigned char* out, int32_t sec, uint32_t nanosec,
