@@ -2,9 +2,10 @@
 
 The node class, with its own parameters, defaults, validation, topic names and conversion,
 is created on a private Context with discovery off and never spun: it is fed the bag's
-Odometry and Imu in log-time order through its callbacks, and its publishers are replaced by
-sinks that serialise what it would publish. Every topic of the input is copied untouched;
-each converted message is written at the log time of its input.
+Odometry and Imu in log-time order through its callbacks, as the CDR bytes the bag holds
+(the node's own serialized path: no message objects), and its publishers are replaced by
+sinks that keep the CDR bytes it would publish. Every topic of the input is copied
+untouched; each converted message is written at the log time of its input.
 
 Run: convert_bag INPUT OUTPUT [--params-file FILE] [-r FROM:=TO] [--namespace NS]
 [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag ...)
@@ -26,7 +27,7 @@ from typing import Any, Final, Iterator, Literal, Sequence
 
 from nav_msgs.msg import Odometry
 import rclpy
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, \
     QosHistory, QosLiveliness, QosReliability, QosTime
@@ -46,8 +47,6 @@ IMU = 'sensor_msgs/msg/Imu'
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
 BAG_VERSION: Final[Literal[8]] = 8
-# A message whose CDR bytes do not deserialise (the node never sees one: DDS drops it).
-UNDECODABLE = 'undecodable'
 PROGRESS_STEP = 1000   # messages between progress-bar updates
 
 
@@ -68,10 +67,10 @@ def _interrupt(signum: int, frame: Any) -> None:
 
 
 class _Sink:
-    """Stands in for one of the node's publishers: serialises each message into `outbox`.
+    """Stands in for one of the node's publishers: keeps each message's CDR into `outbox`.
 
-    publish() serialises at once, as rclpy's does: the node refills one output message per
-    topic for the next input.
+    The node publishes bytes on its serialized path; a message object (the node's object
+    path) is serialised at once, as rclpy's publish() does.
     """
 
     def __init__(self, topic_name: str, outbox: list[tuple[str, bytes]]) -> None:
@@ -79,7 +78,8 @@ class _Sink:
         self._outbox = outbox
 
     def publish(self, msg: Any) -> None:
-        self._outbox.append((self.topic_name, serialize_message(msg)))
+        self._outbox.append((self.topic_name, msg if isinstance(msg, bytes)
+                             else serialize_message(msg)))
 
 
 class OfflineNode(FrameConverterNode):
@@ -136,7 +136,7 @@ class Summary:
             converted = str(self.converted[topic]) if topic in self.inputs else '-'
             lines.append(f'  {topic:<{width}}  {msgtype:<22} {read:>9} {converted:>9} '
                          f'{self.written[topic]:>9}')
-        reasons = [*REASONS, INTERNAL_ERROR, UNDECODABLE]
+        reasons = [*REASONS, INTERNAL_ERROR]
         lines.append('  dropped: ' + (', '.join(
             f'{r} {self.dropped[r]}' for r in reasons if self.dropped[r]) or 'none'))
         lines.append('  Imu without Odometry within max_odom_age: ' + (', '.join(
@@ -277,15 +277,15 @@ def _convert(reader: Reader, node: OfflineNode, writer: Writer,
     typestore = get_typestore(Stores.ROS2_JAZZY)
     odom_topic, imu_topic = node.input_topic(Odometry), node.input_topic(Imu)
     summary.inputs = (odom_topic, imu_topic)
-    handlers: dict[int, tuple[Any, Any]] = {}
+    handlers: dict[int, Any] = {}
     copies: dict[int, Connection] = {}
     for conn in reader.connections:
-        for topic, msgtype, cls, callback in ((odom_topic, ODOMETRY, Odometry, node._on_odom),
-                                              (imu_topic, IMU, Imu, node._on_imu)):
+        for topic, msgtype, callback in ((odom_topic, ODOMETRY, node._on_odom),
+                                         (imu_topic, IMU, node._on_imu)):
             if conn.topic == topic:
                 if conn.msgtype != msgtype:
                     raise BagError(f'input topic {topic} holds {conn.msgtype}, not {msgtype}')
-                handlers[conn.id] = (cls, callback)
+                handlers[conn.id] = callback
         same = [c for c in writer.connections if c.topic == conn.topic
                 and c.msgtype == conn.msgtype and c.ext == conn.ext]
         copies[conn.id] = same[0] if same else _copy_connection(writer, conn, typestore)
@@ -319,13 +319,7 @@ def _convert(reader: Reader, node: OfflineNode, writer: Writer,
             handler = handlers.get(conn.id)
             if handler is None:
                 continue
-            cls, callback = handler
-            try:
-                msg = deserialize_message(data, cls)
-            except Exception:  # noqa: B902 (rclpy raises RMWError, a RuntimeError)
-                summary.dropped[UNDECODABLE] += 1
-                continue
-            callback(msg)
+            handler(data)
             if outbox:
                 converted[topic] += 1
                 for out_topic, blob in outbox:

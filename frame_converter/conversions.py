@@ -1,9 +1,13 @@
 """The boundary between ROS messages and arrays: the only module that reads or fills them.
 
-A message is read into one flat buffer in the compiled core's layout (`_core.ODOM_*`,
-`_core.IMU_*`), converted by one call, and each output row is written back into a message.
-ROS quaternions are (x, y, z, w); the core's are (w, x, y, z). `quaternion_from_msg` and
-`quaternion_to_msg` are the one place where that order is converted.
+A message arrives as its serialized CDR bytes (the node subscribes raw) or as a message
+object (library users, tests). Either is read once into an `Incoming`: its stamp, frame ids
+and one flat buffer of numbers in the compiled core's layout (`_core.ODOM_*`,
+`_core.IMU_*`); the core converts the buffer in one call, and each output row is written
+back the way the input came: CDR bytes by the compiled codec (`_cdr`), or a message object.
+ROS quaternions are (x, y, z, w); the core's are (w, x, y, z): converted by
+`quaternion_from_msg` / `quaternion_to_msg` for objects and by the codec's field table for
+bytes, nowhere else.
 """
 
 from __future__ import annotations
@@ -15,13 +19,14 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import Imu
 
-from . import _core
+from . import _cdr, _core
 from ._arrays import FloatArray
 from .converter import ConversionError
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
            'stamp_from_msg', 'odometry_to_buffer', 'odometry_from_row', 'imu_to_buffer',
-           'imu_from_row', 'NOT_PROVIDED']
+           'imu_from_row', 'NOT_PROVIDED', 'Incoming', 'read_odometry', 'read_imu',
+           'write_odometry', 'write_imu']
 
 # nav_msgs / sensor_msgs: a covariance whose element 0 is -1 marks its field as absent.
 NOT_PROVIDED = -1.0
@@ -75,7 +80,8 @@ def odometry_to_buffer(msg: Odometry) -> tuple[FloatArray, bool, bool]:
                 *vector_from_msg(twist.twist.linear), *vector_from_msg(twist.twist.angular))
     buf[_P:_T] = pose.covariance
     buf[_T:] = twist.covariance
-    return buf, buf[_P] != NOT_PROVIDED, buf[_T] != NOT_PROVIDED
+    flags = _odometry_flags(buf)
+    return buf, bool(flags & 1), bool(flags & 2)
 
 
 def odometry_from_row(source: Odometry, row: FloatArray, frame_id: str,
@@ -114,14 +120,7 @@ def imu_to_buffer(msg: Imu, ecef_framed: bool) -> tuple[FloatArray, int]:
     buf[_QC:_WC] = msg.orientation_covariance
     buf[_WC:_AC] = msg.angular_velocity_covariance
     buf[_AC:] = msg.linear_acceleration_covariance
-    flags = _core.ECEF_FRAMED if ecef_framed else 0
-    if buf[_QC] != NOT_PROVIDED:
-        flags |= _core.HAS_Q
-    if buf[_WC] != NOT_PROVIDED:
-        flags |= _core.HAS_W
-    if buf[_AC] != NOT_PROVIDED:
-        flags |= _core.HAS_A
-    return buf, flags
+    return buf, _imu_flags(buf) | (_core.ECEF_FRAMED if ecef_framed else 0)
 
 
 def imu_from_row(source: Imu, row: FloatArray, frame_id: str, out: Imu | None = None) -> Imu:
@@ -140,3 +139,103 @@ def imu_from_row(source: Imu, row: FloatArray, frame_id: str, out: Imu | None = 
     out.angular_velocity_covariance = row[_WC:_AC]
     out.linear_acceleration_covariance = row[_AC:]
     return out
+
+
+# Why CDR bytes are no message, for the 'malformed' drop's detail.
+_CDR_ERRORS = {
+    _cdr.TRUNCATED: 'the bytes end inside the message (truncated)',
+    _cdr.BAD_ENCAPSULATION: 'the encapsulation is neither CDR_LE nor CDR_BE',
+    _cdr.BAD_STRING: 'a frame id string is corrupted (length or terminator)',
+    _cdr.OVERSIZED: 'bytes follow the message beyond its alignment padding',
+}
+
+
+class Incoming:
+    """One received Odometry or Imu, read once: stamp, frame ids, numbers and flags.
+
+    `source` is the message object, or None when it came as CDR bytes; `raw_frame_id` and
+    `raw_child_frame_id` are then the strings' bytes, written back unchanged. `numbers`
+    is the core's ODOM_* or IMU_* buffer; `flags` says which covariances are provided
+    (Odometry: bit 1 pose, bit 2 twist; Imu: the core's HAS_Q, HAS_W, HAS_A).
+    """
+
+    __slots__ = ('source', 'sec', 'nanosec', 'frame_id', 'child_frame_id', 'raw_frame_id',
+                 'raw_child_frame_id', 'numbers', 'flags')
+
+    def __init__(self, source: Any, sec: int, nanosec: int, frame_id: str,
+                 child_frame_id: str, raw_frame_id: bytes, raw_child_frame_id: bytes,
+                 numbers: FloatArray, flags: int) -> None:
+        self.source = source
+        self.sec, self.nanosec = sec, nanosec
+        self.frame_id, self.child_frame_id = frame_id, child_frame_id
+        self.raw_frame_id, self.raw_child_frame_id = raw_frame_id, raw_child_frame_id
+        self.numbers, self.flags = numbers, flags
+
+    @property
+    def stamp_ns(self) -> int:
+        """The header stamp in integer nanoseconds."""
+        return self.sec * _NS + self.nanosec
+
+
+_RAW = (bytes, bytearray, memoryview)
+
+
+def _text(raw: bytes) -> str:
+    return raw.decode('utf-8', 'replace')
+
+
+def read_odometry(msg: Odometry | bytes) -> Incoming:
+    """Read an Odometry, object or CDR bytes; ConversionError('malformed') for bad bytes."""
+    if isinstance(msg, _RAW):
+        code, sec, nanosec, frame_id, child, numbers = _cdr.decode_odometry(msg)
+        if code:
+            raise ConversionError('malformed', _CDR_ERRORS.get(code, f'code {code}'))
+        return Incoming(None, sec, nanosec, _text(frame_id), _text(child), frame_id, child,
+                        numbers, _odometry_flags(numbers))
+    numbers, has_pose, has_twist = odometry_to_buffer(msg)
+    stamp = msg.header.stamp
+    return Incoming(msg, stamp.sec, stamp.nanosec, msg.header.frame_id, msg.child_frame_id,
+                    b'', b'', numbers, int(has_pose) | 2 * int(has_twist))
+
+
+def _odometry_flags(numbers: FloatArray) -> int:
+    return int(numbers[_P] != NOT_PROVIDED) | 2 * int(numbers[_T] != NOT_PROVIDED)
+
+
+def read_imu(msg: Imu | bytes) -> Incoming:
+    """Read an Imu, object or CDR bytes; ConversionError('malformed') for bad bytes."""
+    if isinstance(msg, _RAW):
+        code, sec, nanosec, frame_id, numbers = _cdr.decode_imu(msg)
+        if code:
+            raise ConversionError('malformed', _CDR_ERRORS.get(code, f'code {code}'))
+        return Incoming(None, sec, nanosec, _text(frame_id), '', frame_id, b'', numbers,
+                        _imu_flags(numbers))
+    numbers, flags = imu_to_buffer(msg, False)
+    stamp = msg.header.stamp
+    return Incoming(msg, stamp.sec, stamp.nanosec, msg.header.frame_id, '', b'', b'',
+                    numbers, flags)
+
+
+def _imu_flags(numbers: FloatArray) -> int:
+    flags = 0
+    for start, bit in ((_QC, _core.HAS_Q), (_WC, _core.HAS_W), (_AC, _core.HAS_A)):
+        if numbers[start] != NOT_PROVIDED:
+            flags |= bit
+    return flags
+
+
+def write_odometry(incoming: Incoming, row: FloatArray, frame_id: str,
+                   out: Odometry | None = None) -> Odometry | bytes:
+    """Return the output of `row` in frame_id, the way `incoming` came (bytes or object)."""
+    if incoming.source is None:
+        return _cdr.encode_odometry(incoming.sec, incoming.nanosec, frame_id.encode(),
+                                    incoming.raw_child_frame_id, row)
+    return odometry_from_row(incoming.source, row, frame_id, out)
+
+
+def write_imu(incoming: Incoming, row: FloatArray, frame_id: str,
+              out: Imu | None = None) -> Imu | bytes:
+    """Return the output of `row` in frame_id, the way `incoming` came (bytes or object)."""
+    if incoming.source is None:
+        return _cdr.encode_imu(incoming.sec, incoming.nanosec, frame_id.encode(), row)
+    return imu_from_row(incoming.source, row, frame_id, out)

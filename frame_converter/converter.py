@@ -48,6 +48,7 @@ REASONS = {
     'bad_stamp': 'a header stamp with nanosec outside [0, 1e9)',
     'degenerate_position': 'a position where the local-level NED frame is undefined',
     'non_finite_result': 'finite input whose conversion overflows',
+    'malformed': 'serialized bytes that hold no such message (truncated or corrupted)',
 }
 _NO_MOTION = np.zeros(30)
 _NO_MOTION.setflags(write=False)

@@ -17,7 +17,6 @@ from typing import Any, Callable, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -30,11 +29,11 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from .conversions import imu_from_row, imu_to_buffer, odometry_from_row, odometry_to_buffer, \
-    stamp_from_msg
+from .conversions import Incoming, read_imu, read_odometry, write_imu, write_odometry
 from .converter import ConversionError, convert_imu_buffer, convert_odometry_buffer, \
     EcefFix, ECI_MODELS, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, REASONS, \
     Settings, TWIST_FRAMES
+from ._core import ECEF_FRAMED
 from .wgs84 import ecef2geodetic, WGS84
 
 __all__ = ['FrameConverterNode', 'NodeConfig', 'spin_until_shutdown', 'main']
@@ -220,12 +219,13 @@ class FrameConverterNode(Node):
         self._odom_pubs = {o: self._output(Odometry, f'{o}/odom', overrides) for o in outputs}
         self._imu_pubs = {o: self._output(Imu, f'{o}/imu', overrides) for o in outputs}
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # Raw: the callbacks take the CDR bytes, and publish bytes, with no message objects.
         self.create_subscription(
-            Odometry, 'ecef/odom', self._on_odom, reliable_qos(INPUT_DEPTH),
+            Odometry, 'ecef/odom', self._on_odom, reliable_qos(INPUT_DEPTH), raw=True,
             qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self._incompatible_qos_handler('subscription', 'ecef/odom')))
         self.create_subscription(
-            Imu, 'ecef/imu', self._on_imu, imu_input_qos(),
+            Imu, 'ecef/imu', self._on_imu, imu_input_qos(), raw=True,
             qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self._incompatible_qos_handler('subscription', 'ecef/imu')))
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
@@ -309,15 +309,14 @@ class FrameConverterNode(Node):
         self.get_logger().info('origin reset: ' + response.message)
         return response
 
-    def _origin_candidate(self, msg: Odometry) -> NodeConfig | None:
+    def _origin_candidate(self, position: Any) -> NodeConfig | None:
         """Return the configuration with the fix's geodetic position as origin, or None.
 
         None where the position cannot be one (non-finite, near the Earth's centre); a
         message that does not convert is refused later, by its conversion.
         """
-        p = msg.pose.pose.position
         try:
-            lat, lon, h = ecef2geodetic(np.array([p.x, p.y, p.z], dtype=float))
+            lat, lon, h = ecef2geodetic(position)
             values = self._parameter_values()
             values.update(latitude=math.degrees(float(lat)),
                           longitude=math.degrees(float(lon)), altitude=float(h))
@@ -325,7 +324,7 @@ class FrameConverterNode(Node):
         except ValueError:
             return None
 
-    def _adopt_origin(self, candidate: NodeConfig, msg: Odometry) -> bool:
+    def _adopt_origin(self, candidate: NodeConfig, stamp: tuple[int, int]) -> bool:
         """Make `candidate`'s origin the node's, through its own parameters; True if done."""
         settings = candidate.settings
         self._setting_origin = True
@@ -345,9 +344,8 @@ class FrameConverterNode(Node):
             return False
         self._config = candidate
         self._awaiting_origin = False
-        stamp = msg.header.stamp
         self.get_logger().info(
-            f'NED/ENU origin from the Odometry stamped {stamp.sec}.{stamp.nanosec:09d}: '
+            f'NED/ENU origin from the Odometry stamped {stamp[0]}.{stamp[1]:09d}: '
             f'latitude {settings.latitude} deg, longitude {settings.longitude} deg, '
             f'altitude {settings.altitude} m')
         return True
@@ -402,57 +400,64 @@ class FrameConverterNode(Node):
             publishers[output].publish(out_msg)
             self.published[f'{output}/{kind}'] += 1
 
-    def _convert_odom(self, msg: Odometry,
-                      config: NodeConfig) -> tuple[list[tuple[str, Odometry]], EcefFix]:
-        if msg.header.frame_id != config.ecef_frame_id:
+    def _convert_odom(self, msg: Incoming,
+                      config: NodeConfig) -> tuple[list[tuple[str, Any]], EcefFix]:
+        if msg.frame_id != config.ecef_frame_id:
             raise ConversionError('wrong_frame_id', f'header.frame_id '
-                                  f'{msg.header.frame_id!r} is not {config.ecef_frame_id!r}')
-        if not msg.child_frame_id or msg.child_frame_id == msg.header.frame_id:
+                                  f'{msg.frame_id!r} is not {config.ecef_frame_id!r}')
+        if not msg.child_frame_id or msg.child_frame_id == msg.frame_id:
             raise ConversionError('wrong_frame_id',
                                   f'child_frame_id {msg.child_frame_id!r} names no body')
-        stamp = stamp_from_msg(msg.header.stamp)
-        rows, fix = convert_odometry_buffer(config.settings, stamp, *odometry_to_buffer(msg))
-        return [(o, odometry_from_row(msg, rows[OUTPUT_ROWS[o]], config.frame_ids[o],
-                                      self._odom_out[o]))
+        rows, fix = convert_odometry_buffer(config.settings, _stamp(msg), msg.numbers,
+                                            bool(msg.flags & 1), bool(msg.flags & 2))
+        return [(o, write_odometry(msg, rows[OUTPUT_ROWS[o]], config.frame_ids[o],
+                                   self._odom_out[o]))
                 for o in config.settings.outputs], fix
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, msg: Odometry | bytes) -> None:
         self.received['odom'] += 1
+        incoming = self._guarded('Odometry', _read_odometry, msg)
+        if incoming is None:
+            return
         # Waiting for the origin, the message is converted with its own position as the
         # origin (NED zero); only if it converts does that origin become the node's.
-        candidate = self._origin_candidate(msg) if self._awaiting_origin else None
-        done = self._guarded('Odometry', self._convert_odom, msg, candidate)
+        candidate = self._origin_candidate(incoming.numbers[:3]) \
+            if self._awaiting_origin else None
+        done = self._guarded('Odometry', self._convert_odom, incoming, candidate)
         if done is None:
             return
         messages, self._fix = done
-        self._fix_stamp_ns = _stamp_ns(msg)
+        self._fix_stamp_ns = incoming.stamp_ns
         if self._awaiting_origin and (candidate is None
-                                      or not self._adopt_origin(candidate, msg)):
+                                      or not self._adopt_origin(candidate, _stamp(incoming))):
             messages = self._hold_local('odom', messages)
         self._publish(self._odom_pubs, 'odom', messages)
 
-    def _convert_imu(self, msg: Imu,
-                     config: NodeConfig) -> tuple[list[tuple[str, Imu]], list[str]]:
-        frame_id = msg.header.frame_id
+    def _convert_imu(self, msg: Incoming,
+                     config: NodeConfig) -> tuple[list[tuple[str, Any]], list[str]]:
+        frame_id = msg.frame_id
         if not frame_id:
             raise ConversionError('wrong_frame_id', 'header.frame_id is empty')
         ecef_framed = frame_id == config.ecef_frame_id
-        stamp = stamp_from_msg(msg.header.stamp)
+        stamp = _stamp(msg)
         fix = self._fix
-        if fix is not None and abs(_stamp_ns(msg) - self._fix_stamp_ns) \
+        if fix is not None and abs(msg.stamp_ns - self._fix_stamp_ns) \
                 > config.settings.max_odom_age * 1e9:
             fix = None
-        rows, missing = convert_imu_buffer(config.settings, stamp,
-                                           *imu_to_buffer(msg, ecef_framed), fix)
-        return [(o, imu_from_row(msg, rows[OUTPUT_ROWS[o]],
-                                 config.frame_ids[o] if ecef_framed else frame_id,
-                                 self._imu_out[o]))
+        flags = msg.flags | (ECEF_FRAMED if ecef_framed else 0)
+        rows, missing = convert_imu_buffer(config.settings, stamp, msg.numbers, flags, fix)
+        return [(o, write_imu(msg, rows[OUTPUT_ROWS[o]],
+                              config.frame_ids[o] if ecef_framed else frame_id,
+                              self._imu_out[o]))
                 for o in config.settings.outputs if not missing & OUTPUT_BITS[o]], \
             [o for o in config.settings.outputs if missing & OUTPUT_BITS[o]]
 
-    def _on_imu(self, msg: Imu) -> None:
+    def _on_imu(self, msg: Imu | bytes) -> None:
         self.received['imu'] += 1
-        done = self._guarded('Imu', self._convert_imu, msg)
+        incoming = self._guarded('Imu', _read_imu, msg)
+        if incoming is None:
+            return
+        done = self._guarded('Imu', self._convert_imu, incoming)
         if done is None:
             return
         messages, missing = done
@@ -501,8 +506,19 @@ class FrameConverterNode(Node):
         self._diagnostics.publish(array)
 
 
-def _stamp_ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+def _stamp(msg: Incoming) -> tuple[int, int]:
+    """(sec, nanosec) of a message's header stamp, refusing nanosec >= 1e9."""
+    if not 0 <= msg.nanosec < 1_000_000_000:
+        raise ConversionError('bad_stamp', f'nanosec {msg.nanosec} is outside [0, 1e9)')
+    return msg.sec, msg.nanosec
+
+
+def _read_odometry(msg: Odometry | bytes, config: NodeConfig) -> Incoming:
+    return read_odometry(msg)
+
+
+def _read_imu(msg: Imu | bytes, config: NodeConfig) -> Incoming:
+    return read_imu(msg)
 
 
 def _shut_down_within(seconds: float) -> bool:

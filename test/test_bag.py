@@ -282,13 +282,13 @@ def test_remaps_namespace_and_parameter_file_apply_as_in_the_node(tmp_path, key,
         for kind in ('odom', 'imu')}
 
 
-def test_an_undecodable_message_is_dropped_and_counted(tmp_path):
+def test_a_malformed_message_is_dropped_and_counted(tmp_path):
     good = ros_records([('/ecef/odom', make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, k)))
                         for k in range(2)])
     broken = ('/ecef/odom', TYPES[Odometry], good[0][2][:40])
     source = write_bag(tmp_path / 'in', 'mcap', [good[0], broken, good[1]])
     summary = bag.run([str(source), str(tmp_path / 'out')])
-    assert summary.dropped[bag.UNDECODABLE] == 1
+    assert summary.dropped['malformed'] == 1
     assert summary.converted['/ecef/odom'] == 2 and summary.written['/eci/odom'] == 2
 
 
