@@ -26,7 +26,7 @@ setup(
     packages=find_packages(exclude=['test']),
     ext_modules=extensions,
     package_data={package_name: ['_core.pyx', '_linalg.pxd', '_core.pyi', '_cdr.pyx',
-                                 '_cdr.pxd', '_cdr.pyi']},
+                                 '_cdr.pxd', '_cdr.pyi', '_layout.pxd']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

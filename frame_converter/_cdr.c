@@ -1781,31 +1781,41 @@ struct __pyx_array_obj;
 struct __pyx_MemviewEnum_obj;
 struct __pyx_memoryview_obj;
 struct __pyx_memoryviewslice_obj;
+
+/* "_layout.pxd":8
+ * """
+ * 
+ * cdef enum:             # <<<<<<<<<<<<<<
+ *     # Odometry, input and each output row: r (3), q (w, x, y, z), v, w, pose and twist
+ *     # covariances (36 each, row-major), as the message holds them.
+*/
+enum  {
+  __pyx_e_15frame_converter_7_layout_O_R = 0,
+  __pyx_e_15frame_converter_7_layout_O_Q = 3,
+  __pyx_e_15frame_converter_7_layout_O_V = 7,
+  __pyx_e_15frame_converter_7_layout_O_W = 10,
+  __pyx_e_15frame_converter_7_layout_O_POSE = 13,
+  __pyx_e_15frame_converter_7_layout_O_TWIST = 49,
+  __pyx_e_15frame_converter_7_layout_O_SIZE = 85,
+  __pyx_e_15frame_converter_7_layout_I_Q = 0,
+  __pyx_e_15frame_converter_7_layout_I_W = 4,
+  __pyx_e_15frame_converter_7_layout_I_A = 7,
+  __pyx_e_15frame_converter_7_layout_I_Q_COV = 10,
+  __pyx_e_15frame_converter_7_layout_I_W_COV = 19,
+  __pyx_e_15frame_converter_7_layout_I_A_COV = 28,
+  __pyx_e_15frame_converter_7_layout_I_SIZE = 37
+};
 struct __pyx_t_15frame_converter_4_cdr_Header;
 typedef struct __pyx_t_15frame_converter_4_cdr_Header __pyx_t_15frame_converter_4_cdr_Header;
 
-/* "frame_converter/_cdr.pxd":40
+/* "frame_converter/_cdr.pxd":44
  * 
  * 
  * cdef enum:             # <<<<<<<<<<<<<<
- *     # The core's buffers (the same names and values as _core.pyx's enum). Odometry: r (3),
- *     # q (w, x, y, z), v, w, pose and twist covariances (36 each, row-major).
+ *     # Which message.
+ *     KIND_ODOMETRY = 0
 */
 enum  {
-  __pyx_e_15frame_converter_4_cdr_O_R = 0,
-  __pyx_e_15frame_converter_4_cdr_O_Q = 3,
-  __pyx_e_15frame_converter_4_cdr_O_V = 7,
-  __pyx_e_15frame_converter_4_cdr_O_W = 10,
-  __pyx_e_15frame_converter_4_cdr_O_POSE = 13,
-  __pyx_e_15frame_converter_4_cdr_O_TWIST = 49,
-  __pyx_e_15frame_converter_4_cdr_O_SIZE = 85,
-  __pyx_e_15frame_converter_4_cdr_I_Q = 0,
-  __pyx_e_15frame_converter_4_cdr_I_W = 4,
-  __pyx_e_15frame_converter_4_cdr_I_A = 7,
-  __pyx_e_15frame_converter_4_cdr_I_Q_COV = 10,
-  __pyx_e_15frame_converter_4_cdr_I_W_COV = 19,
-  __pyx_e_15frame_converter_4_cdr_I_A_COV = 28,
-  __pyx_e_15frame_converter_4_cdr_I_SIZE = 37,
   __pyx_e_15frame_converter_4_cdr_KIND_ODOMETRY = 0,
   __pyx_e_15frame_converter_4_cdr_KIND_IMU = 1,
   __pyx_e_15frame_converter_4_cdr_PAYLOAD = 4,
@@ -1818,7 +1828,7 @@ enum  {
   __pyx_e_15frame_converter_4_cdr_CDR_OVERSIZED = 19
 };
 
-/* "frame_converter/_cdr.pxd":82
+/* "frame_converter/_cdr.pxd":68
  * 
  * 
  * ctypedef struct Header:             # <<<<<<<<<<<<<<
@@ -3361,6 +3371,8 @@ static PyObject *__pyx_memoryviewslice__get_base(struct __pyx_memoryviewslice_ob
 /* Module declarations from "libc.stdint" */
 
 /* Module declarations from "libc.string" */
+
+/* Module declarations from "frame_converter._layout" */
 
 /* Module declarations from "libc.stdio" */
 
@@ -18109,7 +18121,7 @@ static PyObject *__pyx_unpickle_Enum__set_state(struct __pyx_MemviewEnum_obj *__
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":96
+/* "frame_converter/_cdr.pxd":82
  * # --- bytes ----------------------------------------------------------------------------------
  * 
  * cdef inline uint32_t load_u32(const unsigned char* p, bint swap) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18122,7 +18134,7 @@ static CYTHON_INLINE uint32_t __pyx_f_15frame_converter_4_cdr_load_u32(unsigned 
   uint32_t __pyx_r;
   uint32_t __pyx_t_1;
 
-  /* "frame_converter/_cdr.pxd":98
+  /* "frame_converter/_cdr.pxd":84
  * cdef inline uint32_t load_u32(const unsigned char* p, bint swap) noexcept nogil:
  *     cdef uint32_t v
  *     memcpy(&v, p, 4)             # <<<<<<<<<<<<<<
@@ -18131,7 +18143,7 @@ static CYTHON_INLINE uint32_t __pyx_f_15frame_converter_4_cdr_load_u32(unsigned 
 */
   (void)(memcpy((&__pyx_v_v), __pyx_v_p, 4));
 
-  /* "frame_converter/_cdr.pxd":99
+  /* "frame_converter/_cdr.pxd":85
  *     cdef uint32_t v
  *     memcpy(&v, p, 4)
  *     return bswap32(v) if swap else v             # <<<<<<<<<<<<<<
@@ -18150,7 +18162,7 @@ static CYTHON_INLINE uint32_t __pyx_f_15frame_converter_4_cdr_load_u32(unsigned 
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":96
+  /* "frame_converter/_cdr.pxd":82
  * # --- bytes ----------------------------------------------------------------------------------
  * 
  * cdef inline uint32_t load_u32(const unsigned char* p, bint swap) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18164,7 +18176,7 @@ static CYTHON_INLINE uint32_t __pyx_f_15frame_converter_4_cdr_load_u32(unsigned 
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":102
+/* "frame_converter/_cdr.pxd":88
  * 
  * 
  * cdef inline void copy_f64(void* dst, const void* src, int n, bint swap) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18180,7 +18192,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
   int __pyx_t_3;
   int __pyx_t_4;
 
-  /* "frame_converter/_cdr.pxd":107
+  /* "frame_converter/_cdr.pxd":93
  *     cdef uint64_t v
  *     cdef int k
  *     if not swap:             # <<<<<<<<<<<<<<
@@ -18192,7 +18204,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":108
+    /* "frame_converter/_cdr.pxd":94
  *     cdef int k
  *     if not swap:
  *         memcpy(dst, src, 8 * n)             # <<<<<<<<<<<<<<
@@ -18201,7 +18213,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
 */
     (void)(memcpy(__pyx_v_dst, __pyx_v_src, (8 * __pyx_v_n)));
 
-    /* "frame_converter/_cdr.pxd":109
+    /* "frame_converter/_cdr.pxd":95
  *     if not swap:
  *         memcpy(dst, src, 8 * n)
  *         return             # <<<<<<<<<<<<<<
@@ -18212,7 +18224,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":107
+    /* "frame_converter/_cdr.pxd":93
  *     cdef uint64_t v
  *     cdef int k
  *     if not swap:             # <<<<<<<<<<<<<<
@@ -18221,7 +18233,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
 */
   }
 
-  /* "frame_converter/_cdr.pxd":110
+  /* "frame_converter/_cdr.pxd":96
  *         memcpy(dst, src, 8 * n)
  *         return
  *     for k in range(n):             # <<<<<<<<<<<<<<
@@ -18235,7 +18247,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
   for (__pyx_t_4 = 0; __pyx_t_4 < __pyx_t_3; __pyx_t_4+=1) {
     __pyx_v_k = __pyx_t_4;
 
-    /* "frame_converter/_cdr.pxd":111
+    /* "frame_converter/_cdr.pxd":97
  *         return
  *     for k in range(n):
  *         memcpy(&v, <const unsigned char*>src + 8 * k, 8)             # <<<<<<<<<<<<<<
@@ -18244,7 +18256,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
 */
     (void)(memcpy((&__pyx_v_v), (((unsigned char const *)__pyx_v_src) + (8 * __pyx_v_k)), 8));
 
-    /* "frame_converter/_cdr.pxd":112
+    /* "frame_converter/_cdr.pxd":98
  *     for k in range(n):
  *         memcpy(&v, <const unsigned char*>src + 8 * k, 8)
  *         v = bswap64(v)             # <<<<<<<<<<<<<<
@@ -18253,7 +18265,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
 */
     __pyx_v_v = __builtin_bswap64(__pyx_v_v);
 
-    /* "frame_converter/_cdr.pxd":113
+    /* "frame_converter/_cdr.pxd":99
  *         memcpy(&v, <const unsigned char*>src + 8 * k, 8)
  *         v = bswap64(v)
  *         memcpy(<unsigned char*>dst + 8 * k, &v, 8)             # <<<<<<<<<<<<<<
@@ -18264,7 +18276,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
   }
 
 
-  /* "frame_converter/_cdr.pxd":102
+  /* "frame_converter/_cdr.pxd":88
  * 
  * 
  * cdef inline void copy_f64(void* dst, const void* src, int n, bint swap) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18278,7 +18290,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_copy_f64(void *__pyx_v
 
 }
 
-/* "frame_converter/_cdr.pxd":116
+/* "frame_converter/_cdr.pxd":102
  * 
  * 
  * cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18290,7 +18302,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_store_u32(unsigned cha
   int __pyx_t_1;
 
 
-  /* "frame_converter/_cdr.pxd":117
+  /* "frame_converter/_cdr.pxd":103
  * 
  * cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
  *     if HOST_BIG_ENDIAN:             # <<<<<<<<<<<<<<
@@ -18302,7 +18314,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_store_u32(unsigned cha
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":118
+    /* "frame_converter/_cdr.pxd":104
  * cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
  *     if HOST_BIG_ENDIAN:
  *         v = bswap32(v)             # <<<<<<<<<<<<<<
@@ -18311,7 +18323,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_store_u32(unsigned cha
 */
     __pyx_v_v = __builtin_bswap32(__pyx_v_v);
 
-    /* "frame_converter/_cdr.pxd":117
+    /* "frame_converter/_cdr.pxd":103
  * 
  * cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
  *     if HOST_BIG_ENDIAN:             # <<<<<<<<<<<<<<
@@ -18320,7 +18332,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_store_u32(unsigned cha
 */
   }
 
-  /* "frame_converter/_cdr.pxd":119
+  /* "frame_converter/_cdr.pxd":105
  *     if HOST_BIG_ENDIAN:
  *         v = bswap32(v)
  *     memcpy(p, &v, 4)             # <<<<<<<<<<<<<<
@@ -18329,7 +18341,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_store_u32(unsigned cha
 */
   (void)(memcpy(__pyx_v_p, (&__pyx_v_v), 4));
 
-  /* "frame_converter/_cdr.pxd":116
+  /* "frame_converter/_cdr.pxd":102
  * 
  * 
  * cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18341,7 +18353,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_store_u32(unsigned cha
 
 }
 
-/* "frame_converter/_cdr.pxd":122
+/* "frame_converter/_cdr.pxd":108
  * 
  * 
  * cdef inline unsigned char* move(bint read, bint swap, unsigned char* wire, double* buf,             # <<<<<<<<<<<<<<
@@ -18352,7 +18364,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_store_u32(unsigned cha
 static CYTHON_INLINE unsigned char *__pyx_f_15frame_converter_4_cdr_move(int __pyx_v_read, int __pyx_v_swap, unsigned char *__pyx_v_wire, double *__pyx_v_buf, int __pyx_v_n) {
   unsigned char *__pyx_r;
 
-  /* "frame_converter/_cdr.pxd":127
+  /* "frame_converter/_cdr.pxd":113
  *     # message's byte order is not the host's; returns the next message position. n is a
  *     # constant at each call site, so the copies compile to moves.
  *     if read:             # <<<<<<<<<<<<<<
@@ -18361,7 +18373,7 @@ static CYTHON_INLINE unsigned char *__pyx_f_15frame_converter_4_cdr_move(int __p
 */
   if (__pyx_v_read) {
 
-    /* "frame_converter/_cdr.pxd":128
+    /* "frame_converter/_cdr.pxd":114
  *     # constant at each call site, so the copies compile to moves.
  *     if read:
  *         copy_f64(buf, wire, n, swap)             # <<<<<<<<<<<<<<
@@ -18370,7 +18382,7 @@ static CYTHON_INLINE unsigned char *__pyx_f_15frame_converter_4_cdr_move(int __p
 */
     __pyx_f_15frame_converter_4_cdr_copy_f64(__pyx_v_buf, __pyx_v_wire, __pyx_v_n, __pyx_v_swap);
 
-    /* "frame_converter/_cdr.pxd":127
+    /* "frame_converter/_cdr.pxd":113
  *     # message's byte order is not the host's; returns the next message position. n is a
  *     # constant at each call site, so the copies compile to moves.
  *     if read:             # <<<<<<<<<<<<<<
@@ -18380,7 +18392,7 @@ static CYTHON_INLINE unsigned char *__pyx_f_15frame_converter_4_cdr_move(int __p
     goto __pyx_L3;
   }
 
-  /* "frame_converter/_cdr.pxd":130
+  /* "frame_converter/_cdr.pxd":116
  *         copy_f64(buf, wire, n, swap)
  *     else:
  *         copy_f64(wire, buf, n, swap)             # <<<<<<<<<<<<<<
@@ -18392,7 +18404,7 @@ static CYTHON_INLINE unsigned char *__pyx_f_15frame_converter_4_cdr_move(int __p
   }
   __pyx_L3:;
 
-  /* "frame_converter/_cdr.pxd":131
+  /* "frame_converter/_cdr.pxd":117
  *     else:
  *         copy_f64(wire, buf, n, swap)
  *     return wire + 8 * n             # <<<<<<<<<<<<<<
@@ -18405,7 +18417,7 @@ static CYTHON_INLINE unsigned char *__pyx_f_15frame_converter_4_cdr_move(int __p
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":122
+  /* "frame_converter/_cdr.pxd":108
  * 
  * 
  * cdef inline unsigned char* move(bint read, bint swap, unsigned char* wire, double* buf,             # <<<<<<<<<<<<<<
@@ -18418,7 +18430,7 @@ static CYTHON_INLINE unsigned char *__pyx_f_15frame_converter_4_cdr_move(int __p
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":134
+/* "frame_converter/_cdr.pxd":120
  * 
  * 
  * cdef inline void numbers(int kind, bint read, bint swap, unsigned char* wire,             # <<<<<<<<<<<<<<
@@ -18430,7 +18442,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_numbers(int __pyx_v_ki
   int __pyx_t_1;
 
 
-  /* "frame_converter/_cdr.pxd":141
+  /* "frame_converter/_cdr.pxd":127
  *     # (w, x, y, z): conversions.py's quaternion_from_msg / quaternion_to_msg are the one
  *     # other place where that order is converted.
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -18442,70 +18454,70 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_numbers(int __pyx_v_ki
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":142
+    /* "frame_converter/_cdr.pxd":128
  *     # other place where that order is converted.
  *     if kind == KIND_ODOMETRY:
  *         wire = move(read, swap, wire, buf + O_R, 3)          # pose.pose.position             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + O_Q + 1, 3)      # pose.pose.orientation x, y, z
  *         wire = move(read, swap, wire, buf + O_Q, 1)          # pose.pose.orientation w
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_O_R), 3);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_O_R), 3);
 
-    /* "frame_converter/_cdr.pxd":143
+    /* "frame_converter/_cdr.pxd":129
  *     if kind == KIND_ODOMETRY:
  *         wire = move(read, swap, wire, buf + O_R, 3)          # pose.pose.position
  *         wire = move(read, swap, wire, buf + O_Q + 1, 3)      # pose.pose.orientation x, y, z             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + O_Q, 1)          # pose.pose.orientation w
  *         wire = move(read, swap, wire, buf + O_POSE, 36)      # pose.covariance
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, ((__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_O_Q) + 1), 3);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, ((__pyx_v_buf + __pyx_e_15frame_converter_7_layout_O_Q) + 1), 3);
 
-    /* "frame_converter/_cdr.pxd":144
+    /* "frame_converter/_cdr.pxd":130
  *         wire = move(read, swap, wire, buf + O_R, 3)          # pose.pose.position
  *         wire = move(read, swap, wire, buf + O_Q + 1, 3)      # pose.pose.orientation x, y, z
  *         wire = move(read, swap, wire, buf + O_Q, 1)          # pose.pose.orientation w             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + O_POSE, 36)      # pose.covariance
  *         wire = move(read, swap, wire, buf + O_V, 3)          # twist.twist.linear
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_O_Q), 1);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_O_Q), 1);
 
-    /* "frame_converter/_cdr.pxd":145
+    /* "frame_converter/_cdr.pxd":131
  *         wire = move(read, swap, wire, buf + O_Q + 1, 3)      # pose.pose.orientation x, y, z
  *         wire = move(read, swap, wire, buf + O_Q, 1)          # pose.pose.orientation w
  *         wire = move(read, swap, wire, buf + O_POSE, 36)      # pose.covariance             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + O_V, 3)          # twist.twist.linear
  *         wire = move(read, swap, wire, buf + O_W, 3)          # twist.twist.angular
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_O_POSE), 36);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_O_POSE), 36);
 
-    /* "frame_converter/_cdr.pxd":146
+    /* "frame_converter/_cdr.pxd":132
  *         wire = move(read, swap, wire, buf + O_Q, 1)          # pose.pose.orientation w
  *         wire = move(read, swap, wire, buf + O_POSE, 36)      # pose.covariance
  *         wire = move(read, swap, wire, buf + O_V, 3)          # twist.twist.linear             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + O_W, 3)          # twist.twist.angular
  *         move(read, swap, wire, buf + O_TWIST, 36)            # twist.covariance
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_O_V), 3);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_O_V), 3);
 
-    /* "frame_converter/_cdr.pxd":147
+    /* "frame_converter/_cdr.pxd":133
  *         wire = move(read, swap, wire, buf + O_POSE, 36)      # pose.covariance
  *         wire = move(read, swap, wire, buf + O_V, 3)          # twist.twist.linear
  *         wire = move(read, swap, wire, buf + O_W, 3)          # twist.twist.angular             # <<<<<<<<<<<<<<
  *         move(read, swap, wire, buf + O_TWIST, 36)            # twist.covariance
  *     else:
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_O_W), 3);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_O_W), 3);
 
-    /* "frame_converter/_cdr.pxd":148
+    /* "frame_converter/_cdr.pxd":134
  *         wire = move(read, swap, wire, buf + O_V, 3)          # twist.twist.linear
  *         wire = move(read, swap, wire, buf + O_W, 3)          # twist.twist.angular
  *         move(read, swap, wire, buf + O_TWIST, 36)            # twist.covariance             # <<<<<<<<<<<<<<
  *     else:
  *         wire = move(read, swap, wire, buf + I_Q + 1, 3)      # orientation x, y, z
 */
-    (void)(__pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_O_TWIST), 36));
+    (void)(__pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_O_TWIST), 36));
 
-    /* "frame_converter/_cdr.pxd":141
+    /* "frame_converter/_cdr.pxd":127
  *     # (w, x, y, z): conversions.py's quaternion_from_msg / quaternion_to_msg are the one
  *     # other place where that order is converted.
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -18515,7 +18527,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_numbers(int __pyx_v_ki
     goto __pyx_L3;
   }
 
-  /* "frame_converter/_cdr.pxd":150
+  /* "frame_converter/_cdr.pxd":136
  *         move(read, swap, wire, buf + O_TWIST, 36)            # twist.covariance
  *     else:
  *         wire = move(read, swap, wire, buf + I_Q + 1, 3)      # orientation x, y, z             # <<<<<<<<<<<<<<
@@ -18523,65 +18535,65 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_numbers(int __pyx_v_ki
  *         wire = move(read, swap, wire, buf + I_Q_COV, 9)      # orientation_covariance
 */
   /*else*/ {
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, ((__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_I_Q) + 1), 3);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, ((__pyx_v_buf + __pyx_e_15frame_converter_7_layout_I_Q) + 1), 3);
 
-    /* "frame_converter/_cdr.pxd":151
+    /* "frame_converter/_cdr.pxd":137
  *     else:
  *         wire = move(read, swap, wire, buf + I_Q + 1, 3)      # orientation x, y, z
  *         wire = move(read, swap, wire, buf + I_Q, 1)          # orientation w             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + I_Q_COV, 9)      # orientation_covariance
  *         wire = move(read, swap, wire, buf + I_W, 3)          # angular_velocity
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_I_Q), 1);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_I_Q), 1);
 
-    /* "frame_converter/_cdr.pxd":152
+    /* "frame_converter/_cdr.pxd":138
  *         wire = move(read, swap, wire, buf + I_Q + 1, 3)      # orientation x, y, z
  *         wire = move(read, swap, wire, buf + I_Q, 1)          # orientation w
  *         wire = move(read, swap, wire, buf + I_Q_COV, 9)      # orientation_covariance             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + I_W, 3)          # angular_velocity
  *         wire = move(read, swap, wire, buf + I_W_COV, 9)      # angular_velocity_covariance
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_I_Q_COV), 9);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_I_Q_COV), 9);
 
-    /* "frame_converter/_cdr.pxd":153
+    /* "frame_converter/_cdr.pxd":139
  *         wire = move(read, swap, wire, buf + I_Q, 1)          # orientation w
  *         wire = move(read, swap, wire, buf + I_Q_COV, 9)      # orientation_covariance
  *         wire = move(read, swap, wire, buf + I_W, 3)          # angular_velocity             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + I_W_COV, 9)      # angular_velocity_covariance
  *         wire = move(read, swap, wire, buf + I_A, 3)          # linear_acceleration
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_I_W), 3);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_I_W), 3);
 
-    /* "frame_converter/_cdr.pxd":154
+    /* "frame_converter/_cdr.pxd":140
  *         wire = move(read, swap, wire, buf + I_Q_COV, 9)      # orientation_covariance
  *         wire = move(read, swap, wire, buf + I_W, 3)          # angular_velocity
  *         wire = move(read, swap, wire, buf + I_W_COV, 9)      # angular_velocity_covariance             # <<<<<<<<<<<<<<
  *         wire = move(read, swap, wire, buf + I_A, 3)          # linear_acceleration
  *         move(read, swap, wire, buf + I_A_COV, 9)             # linear_acceleration_covariance
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_I_W_COV), 9);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_I_W_COV), 9);
 
-    /* "frame_converter/_cdr.pxd":155
+    /* "frame_converter/_cdr.pxd":141
  *         wire = move(read, swap, wire, buf + I_W, 3)          # angular_velocity
  *         wire = move(read, swap, wire, buf + I_W_COV, 9)      # angular_velocity_covariance
  *         wire = move(read, swap, wire, buf + I_A, 3)          # linear_acceleration             # <<<<<<<<<<<<<<
  *         move(read, swap, wire, buf + I_A_COV, 9)             # linear_acceleration_covariance
  * 
 */
-    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_I_A), 3);
+    __pyx_v_wire = __pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_I_A), 3);
 
-    /* "frame_converter/_cdr.pxd":156
+    /* "frame_converter/_cdr.pxd":142
  *         wire = move(read, swap, wire, buf + I_W_COV, 9)      # angular_velocity_covariance
  *         wire = move(read, swap, wire, buf + I_A, 3)          # linear_acceleration
  *         move(read, swap, wire, buf + I_A_COV, 9)             # linear_acceleration_covariance             # <<<<<<<<<<<<<<
  * 
  * 
 */
-    (void)(__pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_4_cdr_I_A_COV), 9));
+    (void)(__pyx_f_15frame_converter_4_cdr_move(__pyx_v_read, __pyx_v_swap, __pyx_v_wire, (__pyx_v_buf + __pyx_e_15frame_converter_7_layout_I_A_COV), 9));
   }
   __pyx_L3:;
 
-  /* "frame_converter/_cdr.pxd":134
+  /* "frame_converter/_cdr.pxd":120
  * 
  * 
  * cdef inline void numbers(int kind, bint read, bint swap, unsigned char* wire,             # <<<<<<<<<<<<<<
@@ -18593,7 +18605,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_numbers(int __pyx_v_ki
 
 }
 
-/* "frame_converter/_cdr.pxd":159
+/* "frame_converter/_cdr.pxd":145
  * 
  * 
  * cdef inline Py_ssize_t align(Py_ssize_t pos, Py_ssize_t a) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18604,7 +18616,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_numbers(int __pyx_v_ki
 static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_align(Py_ssize_t __pyx_v_pos, Py_ssize_t __pyx_v_a) {
   Py_ssize_t __pyx_r;
 
-  /* "frame_converter/_cdr.pxd":161
+  /* "frame_converter/_cdr.pxd":147
  * cdef inline Py_ssize_t align(Py_ssize_t pos, Py_ssize_t a) noexcept nogil:
  *     # The first offset >= pos that is a multiple of a (a power of 2) from the payload start.
  *     return pos + ((PAYLOAD - pos) & (a - 1))             # <<<<<<<<<<<<<<
@@ -18617,7 +18629,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_align(Py_ssize_t
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":159
+  /* "frame_converter/_cdr.pxd":145
  * 
  * 
  * cdef inline Py_ssize_t align(Py_ssize_t pos, Py_ssize_t a) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -18630,7 +18642,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_align(Py_ssize_t
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":166
+/* "frame_converter/_cdr.pxd":152
  * # --- reading --------------------------------------------------------------------------------
  * 
  * cdef inline int read_string(const unsigned char* data, Py_ssize_t size, bint swap,             # <<<<<<<<<<<<<<
@@ -18645,7 +18657,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
   int __pyx_t_1;
   int __pyx_t_2;
 
-  /* "frame_converter/_cdr.pxd":172
+  /* "frame_converter/_cdr.pxd":158
  *     # pos[0] moves past it. A length beyond the buffer but below MAX_STRING is a truncated
  *     # message (every prefix of a valid one gives that), one above MAX_STRING corrupt.
  *     cdef Py_ssize_t p = align(pos[0], 4)             # <<<<<<<<<<<<<<
@@ -18654,7 +18666,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   __pyx_v_p = __pyx_f_15frame_converter_4_cdr_align((__pyx_v_pos[0]), 4);
 
-  /* "frame_converter/_cdr.pxd":174
+  /* "frame_converter/_cdr.pxd":160
  *     cdef Py_ssize_t p = align(pos[0], 4)
  *     cdef Py_ssize_t n
  *     if size - p < 4:             # <<<<<<<<<<<<<<
@@ -18666,7 +18678,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":175
+    /* "frame_converter/_cdr.pxd":161
  *     cdef Py_ssize_t n
  *     if size - p < 4:
  *         return CDR_TRUNCATED             # <<<<<<<<<<<<<<
@@ -18679,7 +18691,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":174
+    /* "frame_converter/_cdr.pxd":160
  *     cdef Py_ssize_t p = align(pos[0], 4)
  *     cdef Py_ssize_t n
  *     if size - p < 4:             # <<<<<<<<<<<<<<
@@ -18688,7 +18700,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   }
 
-  /* "frame_converter/_cdr.pxd":176
+  /* "frame_converter/_cdr.pxd":162
  *     if size - p < 4:
  *         return CDR_TRUNCATED
  *     n = load_u32(data + p, swap)             # <<<<<<<<<<<<<<
@@ -18697,7 +18709,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   __pyx_v_n = __pyx_f_15frame_converter_4_cdr_load_u32((__pyx_v_data + __pyx_v_p), __pyx_v_swap);
 
-  /* "frame_converter/_cdr.pxd":177
+  /* "frame_converter/_cdr.pxd":163
  *         return CDR_TRUNCATED
  *     n = load_u32(data + p, swap)
  *     p += 4             # <<<<<<<<<<<<<<
@@ -18706,7 +18718,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   __pyx_v_p = (__pyx_v_p + 4);
 
-  /* "frame_converter/_cdr.pxd":178
+  /* "frame_converter/_cdr.pxd":164
  *     n = load_u32(data + p, swap)
  *     p += 4
  *     if n == 0 or n > MAX_STRING:             # <<<<<<<<<<<<<<
@@ -18732,7 +18744,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":179
+    /* "frame_converter/_cdr.pxd":165
  *     p += 4
  *     if n == 0 or n > MAX_STRING:
  *         return CDR_BAD_STRING             # <<<<<<<<<<<<<<
@@ -18745,7 +18757,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":178
+    /* "frame_converter/_cdr.pxd":164
  *     n = load_u32(data + p, swap)
  *     p += 4
  *     if n == 0 or n > MAX_STRING:             # <<<<<<<<<<<<<<
@@ -18754,7 +18766,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   }
 
-  /* "frame_converter/_cdr.pxd":180
+  /* "frame_converter/_cdr.pxd":166
  *     if n == 0 or n > MAX_STRING:
  *         return CDR_BAD_STRING
  *     if n > size - p:             # <<<<<<<<<<<<<<
@@ -18766,7 +18778,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":181
+    /* "frame_converter/_cdr.pxd":167
  *         return CDR_BAD_STRING
  *     if n > size - p:
  *         return CDR_TRUNCATED             # <<<<<<<<<<<<<<
@@ -18779,7 +18791,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":180
+    /* "frame_converter/_cdr.pxd":166
  *     if n == 0 or n > MAX_STRING:
  *         return CDR_BAD_STRING
  *     if n > size - p:             # <<<<<<<<<<<<<<
@@ -18788,7 +18800,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   }
 
-  /* "frame_converter/_cdr.pxd":182
+  /* "frame_converter/_cdr.pxd":168
  *     if n > size - p:
  *         return CDR_TRUNCATED
  *     if data[p + n - 1] != 0 or memchr(data + p, 0, n - 1) != NULL:             # <<<<<<<<<<<<<<
@@ -18814,7 +18826,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":183
+    /* "frame_converter/_cdr.pxd":169
  *         return CDR_TRUNCATED
  *     if data[p + n - 1] != 0 or memchr(data + p, 0, n - 1) != NULL:
  *         return CDR_BAD_STRING             # <<<<<<<<<<<<<<
@@ -18827,7 +18839,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":182
+    /* "frame_converter/_cdr.pxd":168
  *     if n > size - p:
  *         return CDR_TRUNCATED
  *     if data[p + n - 1] != 0 or memchr(data + p, 0, n - 1) != NULL:             # <<<<<<<<<<<<<<
@@ -18836,7 +18848,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   }
 
-  /* "frame_converter/_cdr.pxd":184
+  /* "frame_converter/_cdr.pxd":170
  *     if data[p + n - 1] != 0 or memchr(data + p, 0, n - 1) != NULL:
  *         return CDR_BAD_STRING
  *     start[0] = p             # <<<<<<<<<<<<<<
@@ -18845,7 +18857,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   (__pyx_v_start[0]) = __pyx_v_p;
 
-  /* "frame_converter/_cdr.pxd":185
+  /* "frame_converter/_cdr.pxd":171
  *         return CDR_BAD_STRING
  *     start[0] = p
  *     length[0] = n - 1             # <<<<<<<<<<<<<<
@@ -18854,7 +18866,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   (__pyx_v_length[0]) = (__pyx_v_n - 1);
 
-  /* "frame_converter/_cdr.pxd":186
+  /* "frame_converter/_cdr.pxd":172
  *     start[0] = p
  *     length[0] = n - 1
  *     pos[0] = p + n             # <<<<<<<<<<<<<<
@@ -18863,7 +18875,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
 */
   (__pyx_v_pos[0]) = (__pyx_v_p + __pyx_v_n);
 
-  /* "frame_converter/_cdr.pxd":187
+  /* "frame_converter/_cdr.pxd":173
  *     length[0] = n - 1
  *     pos[0] = p + n
  *     return CDR_OK             # <<<<<<<<<<<<<<
@@ -18876,7 +18888,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":166
+  /* "frame_converter/_cdr.pxd":152
  * # --- reading --------------------------------------------------------------------------------
  * 
  * cdef inline int read_string(const unsigned char* data, Py_ssize_t size, bint swap,             # <<<<<<<<<<<<<<
@@ -18891,7 +18903,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_string(unsigned ch
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":190
+/* "frame_converter/_cdr.pxd":176
  * 
  * 
  * cdef inline int read_message(int kind, const unsigned char* data, Py_ssize_t size,             # <<<<<<<<<<<<<<
@@ -18909,7 +18921,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   int __pyx_t_2;
   int __pyx_t_3;
 
-  /* "frame_converter/_cdr.pxd":197
+  /* "frame_converter/_cdr.pxd":183
  *     cdef bint swap
  *     cdef int code
  *     if (size >= 1 and data[0] != 0) or (size >= 2 and data[1] > 1):             # <<<<<<<<<<<<<<
@@ -18954,7 +18966,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":198
+    /* "frame_converter/_cdr.pxd":184
  *     cdef int code
  *     if (size >= 1 and data[0] != 0) or (size >= 2 and data[1] > 1):
  *         return CDR_BAD_ENCAPSULATION             # <<<<<<<<<<<<<<
@@ -18967,7 +18979,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":197
+    /* "frame_converter/_cdr.pxd":183
  *     cdef bint swap
  *     cdef int code
  *     if (size >= 1 and data[0] != 0) or (size >= 2 and data[1] > 1):             # <<<<<<<<<<<<<<
@@ -18976,7 +18988,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   }
 
-  /* "frame_converter/_cdr.pxd":199
+  /* "frame_converter/_cdr.pxd":185
  *     if (size >= 1 and data[0] != 0) or (size >= 2 and data[1] > 1):
  *         return CDR_BAD_ENCAPSULATION
  *     if size < PAYLOAD + 8:             # <<<<<<<<<<<<<<
@@ -18988,7 +19000,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":200
+    /* "frame_converter/_cdr.pxd":186
  *         return CDR_BAD_ENCAPSULATION
  *     if size < PAYLOAD + 8:
  *         return CDR_TRUNCATED             # <<<<<<<<<<<<<<
@@ -19001,7 +19013,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":199
+    /* "frame_converter/_cdr.pxd":185
  *     if (size >= 1 and data[0] != 0) or (size >= 2 and data[1] > 1):
  *         return CDR_BAD_ENCAPSULATION
  *     if size < PAYLOAD + 8:             # <<<<<<<<<<<<<<
@@ -19010,7 +19022,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   }
 
-  /* "frame_converter/_cdr.pxd":202
+  /* "frame_converter/_cdr.pxd":188
  *         return CDR_TRUNCATED
  *     # data[1]: 0 big-endian, 1 little-endian.
  *     swap = (data[1] == 0) != HOST_BIG_ENDIAN             # <<<<<<<<<<<<<<
@@ -19019,7 +19031,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_swap = (((__pyx_v_data[1]) == 0) != FC_CDR_HOST_BIG_ENDIAN);
 
-  /* "frame_converter/_cdr.pxd":203
+  /* "frame_converter/_cdr.pxd":189
  *     # data[1]: 0 big-endian, 1 little-endian.
  *     swap = (data[1] == 0) != HOST_BIG_ENDIAN
  *     hdr.sec = <int32_t>load_u32(data + PAYLOAD, swap)             # <<<<<<<<<<<<<<
@@ -19028,7 +19040,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_hdr->sec = ((int32_t)__pyx_f_15frame_converter_4_cdr_load_u32((__pyx_v_data + __pyx_e_15frame_converter_4_cdr_PAYLOAD), __pyx_v_swap));
 
-  /* "frame_converter/_cdr.pxd":204
+  /* "frame_converter/_cdr.pxd":190
  *     swap = (data[1] == 0) != HOST_BIG_ENDIAN
  *     hdr.sec = <int32_t>load_u32(data + PAYLOAD, swap)
  *     hdr.nanosec = load_u32(data + PAYLOAD + 4, swap)             # <<<<<<<<<<<<<<
@@ -19037,7 +19049,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_hdr->nanosec = __pyx_f_15frame_converter_4_cdr_load_u32(((__pyx_v_data + __pyx_e_15frame_converter_4_cdr_PAYLOAD) + 4), __pyx_v_swap);
 
-  /* "frame_converter/_cdr.pxd":205
+  /* "frame_converter/_cdr.pxd":191
  *     hdr.sec = <int32_t>load_u32(data + PAYLOAD, swap)
  *     hdr.nanosec = load_u32(data + PAYLOAD + 4, swap)
  *     pos = PAYLOAD + 8             # <<<<<<<<<<<<<<
@@ -19046,7 +19058,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_pos = (__pyx_e_15frame_converter_4_cdr_PAYLOAD + 8);
 
-  /* "frame_converter/_cdr.pxd":206
+  /* "frame_converter/_cdr.pxd":192
  *     hdr.nanosec = load_u32(data + PAYLOAD + 4, swap)
  *     pos = PAYLOAD + 8
  *     code = read_string(data, size, swap, &pos, &hdr.frame_id, &hdr.frame_id_len)             # <<<<<<<<<<<<<<
@@ -19055,7 +19067,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_code = __pyx_f_15frame_converter_4_cdr_read_string(__pyx_v_data, __pyx_v_size, __pyx_v_swap, (&__pyx_v_pos), (&__pyx_v_hdr->frame_id), (&__pyx_v_hdr->frame_id_len));
 
-  /* "frame_converter/_cdr.pxd":207
+  /* "frame_converter/_cdr.pxd":193
  *     pos = PAYLOAD + 8
  *     code = read_string(data, size, swap, &pos, &hdr.frame_id, &hdr.frame_id_len)
  *     if code != CDR_OK:             # <<<<<<<<<<<<<<
@@ -19067,7 +19079,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":208
+    /* "frame_converter/_cdr.pxd":194
  *     code = read_string(data, size, swap, &pos, &hdr.frame_id, &hdr.frame_id_len)
  *     if code != CDR_OK:
  *         return code             # <<<<<<<<<<<<<<
@@ -19080,7 +19092,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":207
+    /* "frame_converter/_cdr.pxd":193
  *     pos = PAYLOAD + 8
  *     code = read_string(data, size, swap, &pos, &hdr.frame_id, &hdr.frame_id_len)
  *     if code != CDR_OK:             # <<<<<<<<<<<<<<
@@ -19089,7 +19101,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   }
 
-  /* "frame_converter/_cdr.pxd":209
+  /* "frame_converter/_cdr.pxd":195
  *     if code != CDR_OK:
  *         return code
  *     hdr.child = 0             # <<<<<<<<<<<<<<
@@ -19098,7 +19110,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_hdr->child = 0;
 
-  /* "frame_converter/_cdr.pxd":210
+  /* "frame_converter/_cdr.pxd":196
  *         return code
  *     hdr.child = 0
  *     hdr.child_len = 0             # <<<<<<<<<<<<<<
@@ -19107,7 +19119,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_hdr->child_len = 0;
 
-  /* "frame_converter/_cdr.pxd":211
+  /* "frame_converter/_cdr.pxd":197
  *     hdr.child = 0
  *     hdr.child_len = 0
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -19119,7 +19131,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":212
+    /* "frame_converter/_cdr.pxd":198
  *     hdr.child_len = 0
  *     if kind == KIND_ODOMETRY:
  *         code = read_string(data, size, swap, &pos, &hdr.child, &hdr.child_len)             # <<<<<<<<<<<<<<
@@ -19128,7 +19140,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
     __pyx_v_code = __pyx_f_15frame_converter_4_cdr_read_string(__pyx_v_data, __pyx_v_size, __pyx_v_swap, (&__pyx_v_pos), (&__pyx_v_hdr->child), (&__pyx_v_hdr->child_len));
 
-    /* "frame_converter/_cdr.pxd":213
+    /* "frame_converter/_cdr.pxd":199
  *     if kind == KIND_ODOMETRY:
  *         code = read_string(data, size, swap, &pos, &hdr.child, &hdr.child_len)
  *         if code != CDR_OK:             # <<<<<<<<<<<<<<
@@ -19140,7 +19152,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
     if (__pyx_t_1) {
 
 
-      /* "frame_converter/_cdr.pxd":214
+      /* "frame_converter/_cdr.pxd":200
  *         code = read_string(data, size, swap, &pos, &hdr.child, &hdr.child_len)
  *         if code != CDR_OK:
  *             return code             # <<<<<<<<<<<<<<
@@ -19153,7 +19165,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
       }
       goto __pyx_L0;
 
-      /* "frame_converter/_cdr.pxd":213
+      /* "frame_converter/_cdr.pxd":199
  *     if kind == KIND_ODOMETRY:
  *         code = read_string(data, size, swap, &pos, &hdr.child, &hdr.child_len)
  *         if code != CDR_OK:             # <<<<<<<<<<<<<<
@@ -19162,7 +19174,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
     }
 
-    /* "frame_converter/_cdr.pxd":211
+    /* "frame_converter/_cdr.pxd":197
  *     hdr.child = 0
  *     hdr.child_len = 0
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -19171,7 +19183,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   }
 
-  /* "frame_converter/_cdr.pxd":215
+  /* "frame_converter/_cdr.pxd":201
  *         if code != CDR_OK:
  *             return code
  *     pos = align(pos, 8)             # <<<<<<<<<<<<<<
@@ -19180,7 +19192,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_v_pos = __pyx_f_15frame_converter_4_cdr_align(__pyx_v_pos, 8);
 
-  /* "frame_converter/_cdr.pxd":216
+  /* "frame_converter/_cdr.pxd":202
  *             return code
  *     pos = align(pos, 8)
  *     count = 8 * (O_SIZE if kind == KIND_ODOMETRY else I_SIZE)             # <<<<<<<<<<<<<<
@@ -19191,16 +19203,16 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 
   if (__pyx_t_1) {
 
-    __pyx_t_3 = __pyx_e_15frame_converter_4_cdr_O_SIZE;
+    __pyx_t_3 = __pyx_e_15frame_converter_7_layout_O_SIZE;
   } else {
 
-    __pyx_t_3 = __pyx_e_15frame_converter_4_cdr_I_SIZE;
+    __pyx_t_3 = __pyx_e_15frame_converter_7_layout_I_SIZE;
   }
 
   __pyx_v_count = (8 * __pyx_t_3);
 
 
-  /* "frame_converter/_cdr.pxd":217
+  /* "frame_converter/_cdr.pxd":203
  *     pos = align(pos, 8)
  *     count = 8 * (O_SIZE if kind == KIND_ODOMETRY else I_SIZE)
  *     if size - pos < count:             # <<<<<<<<<<<<<<
@@ -19212,7 +19224,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":218
+    /* "frame_converter/_cdr.pxd":204
  *     count = 8 * (O_SIZE if kind == KIND_ODOMETRY else I_SIZE)
  *     if size - pos < count:
  *         return CDR_TRUNCATED             # <<<<<<<<<<<<<<
@@ -19225,7 +19237,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":217
+    /* "frame_converter/_cdr.pxd":203
  *     pos = align(pos, 8)
  *     count = 8 * (O_SIZE if kind == KIND_ODOMETRY else I_SIZE)
  *     if size - pos < count:             # <<<<<<<<<<<<<<
@@ -19234,7 +19246,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   }
 
-  /* "frame_converter/_cdr.pxd":219
+  /* "frame_converter/_cdr.pxd":205
  *     if size - pos < count:
  *         return CDR_TRUNCATED
  *     if size - pos - count > MAX_PADDING:             # <<<<<<<<<<<<<<
@@ -19246,7 +19258,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":220
+    /* "frame_converter/_cdr.pxd":206
  *         return CDR_TRUNCATED
  *     if size - pos - count > MAX_PADDING:
  *         return CDR_OVERSIZED             # <<<<<<<<<<<<<<
@@ -19259,7 +19271,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":219
+    /* "frame_converter/_cdr.pxd":205
  *     if size - pos < count:
  *         return CDR_TRUNCATED
  *     if size - pos - count > MAX_PADDING:             # <<<<<<<<<<<<<<
@@ -19268,7 +19280,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   }
 
-  /* "frame_converter/_cdr.pxd":221
+  /* "frame_converter/_cdr.pxd":207
  *     if size - pos - count > MAX_PADDING:
  *         return CDR_OVERSIZED
  *     numbers(kind, True, swap, <unsigned char*>data + pos, inp)             # <<<<<<<<<<<<<<
@@ -19277,7 +19289,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 */
   __pyx_f_15frame_converter_4_cdr_numbers(__pyx_v_kind, 1, __pyx_v_swap, (((unsigned char *)__pyx_v_data) + __pyx_v_pos), __pyx_v_inp);
 
-  /* "frame_converter/_cdr.pxd":222
+  /* "frame_converter/_cdr.pxd":208
  *         return CDR_OVERSIZED
  *     numbers(kind, True, swap, <unsigned char*>data + pos, inp)
  *     return CDR_OK             # <<<<<<<<<<<<<<
@@ -19290,7 +19302,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":190
+  /* "frame_converter/_cdr.pxd":176
  * 
  * 
  * cdef inline int read_message(int kind, const unsigned char* data, Py_ssize_t size,             # <<<<<<<<<<<<<<
@@ -19307,7 +19319,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":225
+/* "frame_converter/_cdr.pxd":211
  * 
  * 
  * cdef inline int read_odometry(const unsigned char* data, Py_ssize_t size, double* inp,             # <<<<<<<<<<<<<<
@@ -19318,7 +19330,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_message(int __pyx_
 static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_odometry(unsigned char const *__pyx_v_data, Py_ssize_t __pyx_v_size, double *__pyx_v_inp, __pyx_t_15frame_converter_4_cdr_Header *__pyx_v_hdr) {
   int __pyx_r;
 
-  /* "frame_converter/_cdr.pxd":231
+  /* "frame_converter/_cdr.pxd":217
  *     inp and hdr are unspecified unless CDR_OK; the strings are hdr's offsets into data.
  *     """
  *     return read_message(KIND_ODOMETRY, data, size, inp, hdr)             # <<<<<<<<<<<<<<
@@ -19331,7 +19343,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_odometry(unsigned 
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":225
+  /* "frame_converter/_cdr.pxd":211
  * 
  * 
  * cdef inline int read_odometry(const unsigned char* data, Py_ssize_t size, double* inp,             # <<<<<<<<<<<<<<
@@ -19344,7 +19356,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_odometry(unsigned 
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":234
+/* "frame_converter/_cdr.pxd":220
  * 
  * 
  * cdef inline int read_imu(const unsigned char* data, Py_ssize_t size, double* inp,             # <<<<<<<<<<<<<<
@@ -19355,7 +19367,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_odometry(unsigned 
 static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_imu(unsigned char const *__pyx_v_data, Py_ssize_t __pyx_v_size, double *__pyx_v_inp, __pyx_t_15frame_converter_4_cdr_Header *__pyx_v_hdr) {
   int __pyx_r;
 
-  /* "frame_converter/_cdr.pxd":237
+  /* "frame_converter/_cdr.pxd":223
  *                          Header* hdr) noexcept nogil:
  *     """Read a serialized sensor_msgs/Imu into inp (I_SIZE doubles); CDR_OK or why not."""
  *     return read_message(KIND_IMU, data, size, inp, hdr)             # <<<<<<<<<<<<<<
@@ -19368,7 +19380,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_imu(unsigned char 
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":234
+  /* "frame_converter/_cdr.pxd":220
  * 
  * 
  * cdef inline int read_imu(const unsigned char* data, Py_ssize_t size, double* inp,             # <<<<<<<<<<<<<<
@@ -19381,7 +19393,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_imu(unsigned char 
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":242
+/* "frame_converter/_cdr.pxd":228
  * # --- writing --------------------------------------------------------------------------------
  * 
  * cdef inline Py_ssize_t string_end(Py_ssize_t pos, Py_ssize_t length) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19392,7 +19404,7 @@ static CYTHON_INLINE int __pyx_f_15frame_converter_4_cdr_read_imu(unsigned char 
 static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_string_end(Py_ssize_t __pyx_v_pos, Py_ssize_t __pyx_v_length) {
   Py_ssize_t __pyx_r;
 
-  /* "frame_converter/_cdr.pxd":244
+  /* "frame_converter/_cdr.pxd":230
  * cdef inline Py_ssize_t string_end(Py_ssize_t pos, Py_ssize_t length) noexcept nogil:
  *     # Where a string of `length` characters written at or after pos ends.
  *     return align(pos, 4) + 4 + length + 1             # <<<<<<<<<<<<<<
@@ -19405,7 +19417,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_string_end(Py_ss
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":242
+  /* "frame_converter/_cdr.pxd":228
  * # --- writing --------------------------------------------------------------------------------
  * 
  * cdef inline Py_ssize_t string_end(Py_ssize_t pos, Py_ssize_t length) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19418,7 +19430,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_string_end(Py_ss
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":247
+/* "frame_converter/_cdr.pxd":233
  * 
  * 
  * cdef inline Py_ssize_t message_size(int kind, Py_ssize_t frame_id_len,             # <<<<<<<<<<<<<<
@@ -19431,7 +19443,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
   Py_ssize_t __pyx_r;
   int __pyx_t_1;
 
-  /* "frame_converter/_cdr.pxd":249
+  /* "frame_converter/_cdr.pxd":235
  * cdef inline Py_ssize_t message_size(int kind, Py_ssize_t frame_id_len,
  *                                     Py_ssize_t child_len) noexcept nogil:
  *     cdef Py_ssize_t pos = string_end(PAYLOAD + 8, frame_id_len)             # <<<<<<<<<<<<<<
@@ -19440,7 +19452,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
 */
   __pyx_v_pos = __pyx_f_15frame_converter_4_cdr_string_end((__pyx_e_15frame_converter_4_cdr_PAYLOAD + 8), __pyx_v_frame_id_len);
 
-  /* "frame_converter/_cdr.pxd":250
+  /* "frame_converter/_cdr.pxd":236
  *                                     Py_ssize_t child_len) noexcept nogil:
  *     cdef Py_ssize_t pos = string_end(PAYLOAD + 8, frame_id_len)
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -19452,7 +19464,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":251
+    /* "frame_converter/_cdr.pxd":237
  *     cdef Py_ssize_t pos = string_end(PAYLOAD + 8, frame_id_len)
  *     if kind == KIND_ODOMETRY:
  *         pos = string_end(pos, child_len)             # <<<<<<<<<<<<<<
@@ -19461,7 +19473,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
 */
     __pyx_v_pos = __pyx_f_15frame_converter_4_cdr_string_end(__pyx_v_pos, __pyx_v_child_len);
 
-    /* "frame_converter/_cdr.pxd":252
+    /* "frame_converter/_cdr.pxd":238
  *     if kind == KIND_ODOMETRY:
  *         pos = string_end(pos, child_len)
  *         return align(pos, 8) + 8 * O_SIZE             # <<<<<<<<<<<<<<
@@ -19470,11 +19482,11 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
 */
     {
 
-      __pyx_r = (__pyx_f_15frame_converter_4_cdr_align(__pyx_v_pos, 8) + (8 * __pyx_e_15frame_converter_4_cdr_O_SIZE));
+      __pyx_r = (__pyx_f_15frame_converter_4_cdr_align(__pyx_v_pos, 8) + (8 * __pyx_e_15frame_converter_7_layout_O_SIZE));
     }
     goto __pyx_L0;
 
-    /* "frame_converter/_cdr.pxd":250
+    /* "frame_converter/_cdr.pxd":236
  *                                     Py_ssize_t child_len) noexcept nogil:
  *     cdef Py_ssize_t pos = string_end(PAYLOAD + 8, frame_id_len)
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -19483,7 +19495,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
 */
   }
 
-  /* "frame_converter/_cdr.pxd":253
+  /* "frame_converter/_cdr.pxd":239
  *         pos = string_end(pos, child_len)
  *         return align(pos, 8) + 8 * O_SIZE
  *     return align(pos, 8) + 8 * I_SIZE             # <<<<<<<<<<<<<<
@@ -19492,11 +19504,11 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
 */
   {
 
-    __pyx_r = (__pyx_f_15frame_converter_4_cdr_align(__pyx_v_pos, 8) + (8 * __pyx_e_15frame_converter_4_cdr_I_SIZE));
+    __pyx_r = (__pyx_f_15frame_converter_4_cdr_align(__pyx_v_pos, 8) + (8 * __pyx_e_15frame_converter_7_layout_I_SIZE));
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":247
+  /* "frame_converter/_cdr.pxd":233
  * 
  * 
  * cdef inline Py_ssize_t message_size(int kind, Py_ssize_t frame_id_len,             # <<<<<<<<<<<<<<
@@ -19510,7 +19522,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":256
+/* "frame_converter/_cdr.pxd":242
  * 
  * 
  * cdef inline Py_ssize_t odometry_size(Py_ssize_t frame_id_len, Py_ssize_t child_len) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19521,7 +19533,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_message_size(int
 static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_odometry_size(Py_ssize_t __pyx_v_frame_id_len, Py_ssize_t __pyx_v_child_len) {
   Py_ssize_t __pyx_r;
 
-  /* "frame_converter/_cdr.pxd":258
+  /* "frame_converter/_cdr.pxd":244
  * cdef inline Py_ssize_t odometry_size(Py_ssize_t frame_id_len, Py_ssize_t child_len) noexcept nogil:
  *     """The bytes write_odometry writes (and serialize_message gives) for these strings."""
  *     return message_size(KIND_ODOMETRY, frame_id_len, child_len)             # <<<<<<<<<<<<<<
@@ -19534,7 +19546,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_odometry_size(Py
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":256
+  /* "frame_converter/_cdr.pxd":242
  * 
  * 
  * cdef inline Py_ssize_t odometry_size(Py_ssize_t frame_id_len, Py_ssize_t child_len) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19547,7 +19559,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_odometry_size(Py
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":261
+/* "frame_converter/_cdr.pxd":247
  * 
  * 
  * cdef inline Py_ssize_t imu_size(Py_ssize_t frame_id_len) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19558,7 +19570,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_odometry_size(Py
 static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_imu_size(Py_ssize_t __pyx_v_frame_id_len) {
   Py_ssize_t __pyx_r;
 
-  /* "frame_converter/_cdr.pxd":263
+  /* "frame_converter/_cdr.pxd":249
  * cdef inline Py_ssize_t imu_size(Py_ssize_t frame_id_len) noexcept nogil:
  *     """The bytes write_imu writes (and serialize_message gives)."""
  *     return message_size(KIND_IMU, frame_id_len, 0)             # <<<<<<<<<<<<<<
@@ -19571,7 +19583,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_imu_size(Py_ssiz
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":261
+  /* "frame_converter/_cdr.pxd":247
  * 
  * 
  * cdef inline Py_ssize_t imu_size(Py_ssize_t frame_id_len) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19584,7 +19596,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_imu_size(Py_ssiz
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":266
+/* "frame_converter/_cdr.pxd":252
  * 
  * 
  * cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19595,7 +19607,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_imu_size(Py_ssiz
 static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_pad(unsigned char *__pyx_v_out, Py_ssize_t __pyx_v_pos, Py_ssize_t __pyx_v_to) {
   int __pyx_t_1;
 
-  /* "frame_converter/_cdr.pxd":267
+  /* "frame_converter/_cdr.pxd":253
  * 
  * cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:
  *     if to > pos:             # <<<<<<<<<<<<<<
@@ -19607,7 +19619,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_pad(unsigned char *__p
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":268
+    /* "frame_converter/_cdr.pxd":254
  * cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:
  *     if to > pos:
  *         memset(out + pos, 0, to - pos)             # <<<<<<<<<<<<<<
@@ -19616,7 +19628,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_pad(unsigned char *__p
 */
     (void)(memset((__pyx_v_out + __pyx_v_pos), 0, (__pyx_v_to - __pyx_v_pos)));
 
-    /* "frame_converter/_cdr.pxd":267
+    /* "frame_converter/_cdr.pxd":253
  * 
  * cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:
  *     if to > pos:             # <<<<<<<<<<<<<<
@@ -19625,7 +19637,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_pad(unsigned char *__p
 */
   }
 
-  /* "frame_converter/_cdr.pxd":266
+  /* "frame_converter/_cdr.pxd":252
  * 
  * 
  * cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:             # <<<<<<<<<<<<<<
@@ -19636,7 +19648,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_pad(unsigned char *__p
   /* function exit code */
 }
 
-/* "frame_converter/_cdr.pxd":271
+/* "frame_converter/_cdr.pxd":257
  * 
  * 
  * cdef inline Py_ssize_t write_string(unsigned char* out, Py_ssize_t pos, const char* s,             # <<<<<<<<<<<<<<
@@ -19649,7 +19661,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
   Py_ssize_t __pyx_r;
   int __pyx_t_1;
 
-  /* "frame_converter/_cdr.pxd":273
+  /* "frame_converter/_cdr.pxd":259
  * cdef inline Py_ssize_t write_string(unsigned char* out, Py_ssize_t pos, const char* s,
  *                                     Py_ssize_t length) noexcept nogil:
  *     cdef Py_ssize_t p = align(pos, 4)             # <<<<<<<<<<<<<<
@@ -19658,7 +19670,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
 */
   __pyx_v_p = __pyx_f_15frame_converter_4_cdr_align(__pyx_v_pos, 4);
 
-  /* "frame_converter/_cdr.pxd":274
+  /* "frame_converter/_cdr.pxd":260
  *                                     Py_ssize_t length) noexcept nogil:
  *     cdef Py_ssize_t p = align(pos, 4)
  *     pad(out, pos, p)             # <<<<<<<<<<<<<<
@@ -19667,7 +19679,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
 */
   __pyx_f_15frame_converter_4_cdr_pad(__pyx_v_out, __pyx_v_pos, __pyx_v_p);
 
-  /* "frame_converter/_cdr.pxd":275
+  /* "frame_converter/_cdr.pxd":261
  *     cdef Py_ssize_t p = align(pos, 4)
  *     pad(out, pos, p)
  *     store_u32(out + p, <uint32_t>(length + 1))             # <<<<<<<<<<<<<<
@@ -19676,7 +19688,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
 */
   __pyx_f_15frame_converter_4_cdr_store_u32((__pyx_v_out + __pyx_v_p), ((uint32_t)(__pyx_v_length + 1)));
 
-  /* "frame_converter/_cdr.pxd":276
+  /* "frame_converter/_cdr.pxd":262
  *     pad(out, pos, p)
  *     store_u32(out + p, <uint32_t>(length + 1))
  *     if length > 0:             # <<<<<<<<<<<<<<
@@ -19688,7 +19700,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":277
+    /* "frame_converter/_cdr.pxd":263
  *     store_u32(out + p, <uint32_t>(length + 1))
  *     if length > 0:
  *         memcpy(out + p + 4, s, length)             # <<<<<<<<<<<<<<
@@ -19697,7 +19709,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
 */
     (void)(memcpy(((__pyx_v_out + __pyx_v_p) + 4), __pyx_v_s, __pyx_v_length));
 
-    /* "frame_converter/_cdr.pxd":276
+    /* "frame_converter/_cdr.pxd":262
  *     pad(out, pos, p)
  *     store_u32(out + p, <uint32_t>(length + 1))
  *     if length > 0:             # <<<<<<<<<<<<<<
@@ -19706,7 +19718,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
 */
   }
 
-  /* "frame_converter/_cdr.pxd":278
+  /* "frame_converter/_cdr.pxd":264
  *     if length > 0:
  *         memcpy(out + p + 4, s, length)
  *     out[p + 4 + length] = 0             # <<<<<<<<<<<<<<
@@ -19715,7 +19727,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
 */
   (__pyx_v_out[((__pyx_v_p + 4) + __pyx_v_length)]) = 0;
 
-  /* "frame_converter/_cdr.pxd":279
+  /* "frame_converter/_cdr.pxd":265
  *         memcpy(out + p + 4, s, length)
  *     out[p + 4 + length] = 0
  *     return p + 5 + length             # <<<<<<<<<<<<<<
@@ -19728,7 +19740,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
   }
   goto __pyx_L0;
 
-  /* "frame_converter/_cdr.pxd":271
+  /* "frame_converter/_cdr.pxd":257
  * 
  * 
  * cdef inline Py_ssize_t write_string(unsigned char* out, Py_ssize_t pos, const char* s,             # <<<<<<<<<<<<<<
@@ -19742,7 +19754,7 @@ static CYTHON_INLINE Py_ssize_t __pyx_f_15frame_converter_4_cdr_write_string(uns
   return __pyx_r;
 }
 
-/* "frame_converter/_cdr.pxd":282
+/* "frame_converter/_cdr.pxd":268
  * 
  * 
  * cdef inline void write_message(int kind, unsigned char* out, int32_t sec, uint32_t nanosec,             # <<<<<<<<<<<<<<
@@ -19755,7 +19767,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
   Py_ssize_t __pyx_v_p;
   int __pyx_t_1;
 
-  /* "frame_converter/_cdr.pxd":287
+  /* "frame_converter/_cdr.pxd":273
  *                                const double* row) noexcept nogil:
  *     cdef Py_ssize_t pos, p
  *     out[0] = 0             # <<<<<<<<<<<<<<
@@ -19764,7 +19776,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   (__pyx_v_out[0]) = 0;
 
-  /* "frame_converter/_cdr.pxd":288
+  /* "frame_converter/_cdr.pxd":274
  *     cdef Py_ssize_t pos, p
  *     out[0] = 0
  *     out[1] = 1                       # CDR_LE             # <<<<<<<<<<<<<<
@@ -19773,7 +19785,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   (__pyx_v_out[1]) = 1;
 
-  /* "frame_converter/_cdr.pxd":289
+  /* "frame_converter/_cdr.pxd":275
  *     out[0] = 0
  *     out[1] = 1                       # CDR_LE
  *     out[2] = 0             # <<<<<<<<<<<<<<
@@ -19782,7 +19794,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   (__pyx_v_out[2]) = 0;
 
-  /* "frame_converter/_cdr.pxd":290
+  /* "frame_converter/_cdr.pxd":276
  *     out[1] = 1                       # CDR_LE
  *     out[2] = 0
  *     out[3] = 0             # <<<<<<<<<<<<<<
@@ -19791,7 +19803,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   (__pyx_v_out[3]) = 0;
 
-  /* "frame_converter/_cdr.pxd":291
+  /* "frame_converter/_cdr.pxd":277
  *     out[2] = 0
  *     out[3] = 0
  *     store_u32(out + PAYLOAD, <uint32_t>sec)             # <<<<<<<<<<<<<<
@@ -19800,7 +19812,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   __pyx_f_15frame_converter_4_cdr_store_u32((__pyx_v_out + __pyx_e_15frame_converter_4_cdr_PAYLOAD), ((uint32_t)__pyx_v_sec));
 
-  /* "frame_converter/_cdr.pxd":292
+  /* "frame_converter/_cdr.pxd":278
  *     out[3] = 0
  *     store_u32(out + PAYLOAD, <uint32_t>sec)
  *     store_u32(out + PAYLOAD + 4, nanosec)             # <<<<<<<<<<<<<<
@@ -19809,7 +19821,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   __pyx_f_15frame_converter_4_cdr_store_u32(((__pyx_v_out + __pyx_e_15frame_converter_4_cdr_PAYLOAD) + 4), __pyx_v_nanosec);
 
-  /* "frame_converter/_cdr.pxd":293
+  /* "frame_converter/_cdr.pxd":279
  *     store_u32(out + PAYLOAD, <uint32_t>sec)
  *     store_u32(out + PAYLOAD + 4, nanosec)
  *     pos = write_string(out, PAYLOAD + 8, frame_id, frame_id_len)             # <<<<<<<<<<<<<<
@@ -19818,7 +19830,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   __pyx_v_pos = __pyx_f_15frame_converter_4_cdr_write_string(__pyx_v_out, (__pyx_e_15frame_converter_4_cdr_PAYLOAD + 8), __pyx_v_frame_id, __pyx_v_frame_id_len);
 
-  /* "frame_converter/_cdr.pxd":294
+  /* "frame_converter/_cdr.pxd":280
  *     store_u32(out + PAYLOAD + 4, nanosec)
  *     pos = write_string(out, PAYLOAD + 8, frame_id, frame_id_len)
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -19830,7 +19842,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
   if (__pyx_t_1) {
 
 
-    /* "frame_converter/_cdr.pxd":295
+    /* "frame_converter/_cdr.pxd":281
  *     pos = write_string(out, PAYLOAD + 8, frame_id, frame_id_len)
  *     if kind == KIND_ODOMETRY:
  *         pos = write_string(out, pos, child, child_len)             # <<<<<<<<<<<<<<
@@ -19839,7 +19851,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
     __pyx_v_pos = __pyx_f_15frame_converter_4_cdr_write_string(__pyx_v_out, __pyx_v_pos, __pyx_v_child, __pyx_v_child_len);
 
-    /* "frame_converter/_cdr.pxd":294
+    /* "frame_converter/_cdr.pxd":280
  *     store_u32(out + PAYLOAD + 4, nanosec)
  *     pos = write_string(out, PAYLOAD + 8, frame_id, frame_id_len)
  *     if kind == KIND_ODOMETRY:             # <<<<<<<<<<<<<<
@@ -19848,7 +19860,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   }
 
-  /* "frame_converter/_cdr.pxd":296
+  /* "frame_converter/_cdr.pxd":282
  *     if kind == KIND_ODOMETRY:
  *         pos = write_string(out, pos, child, child_len)
  *     p = align(pos, 8)             # <<<<<<<<<<<<<<
@@ -19857,7 +19869,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   __pyx_v_p = __pyx_f_15frame_converter_4_cdr_align(__pyx_v_pos, 8);
 
-  /* "frame_converter/_cdr.pxd":297
+  /* "frame_converter/_cdr.pxd":283
  *         pos = write_string(out, pos, child, child_len)
  *     p = align(pos, 8)
  *     pad(out, pos, p)             # <<<<<<<<<<<<<<
@@ -19866,7 +19878,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   __pyx_f_15frame_converter_4_cdr_pad(__pyx_v_out, __pyx_v_pos, __pyx_v_p);
 
-  /* "frame_converter/_cdr.pxd":298
+  /* "frame_converter/_cdr.pxd":284
  *     p = align(pos, 8)
  *     pad(out, pos, p)
  *     numbers(kind, False, HOST_BIG_ENDIAN, out + p, <double*>row)             # <<<<<<<<<<<<<<
@@ -19875,7 +19887,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 */
   __pyx_f_15frame_converter_4_cdr_numbers(__pyx_v_kind, 0, FC_CDR_HOST_BIG_ENDIAN, (__pyx_v_out + __pyx_v_p), ((double *)__pyx_v_row));
 
-  /* "frame_converter/_cdr.pxd":282
+  /* "frame_converter/_cdr.pxd":268
  * 
  * 
  * cdef inline void write_message(int kind, unsigned char* out, int32_t sec, uint32_t nanosec,             # <<<<<<<<<<<<<<
@@ -19888,7 +19900,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 
 }
 
-/* "frame_converter/_cdr.pxd":301
+/* "frame_converter/_cdr.pxd":287
  * 
  * 
  * cdef inline void write_odometry(unsigned char* out, int32_t sec, uint32_t nanosec,             # <<<<<<<<<<<<<<
@@ -19898,7 +19910,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_message(int __py
 
 static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_odometry(unsigned char *__pyx_v_out, int32_t __pyx_v_sec, uint32_t __pyx_v_nanosec, char const *__pyx_v_frame_id, Py_ssize_t __pyx_v_frame_id_len, char const *__pyx_v_child, Py_ssize_t __pyx_v_child_len, double const *__pyx_v_row) {
 
-  /* "frame_converter/_cdr.pxd":310
+  /* "frame_converter/_cdr.pxd":296
  *     shorter than MAX_STRING for read_odometry to accept the result.
  *     """
  *     write_message(KIND_ODOMETRY, out, sec, nanosec, frame_id, frame_id_len, child, child_len,             # <<<<<<<<<<<<<<
@@ -19907,7 +19919,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_odometry(unsigne
 */
   __pyx_f_15frame_converter_4_cdr_write_message(__pyx_e_15frame_converter_4_cdr_KIND_ODOMETRY, __pyx_v_out, __pyx_v_sec, __pyx_v_nanosec, __pyx_v_frame_id, __pyx_v_frame_id_len, __pyx_v_child, __pyx_v_child_len, __pyx_v_row);
 
-  /* "frame_converter/_cdr.pxd":301
+  /* "frame_converter/_cdr.pxd":287
  * 
  * 
  * cdef inline void write_odometry(unsigned char* out, int32_t sec, uint32_t nanosec,             # <<<<<<<<<<<<<<
@@ -19918,7 +19930,7 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_odometry(unsigne
   /* function exit code */
 }
 
-/* "frame_converter/_cdr.pxd":314
+/* "frame_converter/_cdr.pxd":300
  * 
  * 
  * cdef inline void write_imu(unsigned char* out, int32_t sec, uint32_t nanosec,             # <<<<<<<<<<<<<<
@@ -19928,14 +19940,14 @@ static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_odometry(unsigne
 
 static CYTHON_INLINE void __pyx_f_15frame_converter_4_cdr_write_imu(unsigned char *__pyx_v_out, int32_t __pyx_v_sec, uint32_t __pyx_v_nanosec, char const *__pyx_v_frame_id, Py_ssize_t __pyx_v_frame_id_len, double const *__pyx_v_row) {
 
-  /* "frame_converter/_cdr.pxd":318
+  /* "frame_converter/_cdr.pxd":304
  *                            const double* row) noexcept nogil:
  *     """Serialize an Imu (row: I_SIZE doubles) into imu_size(frame_id_len) bytes at out."""
  *     write_message(KIND_IMU, out, sec, nanosec, frame_id, frame_id_len, NULL, 0, row)             # <<<<<<<<<<<<<<
 */
   __pyx_f_15frame_converter_4_cdr_write_message(__pyx_e_15frame_converter_4_cdr_KIND_IMU, __pyx_v_out, __pyx_v_sec, __pyx_v_nanosec, __pyx_v_frame_id, __pyx_v_frame_id_len, NULL, 0, __pyx_v_row);
 
-  /* "frame_converter/_cdr.pxd":314
+  /* "frame_converter/_cdr.pxd":300
  * 
  * 
  * cdef inline void write_imu(unsigned char* out, int32_t sec, uint32_t nanosec,             # <<<<<<<<<<<<<<
@@ -20394,7 +20406,7 @@ static PyObject *__pyx_pf_15frame_converter_4_cdr_decode_odometry(CYTHON_UNUSED 
  * 
  * 
 */
-  __pyx_t_1 = __pyx_f_15frame_converter_4_cdr__decode(__pyx_e_15frame_converter_4_cdr_KIND_ODOMETRY, __pyx_v_data, __pyx_e_15frame_converter_4_cdr_O_SIZE); if (unlikely(!__pyx_t_1)) __PYX_ERR(0, 49, __pyx_L1_error)
+  __pyx_t_1 = __pyx_f_15frame_converter_4_cdr__decode(__pyx_e_15frame_converter_4_cdr_KIND_ODOMETRY, __pyx_v_data, __pyx_e_15frame_converter_7_layout_O_SIZE); if (unlikely(!__pyx_t_1)) __PYX_ERR(0, 49, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_1);
   {
     PyObject *__pyx_temp;
@@ -20562,7 +20574,7 @@ static PyObject *__pyx_pf_15frame_converter_4_cdr_2decode_imu(CYTHON_UNUSED PyOb
  *     return code, sec, nanosec, frame_id, out
  * 
 */
-  __pyx_t_1 = __pyx_f_15frame_converter_4_cdr__decode(__pyx_e_15frame_converter_4_cdr_KIND_IMU, __pyx_v_data, __pyx_e_15frame_converter_4_cdr_I_SIZE); if (unlikely(!__pyx_t_1)) __PYX_ERR(0, 54, __pyx_L1_error)
+  __pyx_t_1 = __pyx_f_15frame_converter_4_cdr__decode(__pyx_e_15frame_converter_4_cdr_KIND_IMU, __pyx_v_data, __pyx_e_15frame_converter_7_layout_I_SIZE); if (unlikely(!__pyx_t_1)) __PYX_ERR(0, 54, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_1);
   if (likely(__pyx_t_1 != Py_None)) {
     PyObject* sequence = __pyx_t_1;
@@ -21001,7 +21013,7 @@ static PyObject *__pyx_pf_15frame_converter_4_cdr_4encode_odometry(CYTHON_UNUSED
  *         raise ValueError(f'encode_odometry: {O_SIZE} numbers, not {row.shape[0]}')
  *     cdef Py_ssize_t nf = _checked(frame_id), nc = _checked(child_frame_id)
 */
-  __pyx_t_1 = ((__pyx_v_row.shape[0]) != __pyx_e_15frame_converter_4_cdr_O_SIZE);
+  __pyx_t_1 = ((__pyx_v_row.shape[0]) != __pyx_e_15frame_converter_7_layout_O_SIZE);
 
   if (unlikely(__pyx_t_1)) {
 
@@ -21014,7 +21026,7 @@ static PyObject *__pyx_pf_15frame_converter_4_cdr_4encode_odometry(CYTHON_UNUSED
  *     cdef const char* f = frame_id
 */
     __pyx_t_3 = NULL;
-    __pyx_t_4 = __Pyx_PyUnicode_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_SIZE, 0, ' ', 'd'); if (unlikely(!__pyx_t_4)) __PYX_ERR(0, 72, __pyx_L1_error)
+    __pyx_t_4 = __Pyx_PyUnicode_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_SIZE, 0, ' ', 'd'); if (unlikely(!__pyx_t_4)) __PYX_ERR(0, 72, __pyx_L1_error)
     __Pyx_GOTREF(__pyx_t_4);
     __pyx_t_5 = __Pyx_PyUnicode_From_Py_ssize_t((__pyx_v_row.shape[0]), 0, ' ', 'd'); if (unlikely(!__pyx_t_5)) __PYX_ERR(0, 72, __pyx_L1_error)
     __Pyx_GOTREF(__pyx_t_5);
@@ -21361,7 +21373,7 @@ static PyObject *__pyx_pf_15frame_converter_4_cdr_6encode_imu(CYTHON_UNUSED PyOb
  *         raise ValueError(f'encode_imu: {I_SIZE} numbers, not {row.shape[0]}')
  *     cdef Py_ssize_t nf = _checked(frame_id)
 */
-  __pyx_t_1 = ((__pyx_v_row.shape[0]) != __pyx_e_15frame_converter_4_cdr_I_SIZE);
+  __pyx_t_1 = ((__pyx_v_row.shape[0]) != __pyx_e_15frame_converter_7_layout_I_SIZE);
 
   if (unlikely(__pyx_t_1)) {
 
@@ -21374,7 +21386,7 @@ static PyObject *__pyx_pf_15frame_converter_4_cdr_6encode_imu(CYTHON_UNUSED PyOb
  *     cdef const char* f = frame_id
 */
     __pyx_t_3 = NULL;
-    __pyx_t_4 = __Pyx_PyUnicode_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_SIZE, 0, ' ', 'd'); if (unlikely(!__pyx_t_4)) __PYX_ERR(0, 87, __pyx_L1_error)
+    __pyx_t_4 = __Pyx_PyUnicode_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_SIZE, 0, ' ', 'd'); if (unlikely(!__pyx_t_4)) __PYX_ERR(0, 87, __pyx_L1_error)
     __Pyx_GOTREF(__pyx_t_4);
     __pyx_t_5 = __Pyx_PyUnicode_From_Py_ssize_t((__pyx_v_row.shape[0]), 0, ' ', 'd'); if (unlikely(!__pyx_t_5)) __PYX_ERR(0, 87, __pyx_L1_error)
     __Pyx_GOTREF(__pyx_t_5);
@@ -23774,19 +23786,19 @@ __Pyx_RefNannySetupContext("PyInit__cdr", 0);
 */
   __pyx_t_10 = __Pyx_PyDict_NewPresized(14); if (unlikely(!__pyx_t_10)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_10);
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_R); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_R); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_ODOM_R, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_Q); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_Q); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_ODOM_Q, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_V); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_V); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_ODOM_V, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_W); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_W); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_ODOM_W, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
@@ -23798,15 +23810,15 @@ __Pyx_RefNannySetupContext("PyInit__cdr", 0);
  *           'IMU_Q': I_Q, 'IMU_W': I_W, 'IMU_A': I_A, 'IMU_Q_COV': I_Q_COV,
  *           'IMU_W_COV': I_W_COV, 'IMU_A_COV': I_A_COV, 'IMU_SIZE': I_SIZE}
 */
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_POSE); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 21, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_POSE); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 21, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_ODOM_POSE_COV, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_TWIST); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 21, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_TWIST); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 21, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_ODOM_TWIST_COV, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_O_SIZE); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 21, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_O_SIZE); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 21, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_ODOM_SIZE, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
@@ -23818,19 +23830,19 @@ __Pyx_RefNannySetupContext("PyInit__cdr", 0);
  *           'IMU_W_COV': I_W_COV, 'IMU_A_COV': I_A_COV, 'IMU_SIZE': I_SIZE}
  * 
 */
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_Q); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_Q); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_IMU_Q, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_W); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_W); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_IMU_W, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_A); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_A); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_IMU_A, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_Q_COV); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_Q_COV); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 22, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_IMU_Q_COV, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
@@ -23842,15 +23854,15 @@ __Pyx_RefNannySetupContext("PyInit__cdr", 0);
  * 
  * 
 */
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_W_COV); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 23, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_W_COV); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 23, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_IMU_W_COV, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_A_COV); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 23, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_A_COV); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 23, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_IMU_A_COV, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;
-  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_4_cdr_I_SIZE); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 23, __pyx_L1_error)
+  __pyx_t_11 = __Pyx_PyLong_From___pyx_anon_enum(__pyx_e_15frame_converter_7_layout_I_SIZE); if (unlikely(!__pyx_t_11)) __PYX_ERR(0, 23, __pyx_L1_error)
   __Pyx_GOTREF(__pyx_t_11);
   if (PyDict_SetItem(__pyx_t_10, __pyx_mstate_global->__pyx_n_u_IMU_SIZE, __pyx_t_11) < (0)) __PYX_ERR(0, 20, __pyx_L1_error)
   __Pyx_DECREF(__pyx_t_11); __pyx_t_11 = 0;

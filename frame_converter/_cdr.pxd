@@ -37,25 +37,11 @@ cdef extern from *:
     uint64_t bswap64 "__builtin_bswap64"(uint64_t v) noexcept nogil
 
 
-cdef enum:
-    # The core's buffers (the same names and values as _core.pyx's enum). Odometry: r (3),
-    # q (w, x, y, z), v, w, pose and twist covariances (36 each, row-major).
-    O_R = 0
-    O_Q = 3
-    O_V = 7
-    O_W = 10
-    O_POSE = 13
-    O_TWIST = 49
-    O_SIZE = 85
-    # Imu: q (w, x, y, z), angular velocity, linear acceleration, their 3x3 covariances.
-    I_Q = 0
-    I_W = 4
-    I_A = 7
-    I_Q_COV = 10
-    I_W_COV = 19
-    I_A_COV = 28
-    I_SIZE = 37
+from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, \
+    O_SIZE, O_TWIST, O_V, O_W
 
+
+cdef enum:
     # Which message.
     KIND_ODOMETRY = 0
     KIND_IMU = 1

@@ -16,6 +16,8 @@ of N or 1, a length-1 axis broadcasting over the batch); and one fused call per 
 
 from libc.math cimport atan2, cos, fabs, sin, sqrt, tan, asin, M_PI
 
+from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, \
+    O_SIZE, O_TWIST, O_V, O_W
 from ._linalg cimport add3, block_diag, congruence, copy, cross3, dot3, eye3, finite_all, \
     get_block, mat3_mul, mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, \
     sub3, transpose3
@@ -776,23 +778,6 @@ def all_finite(const double[::1] a):
 # --- one message ----------------------------------------------------------------------------
 # Layout of the flat buffers the node's boundary fills (conversions.py) and reads back.
 cdef enum:
-    # Odometry, input and each output row: r (3), q (w, x, y, z), v, w, pose and twist
-    # covariances (36 each, row-major), as the message holds them.
-    O_R = 0
-    O_Q = 3
-    O_V = 7
-    O_W = 10
-    O_POSE = 13
-    O_TWIST = 49
-    O_SIZE = 85
-    # Imu: q (w, x, y, z), angular velocity, linear acceleration, their 3x3 covariances.
-    I_Q = 0
-    I_W = 4
-    I_A = 7
-    I_Q_COV = 10
-    I_W_COV = 19
-    I_A_COV = 28
-    I_SIZE = 37
     # The Odometry kept for the Imu: r, v_eb^e, their covariances and cross-covariance
     # (ECEF axes, 3x3 each, zero where not provided), lat, lon, h.
     F_R = 0
