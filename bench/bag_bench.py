@@ -27,6 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # noqa: E402
+
+from frame_converter.processes import die_with_parent  # noqa: E402
 from rosbags.typesys import get_typestore, Stores  # noqa: E402
 
 MESSAGES = 1_000_000
@@ -81,16 +83,11 @@ def plain_copy(source: Path, target: Path) -> int:
     return count
 
 
-def _die_with_parent() -> None:
-    from frame_converter.processes import _die_with_parent as die
-    die()
-
-
 def timed(command: list[str]) -> tuple[float, float]:
     """Run `command`; return its wall time (s) and its own peak RSS (MB)."""
     started = time.perf_counter()
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            preexec_fn=_die_with_parent)
+                            preexec_fn=die_with_parent)
     try:
         # wait4 gives this child's own rusage, not the maximum over all children.
         assert proc.stderr is not None

@@ -93,13 +93,11 @@ class OfflineNode(FrameConverterNode):
         super().__init__(**kwargs)
         self.outbox: list[tuple[str, bytes]] = []
         self.output_publishers = [p for p in self.publishers if p.msg_type in (Odometry, Imu)]
-        self._sinks = {p.topic_name: _Sink(p.topic_name, self.outbox)
-                       for p in self.output_publishers}
-
-    def _publish(self, publishers: dict[str, Any], kind: str,
-                 messages: list[tuple[str, Any]]) -> None:
-        super()._publish({o: self._sinks[p.topic_name] for o, p in publishers.items()},
-                         kind, messages)
+        # The node publishes through these dictionaries: sinks take the publishers' place.
+        self._odom_pubs = {o: _Sink(p.topic_name, self.outbox)
+                           for o, p in self._odom_pubs.items()}
+        self._imu_pubs = {o: _Sink(p.topic_name, self.outbox)
+                          for o, p in self._imu_pubs.items()}
 
     def input_topic(self, msg_type: Any) -> str:
         """Return the resolved name of the input topic of `msg_type` (after remaps)."""

@@ -30,7 +30,8 @@ from .wgs84 import WGS84
 
 __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS',
            'ConversionError', 'Settings', 'OdometryState', 'ImuState', 'EcefFix', 'eci_motion',
-           'convert_odometry', 'convert_imu', 'convert_odometry_buffer', 'convert_imu_buffer']
+           'convert_odometry', 'convert_imu', 'convert_odometry_buffer', 'convert_imu_buffer',
+           'PackedFix', 'Fix']
 
 TWIST_FRAMES = ('child', 'parent')
 ECI_MODELS = ('groves', 'gcrs')
@@ -237,6 +238,22 @@ class EcefFix:
         return fix
 
 
+class PackedFix:
+    """The fix as the core keeps it: the FIX_* buffer and its flags, nothing unpacked.
+
+    What the node holds between an Odometry and the Imus that borrow it; `EcefFix` is the
+    same fix with its parts as arrays.
+    """
+
+    __slots__ = ('packed',)
+
+    def __init__(self, buf: FloatArray, flags: int) -> None:
+        self.packed = (buf, flags)
+
+
+Fix = EcefFix | PackedFix
+
+
 def eci_motion(settings: Settings, stamp: tuple[int, int]) -> FrameMotion:
     """Return C_e^i and its derivatives at a header stamp (sec, nanosec), per eci_model."""
     if settings.eci_model == 'gcrs':
@@ -297,7 +314,7 @@ IMU_FIELDS = {
 
 
 def convert_odometry_buffer(settings: Settings, stamp: tuple[int, int], inp: FloatArray,
-                            has_pose: bool, has_twist: bool) -> tuple[FloatArray, EcefFix]:
+                            has_pose: bool, has_twist: bool) -> tuple[FloatArray, PackedFix]:
     """Convert one Odometry in the core's ODOM_* layout: one compiled call.
 
     Returns the (3, ODOM_SIZE) output rows (ECI, NED, ENU; those not in settings.outputs
@@ -310,11 +327,11 @@ def convert_odometry_buffer(settings: Settings, stamp: tuple[int, int], inp: Flo
                                          out, fix)
     if code:
         raise _error(code, detail, ODOM_FIELDS, inp, settings.quaternion_tolerance)
-    return out, EcefFix.from_packed(fix, flags)
+    return out, PackedFix(fix, flags)
 
 
 def convert_imu_buffer(settings: Settings, stamp: tuple[int, int], inp: FloatArray,
-                       flags: int, fix: EcefFix | None) -> tuple[FloatArray, int]:
+                       flags: int, fix: Fix | None) -> tuple[FloatArray, int]:
     """Convert one Imu in the core's IMU_* layout with the flags HAS_Q/W/A, ECEF_FRAMED.
 
     Returns the (3, IMU_SIZE) output rows and the mask of outputs that need a fix and lack
@@ -359,7 +376,8 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
             inp[ODOM_FIELDS[name]] = np.ravel(value)
     out, fix = convert_odometry_buffer(settings, stamp, inp, odom.pose_cov is not None,
                                        odom.twist_cov is not None)
-    return {o: _odometry_state(out[OUTPUT_ROWS[o]], odom) for o in settings.outputs}, fix
+    return ({o: _odometry_state(out[OUTPUT_ROWS[o]], odom) for o in settings.outputs},
+            EcefFix.from_packed(*fix.packed))
 
 
 def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_framed: bool,

@@ -31,7 +31,7 @@ from std_srvs.srv import Trigger
 
 from .conversions import Incoming, read_imu, read_odometry, write_imu, write_odometry
 from .converter import ConversionError, convert_imu_buffer, convert_odometry_buffer, \
-    EcefFix, ECI_MODELS, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, REASONS, \
+    ECI_MODELS, Fix, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, REASONS, \
     Settings, TWIST_FRAMES
 from ._core import ECEF_FRAMED
 from .wgs84 import ecef2geodetic, WGS84
@@ -199,7 +199,7 @@ class FrameConverterNode(Node):
         self.skipped: Counter[str] = Counter()
         self._drops_since_report = 0
         self._last_warning: dict[str, float] = {}
-        self._fix: EcefFix | None = None
+        self._fix: Fix | None = None
         self._fix_stamp_ns = 0
         # first_fix: NED/ENU outputs wait for a valid Odometry to become the origin.
         self._awaiting_origin = self._config.origin == 'first_fix'
@@ -401,7 +401,7 @@ class FrameConverterNode(Node):
             self.published[f'{output}/{kind}'] += 1
 
     def _convert_odom(self, msg: Incoming,
-                      config: NodeConfig) -> tuple[list[tuple[str, Any]], EcefFix]:
+                      config: NodeConfig) -> tuple[list[tuple[str, Any]], Fix]:
         if msg.frame_id != config.ecef_frame_id:
             raise ConversionError('wrong_frame_id', f'header.frame_id '
                                   f'{msg.frame_id!r} is not {config.ecef_frame_id!r}')
