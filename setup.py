@@ -2,6 +2,7 @@ from glob import glob
 import sys
 
 from setuptools import Extension, find_packages, setup
+from setuptools.command.build_ext import build_ext
 
 package_name = 'frame_converter'
 
@@ -12,6 +13,20 @@ except ImportError as exc:   # one clear word at build time, not an ImportError 
     sys.exit(f'frame_converter: building the compiled core needs Cython (>= 3.0) and a C '
              f'compiler: {exc}. Install Cython (pip install Cython, or apt install '
              f'cython3) and gcc.')
+
+
+
+class BuildCore(build_ext):
+    """build_ext that names the missing C compiler instead of a compiler's traceback."""
+
+    def run(self):
+        try:
+            super().run()
+        except Exception as exc:   # distutils' CompileError, LinkError, or no compiler
+            sys.exit(f'frame_converter: compiling the core (frame_converter/_core.pyx, '
+                     f'_cdr.pyx) failed: {exc}. It needs a C compiler (gcc or clang: apt '
+                     f'install build-essential) and the Python headers (python3-dev).')
+
 
 extensions = cythonize(
     [Extension(f'{package_name}._core', [f'{package_name}/_core.pyx'],
@@ -25,6 +40,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     ext_modules=extensions,
+    cmdclass={'build_ext': BuildCore},
     package_data={package_name: ['_core.pyx', '_linalg.pxd', '_core.pyi', '_cdr.pyx',
                                  '_cdr.pxd', '_cdr.pyi', '_layout.pxd']},
     data_files=[

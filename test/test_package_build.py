@@ -103,3 +103,15 @@ def test_executable_refuses_an_invalid_configuration(install):
     out, _ = proc.communicate(timeout=STOP_TIMEOUT + START_TIMEOUT)
     assert proc.returncode == 1
     assert 'twist_frame' in out
+
+
+def test_a_machine_without_a_compiler_gets_one_clear_error(tmp_path):
+    from frame_converter.processes import copy_package, PACKAGE_FILES
+    src = copy_package(ROOT, tmp_path, PACKAGE_FILES)
+    for built in src.glob('frame_converter/*.so'):
+        built.unlink()
+    env = {**os.environ, 'CC': str(tmp_path / 'no-such-compiler')}
+    result = subprocess.run([sys.executable, 'setup.py', 'build_ext', '--inplace'], cwd=src,
+                            env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode != 0
+    assert 'needs a C compiler' in result.stderr and 'Traceback' not in result.stderr
