@@ -556,8 +556,7 @@ def core(plan: Plan) -> dict[str, Any]:
     c = fc.quat2dcm(q / np.linalg.norm(q, axis=1, keepdims=True))
     dt = rng.uniform(0, 86400, n)
     times, _ = interleaved({
-        'ours': lambda: (fc.ecef2eci(r, dt), fc.ecef2eciv(r, v, dt), fc.ecef2ecia(r, v, a, dt),
-                         fc.ecef2eci_rate(w, dt), fc.ecef2eci_attitude(c, dt)),
+        'ours': lambda: fc.ecef2eci_kinematics(r, v, a, w, c, dt),
         'copy': lambda: (r.copy(), v.copy(), a.copy(), w.copy(), c.copy(), dt.copy())},
         plan.core_repeats)
     out['ecef2eci_full'] = {**{f'{k}_s': summary(v) for k, v in times.items()},

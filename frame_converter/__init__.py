@@ -9,6 +9,7 @@ from .frames import (
     C_NED_ENU,
     ecef2eci,
     ecef2eci_attitude,
+    ecef2eci_kinematics,
     ecef2eci_rate,
     ecef2ecia,
     ecef2eciv,
@@ -52,6 +53,7 @@ from .wgs84 import ecef2geodetic, Ellipsoid, geodetic2ecef, radii_of_curvature, 
 
 __all__ = [
     'C_NED_ENU', 'compose_rotations', 'dcm2euler', 'dcm2quat', 'ecef2eci', 'ecef2eci_attitude',
+    'ecef2eci_kinematics',
     'ecef2eci_rate', 'ecef2ecia', 'ecef2eciv', 'ecef2geodetic', 'ecef2ned', 'ecef2ned_attitude',
     'ecef2ned_rate', 'ecef2nedv', 'eci2ecef', 'eci2ecef_attitude', 'eci2ecef_rate', 'eci2ecefa',
     'eci2ecefv', 'eci_dcm', 'elapsed_seconds', 'Ellipsoid', 'enu2ned', 'euler2dcm',

@@ -17,15 +17,30 @@ from . import _core
 FloatArray = NDArray[np.float64]
 
 
-def as_float(value: ArrayLike, name: str) -> FloatArray:
-    """Return `value` as a finite float64 array, or raise ValueError naming `name`."""
+def as_float(value: ArrayLike, name: str, check: bool = True) -> FloatArray:
+    """Return `value` as a finite float64 array, or raise ValueError naming `name`.
+
+    With check False the finiteness is left to the core's loop, which tests each state as
+    it reads it (one pass over a large batch instead of two); the caller then reports a
+    state it refuses with `refuse_non_finite`.
+    """
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f'{name} must be numeric: {exc}') from None
-    if not all_finite(arr):
+    if check and not all_finite(arr):
         raise ValueError(f'{name} must be finite')
     return arr
+
+
+def refuse_non_finite(bad: int, *named: tuple[str, FloatArray]) -> None:
+    """Raise ValueError naming the non-finite argument if the core refused state `bad` >= 0."""
+    if bad < 0:
+        return
+    for name, arr in named:
+        if not all_finite(arr):
+            raise ValueError(f'{name} must be finite')
+    raise ValueError('the arguments must be finite')
 
 
 def all_finite(*arrays: FloatArray | None) -> bool:
@@ -34,26 +49,26 @@ def all_finite(*arrays: FloatArray | None) -> bool:
                for arr in arrays)
 
 
-def as_vectors(value: ArrayLike, name: str) -> FloatArray:
+def as_vectors(value: ArrayLike, name: str, check: bool = True) -> FloatArray:
     """Return one vector (3,) or a batch (N, 3) as a finite float64 array."""
-    arr = as_float(value, name)
+    arr = as_float(value, name, check)
     if arr.ndim not in (1, 2) or arr.shape[-1] != 3:
         raise ValueError(f'{name} must have shape (3,) or (N, 3), got {arr.shape}')
     return arr
 
 
-def as_matrices(value: ArrayLike, name: str, size: int = 3) -> FloatArray:
+def as_matrices(value: ArrayLike, name: str, size: int = 3, check: bool = True) -> FloatArray:
     """Return one matrix (size, size) or a batch (N, size, size) as a finite float64 array."""
-    arr = as_float(value, name)
+    arr = as_float(value, name, check)
     if arr.ndim not in (2, 3) or arr.shape[-2:] != (size, size):
         raise ValueError(
             f'{name} must have shape ({size}, {size}) or (N, {size}, {size}), got {arr.shape}')
     return arr
 
 
-def as_scalars(value: ArrayLike, name: str) -> FloatArray:
+def as_scalars(value: ArrayLike, name: str, check: bool = True) -> FloatArray:
     """Return a scalar () or a batch (N,) as a finite float64 array."""
-    arr = as_float(value, name)
+    arr = as_float(value, name, check)
     if arr.ndim > 1:
         raise ValueError(f'{name} must be a scalar or have shape (N,), got {arr.shape}')
     return arr

@@ -173,17 +173,26 @@ cdef inline double normalize_1(double* q) noexcept nogil:
 
 cdef inline void groves_motion_1(double dt, double omega, Motion* m) noexcept nogil:
     # Groves' ECI: C_e^i = R3(-omega_ie dt) (eq. 2.145), C' = C Omega_ie, C'' = C Omega_ie^2,
-    # omega_ie^e = (0, 0, omega_ie).
-    cdef double om[9]
-    cdef double om2[9]
+    # omega_ie^e = (0, 0, omega_ie); with C = [[c, s, 0], [-s, c, 0], [0, 0, 1]] (c, s of
+    # -omega_ie dt) the products are written out: every element is +-omega^k c or s.
+    cdef int i
+    cdef double w2 = omega * omega
+    elementary_1(-omega * dt, 3, m.c)
+    cdef double c = m.c[0], s = m.c[1]
+    for i in range(9):
+        m.c_dot[i] = 0.0
+        m.c_ddot[i] = 0.0
+    m.c_dot[0] = s * omega
+    m.c_dot[1] = -c * omega
+    m.c_dot[3] = c * omega
+    m.c_dot[4] = s * omega
+    m.c_ddot[0] = -w2 * c
+    m.c_ddot[1] = -w2 * s
+    m.c_ddot[3] = w2 * s
+    m.c_ddot[4] = -w2 * c
     m.w[0] = 0.0
     m.w[1] = 0.0
     m.w[2] = omega
-    elementary_1(-omega * dt, 3, m.c)
-    skew3(m.w, om)
-    mat3_mul(om, om, om2)
-    mat3_mul(m.c, om, m.c_dot)
-    mat3_mul(m.c, om2, m.c_ddot)
 
 
 cdef inline void motion_from(const double* c, const double* c_dot, const double* c_ddot,
@@ -453,6 +462,26 @@ cdef inline void ned2ecef_rate_1(const double* c_e_n, const double* w_nb_n,
     mat3t_vec(c_e_n, s, out)
 
 
+cdef inline double nan_sum(const double* a, Py_ssize_t n) noexcept nogil:
+    # sum of (x - x): 0 for finite x, NaN once any x is NaN or infinite. Accumulated over a
+    # whole batch without a branch, it checks the batch in the same pass as the kernel.
+    cdef Py_ssize_t i
+    cdef double s = 0.0
+    for i in range(n):
+        s = s + (a[i] - a[i])
+    return s
+
+
+cdef Py_ssize_t first_bad(const double* a, Py_ssize_t n, Py_ssize_t width,
+                          Py_ssize_t stride) noexcept nogil:
+    # The failure path: the first state (of n, `width` numbers every `stride`) not finite.
+    cdef Py_ssize_t i
+    for i in range(n):
+        if not finite_all(a + i * stride, width):
+            return i
+    return -1
+
+
 # --- batch loops ----------------------------------------------------------------------------
 # Each loop runs over N = out.shape[0]; an input whose leading axis is 1 is broadcast
 # (its stride along the batch is taken as 0).
@@ -476,14 +505,19 @@ def geodetic2ecef(const double[::1] lat, const double[::1] lon, const double[::1
 
 def ecef2geodetic(const double[:, ::1] r, double R0, double e2, int iterations,
                   double[::1] lat, double[::1] lon, double[::1] h):
-    """Return the index of the first point within 100 km of the centre, or -1."""
-    cdef Py_ssize_t i, n = lat.shape[0], bad = -1
+    """Return the indices of the first non-finite point and of the first within 100 km of
+    the centre, each -1 if none."""
+    cdef Py_ssize_t i, n = lat.shape[0], bad = -1, centre = -1
+    cdef double acc = 0.0
     with nogil:
         for i in range(n):
+            acc = acc + nan_sum(&r[i, 0], 3)
             if not ecef2geodetic_1(&r[i, 0], R0, e2, iterations, &lat[i], &lon[i], &h[i]):
-                if bad < 0:
-                    bad = i
-    return bad
+                if centre < 0:
+                    centre = i
+        if acc != 0.0:
+            bad = first_bad(&r[0, 0], n, 3, 3)
+    return bad, centre
 
 
 def elementary(const double[::1] angle, int axis, double[:, :, ::1] out):
@@ -589,14 +623,20 @@ def ned_dcm(const double[::1] lat, const double[::1] lon, double[:, :, ::1] out)
 
 def ned_displacement(const double[:, ::1] r, const double[:, ::1] c_e_n,
                      const double[::1] r0, double[:, ::1] out):
-    # C_e^n (r_eb^e - r_e0^e): the difference is taken first, so each component keeps the
-    # precision of the displacement rather than of the geocentric distance.
-    cdef Py_ssize_t i, n = out.shape[0]
+    """C_e^n (r_eb^e - r_e0^e) per state; returns the first non-finite state, or -1."""
+    # The difference is taken first, so each component keeps the precision of the
+    # displacement rather than of the geocentric distance.
+    cdef Py_ssize_t i, n = out.shape[0], bad = -1
     cdef double d[3]
+    cdef double acc = 0.0
     with nogil:
         for i in range(n):
+            acc = acc + nan_sum(&r[i, 0], 3)
             sub3(&r[i, 0], &r0[0], d)
             mat3_vec(&c_e_n[0, 0], d, &out[i, 0])
+        if acc != 0.0:
+            bad = first_bad(&r[0, 0], n, 3, 3)
+    return bad
 
 
 def ned2ecef(const double[:, ::1] r_n, const double[:, ::1] c_e_n, const double[::1] r0,
@@ -698,16 +738,54 @@ def groves(int kind, bint inverse, const double[::1] dt, double omega,
            double[:, ::1] out):
     """ECEF <-> Groves' ECI for one kind of quantity, the motion built per state (eq. 2.145).
 
-    Vectors are (N or 1, 3); attitudes (N or 1, 9), row-major.
+    Vectors are (N or 1, 3); attitudes (N or 1, 9), row-major. Returns -1, or >= 0 if an
+    input is not finite.
     """
-    cdef Py_ssize_t i, n = out.shape[0], st = dt.shape[0] > 1
+    cdef Py_ssize_t i, n = out.shape[0], st = dt.shape[0] > 1, bad = -1
     cdef Py_ssize_t s0 = x0.shape[0] > 1, s1 = x1.shape[0] > 1, s2 = x2.shape[0] > 1
+    cdef Py_ssize_t w0 = x0.shape[1], w1 = x1.shape[1], w2 = x2.shape[1]
     cdef Motion m
+    cdef double acc = 0.0
     with nogil:
         for i in range(n):
+            acc = acc + (nan_sum(&dt[i * st], 1) + nan_sum(&x0[i * s0, 0], w0)
+                         + nan_sum(&x1[i * s1, 0], w1) + nan_sum(&x2[i * s2, 0], w2))
             groves_motion_1(dt[i * st], omega, &m)
             inertial_op(kind, inverse, &m, &x0[i * s0, 0], &x1[i * s1, 0], &x2[i * s2, 0],
                         &out[i, 0])
+        if acc != 0.0:
+            bad = 0     # which argument, the caller finds out
+    return bad
+
+
+def groves_kinematics(const double[::1] dt, double omega, const double[:, ::1] r,
+                      const double[:, ::1] v, const double[:, ::1] a,
+                      const double[:, ::1] w, const double[:, ::1] c,
+                      double[:, ::1] r_i, double[:, ::1] v_i, double[:, ::1] a_i,
+                      double[:, ::1] w_i, double[:, ::1] c_i):
+    """A whole state ECEF -> Groves' ECI in one pass: eqs 2.145-2.149, the motion once.
+
+    Returns -1, or >= 0 if an input is not finite.
+    """
+    cdef Py_ssize_t i, n = r_i.shape[0], st = dt.shape[0] > 1, bad = -1
+    cdef Py_ssize_t sr = r.shape[0] > 1, sv = v.shape[0] > 1, sa = a.shape[0] > 1
+    cdef Py_ssize_t sw = w.shape[0] > 1, sc = c.shape[0] > 1
+    cdef Motion m
+    cdef double acc = 0.0
+    with nogil:
+        for i in range(n):
+            acc = acc + (nan_sum(&dt[i * st], 1) + nan_sum(&r[i * sr, 0], 3)
+                         + nan_sum(&v[i * sv, 0], 3) + nan_sum(&a[i * sa, 0], 3)
+                         + nan_sum(&w[i * sw, 0], 3) + nan_sum(&c[i * sc, 0], 9))
+            groves_motion_1(dt[i * st], omega, &m)
+            inertial_r_1(&m, &r[i * sr, 0], &r_i[i, 0])
+            inertial_v_1(&m, &r[i * sr, 0], &v[i * sv, 0], &v_i[i, 0])
+            inertial_a_1(&m, &r[i * sr, 0], &v[i * sv, 0], &a[i * sa, 0], &a_i[i, 0])
+            inertial_rate_1(&m, &w[i * sw, 0], &w_i[i, 0])
+            inertial_attitude_1(&m, &c[i * sc, 0], &c_i[i, 0])
+        if acc != 0.0:
+            bad = 0     # which argument, the caller finds out
+    return bad
 
 
 def inertial(int kind, bint inverse, const double[:, ::1] c, const double[:, ::1] c_dot,

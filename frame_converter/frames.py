@@ -18,13 +18,14 @@ from numpy.typing import ArrayLike
 
 from . import _core
 from ._arrays import as_matrices, as_scalars, as_vectors, batch, check_batch, FloatArray, \
-    unbatch
+    refuse_non_finite, unbatch
 from .rotations import compose_rotations, matmul
 from .wgs84 import Ellipsoid, geodetic2ecef, WGS84
 
 __all__ = [
     'elapsed_seconds', 'split_seconds',
-    'eci_dcm', 'ecef2eci', 'ecef2eciv', 'ecef2ecia', 'ecef2eci_rate', 'ecef2eci_attitude',
+    'eci_dcm', 'ecef2eci_kinematics', 'ecef2eci', 'ecef2eciv', 'ecef2ecia', 'ecef2eci_rate',
+    'ecef2eci_attitude',
     'eci2ecef', 'eci2ecefv', 'eci2ecefa', 'eci2ecef_rate', 'eci2ecef_attitude',
     'ned_dcm', 'ecef2ned', 'ned_displacement', 'ned2ecef', 'ecef2nedv', 'ned2ecefv',
     'transport_rate',
@@ -80,79 +81,112 @@ def eci_dcm(dt: ArrayLike, omega_ie: float = WGS84.omega_ie) -> FloatArray:
 
 
 def _groves(kind: int, inverse: bool, dt: ArrayLike, omega_ie: float,
-            *args: tuple[FloatArray, int]) -> FloatArray:
-    """One call of the core's ECEF <-> ECI loop; `args` are checked (array, core_ndim)."""
-    n, batched, (dt_, *xs) = batch((as_scalars(dt, 'dt'), 0), *args)
+            *args: tuple[str, FloatArray, int]) -> FloatArray:
+    """One call of the core's ECEF <-> ECI loop on (name, array, core_ndim) arguments.
+
+    The arrays' shapes are checked here, their finiteness by the loop as it reads them.
+    """
+    dt_ = as_scalars(dt, 'dt', check=False)
+    n, batched, (dt_b, *xs) = batch((dt_, 0), *((x, core) for _, x, core in args))
     flat = [x.reshape(x.shape[0], -1) for x in xs]
     flat += [flat[0]] * (3 - len(flat))
     width = 9 if kind == _core.ATTITUDE else 3
     out = np.empty((n, width))
-    _core.groves(kind, inverse, dt_, omega_ie, flat[0], flat[1], flat[2], out)
+    bad = _core.groves(kind, inverse, dt_b, omega_ie, flat[0], flat[1], flat[2], out)
+    refuse_non_finite(bad, ('dt', dt_), *((name, x) for name, x, _ in args))
     return unbatch(out.reshape(n, 3, 3) if width == 9 else out, batched)
+
+
+def _vec(value: ArrayLike, name: str) -> tuple[str, FloatArray, int]:
+    return name, as_vectors(value, name, check=False), 1
+
+
+def _mat(value: ArrayLike, name: str) -> tuple[str, FloatArray, int]:
+    return name, as_matrices(value, name, check=False), 2
+
+
+def ecef2eci_kinematics(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike,
+                        omega_eb_e: ArrayLike, c_b_e: ArrayLike, dt: ArrayLike,
+                        omega_ie: float = WGS84.omega_ie) -> tuple[FloatArray, ...]:
+    """Return a whole state in Groves' ECI: (r_ib^i, v_ib^i, a_ib^i, omega_ib^i, C_b^i).
+
+    The same as ecef2eci, ecef2eciv, ecef2ecia, ecef2eci_rate and ecef2eci_attitude (eqs
+    2.145-2.149), in one pass over the batch with C_e^i built once per state.
+    """
+    args = [_vec(r_eb_e, 'r_eb_e'), _vec(v_eb_e, 'v_eb_e'), _vec(a_eb_e, 'a_eb_e'),
+            _vec(omega_eb_e, 'omega_eb_e'), _mat(c_b_e, 'c_b_e')]
+    dt_ = as_scalars(dt, 'dt', check=False)
+    n, batched, (dt_b, r, v, a, w, c) = batch((dt_, 0), *((x, core) for _, x, core in args))
+    outs = [np.empty((n, 3)) for _ in range(4)]
+    c_i = np.empty((n, 9))
+    bad = _core.groves_kinematics(dt_b, omega_ie, r, v, a, w, c.reshape(c.shape[0], 9),
+                                  outs[0], outs[1], outs[2], outs[3], c_i)
+    refuse_non_finite(bad, ('dt', dt_), *((name, x) for name, x, _ in args))
+    return (*(unbatch(o, batched) for o in outs), unbatch(c_i.reshape(n, 3, 3), batched))
 
 
 def ecef2eci(r_eb_e: ArrayLike, dt: ArrayLike,
              omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """r_ib^i = C_e^i r_eb^e (Groves eq. 2.146), metres."""
-    return _groves(_core.R, False, dt, omega_ie, (as_vectors(r_eb_e, 'r_eb_e'), 1))
+    return _groves(_core.R, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'))
 
 
 def ecef2eciv(r_eb_e: ArrayLike, v_eb_e: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """v_ib^i = C_e^i (v_eb^e + Omega_ie^e r_eb^e) (Groves eq. 2.147), m/s."""
-    return _groves(_core.V, False, dt, omega_ie, (as_vectors(r_eb_e, 'r_eb_e'), 1),
-                   (as_vectors(v_eb_e, 'v_eb_e'), 1))
+    return _groves(_core.V, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'),
+                   _vec(v_eb_e, 'v_eb_e'))
 
 
 def ecef2ecia(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """a_ib^i = C_e^i (a_eb^e + 2 Omega_ie v_eb^e + Omega_ie Omega_ie r_eb^e) (eq. 2.148)."""
-    return _groves(_core.A, False, dt, omega_ie, (as_vectors(r_eb_e, 'r_eb_e'), 1),
-                   (as_vectors(v_eb_e, 'v_eb_e'), 1), (as_vectors(a_eb_e, 'a_eb_e'), 1))
+    return _groves(_core.A, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'),
+                   _vec(v_eb_e, 'v_eb_e'), _vec(a_eb_e, 'a_eb_e'))
 
 
 def ecef2eci_rate(omega_eb_e: ArrayLike, dt: ArrayLike,
                   omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """omega_ib^i = C_e^i (omega_eb^e + (0, 0, omega_ie)) (Groves eq. 2.149), rad/s."""
-    return _groves(_core.RATE, False, dt, omega_ie, (as_vectors(omega_eb_e, 'omega_eb_e'), 1))
+    return _groves(_core.RATE, False, dt, omega_ie, _vec(omega_eb_e, 'omega_eb_e'))
 
 
 def ecef2eci_attitude(c_b_e: ArrayLike, dt: ArrayLike,
                       omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """C_b^i = C_e^i C_b^e (Groves section 2.5.1)."""
-    return _groves(_core.ATTITUDE, False, dt, omega_ie, (as_matrices(c_b_e, 'c_b_e'), 2))
+    return _groves(_core.ATTITUDE, False, dt, omega_ie, _mat(c_b_e, 'c_b_e'))
 
 
 def eci2ecef(r_ib_i: ArrayLike, dt: ArrayLike,
              omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """r_eb^e = C_i^e r_ib^i (Groves eq. 2.146), metres."""
-    return _groves(_core.R, True, dt, omega_ie, (as_vectors(r_ib_i, 'r_ib_i'), 1))
+    return _groves(_core.R, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'))
 
 
 def eci2ecefv(r_ib_i: ArrayLike, v_ib_i: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """v_eb^e = C_i^e (v_ib^i - Omega_ie^i r_ib^i) (Groves eq. 2.147), m/s."""
-    return _groves(_core.V, True, dt, omega_ie, (as_vectors(r_ib_i, 'r_ib_i'), 1),
-                   (as_vectors(v_ib_i, 'v_ib_i'), 1))
+    return _groves(_core.V, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'),
+                   _vec(v_ib_i, 'v_ib_i'))
 
 
 def eci2ecefa(r_ib_i: ArrayLike, v_ib_i: ArrayLike, a_ib_i: ArrayLike, dt: ArrayLike,
               omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """a_eb^e = C_i^e (a_ib^i - 2 Omega_ie v_ib^i + Omega_ie Omega_ie r_ib^i) (eq. 2.148)."""
-    return _groves(_core.A, True, dt, omega_ie, (as_vectors(r_ib_i, 'r_ib_i'), 1),
-                   (as_vectors(v_ib_i, 'v_ib_i'), 1), (as_vectors(a_ib_i, 'a_ib_i'), 1))
+    return _groves(_core.A, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'),
+                   _vec(v_ib_i, 'v_ib_i'), _vec(a_ib_i, 'a_ib_i'))
 
 
 def eci2ecef_rate(omega_ib_i: ArrayLike, dt: ArrayLike,
                   omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """omega_eb^e = C_i^e (omega_ib^i - (0, 0, omega_ie)) (Groves eq. 2.149), rad/s."""
-    return _groves(_core.RATE, True, dt, omega_ie, (as_vectors(omega_ib_i, 'omega_ib_i'), 1))
+    return _groves(_core.RATE, True, dt, omega_ie, _vec(omega_ib_i, 'omega_ib_i'))
 
 
 def eci2ecef_attitude(c_b_i: ArrayLike, dt: ArrayLike,
                       omega_ie: float = WGS84.omega_ie) -> FloatArray:
     """C_b^e = C_i^e C_b^i (Groves section 2.5.1)."""
-    return _groves(_core.ATTITUDE, True, dt, omega_ie, (as_matrices(c_b_i, 'c_b_i'), 2))
+    return _groves(_core.ATTITUDE, True, dt, omega_ie, _mat(c_b_i, 'c_b_i'))
 
 
 # --- ECEF <-> NED ---------------------------------------------------------------------------
@@ -197,10 +231,12 @@ def ned_displacement(r_eb_e: ArrayLike, r_e0_e: FloatArray, c_e_n: FloatArray) -
 
     The body of ecef2ned, for callers that convert many positions against one origin.
     """
-    n, batched, (r,) = batch((as_vectors(r_eb_e, 'r_eb_e'), 1))
+    r_ = as_vectors(r_eb_e, 'r_eb_e', check=False)
+    n, batched, (r,) = batch((r_, 1))
     out = np.empty((n, 3))
-    _core.ned_displacement(r, np.ascontiguousarray(c_e_n, dtype=np.float64),
-                           np.ascontiguousarray(r_e0_e, dtype=np.float64), out)
+    bad = _core.ned_displacement(r, np.ascontiguousarray(c_e_n, dtype=np.float64),
+                                 np.ascontiguousarray(r_e0_e, dtype=np.float64), out)
+    refuse_non_finite(bad, ('r_eb_e', r_))
     return unbatch(out, batched)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _core
-from ._arrays import as_scalars, as_vectors, batch, FloatArray, unbatch
+from ._arrays import as_scalars, as_vectors, batch, FloatArray, refuse_non_finite, unbatch
 
 __all__ = ['Ellipsoid', 'WGS84', 'radii_of_curvature', 'geodetic2ecef', 'ecef2geodetic']
 
@@ -92,8 +92,11 @@ def ecef2geodetic(r_eb_e: ArrayLike, ellipsoid: Ellipsoid = WGS84,
     Raises ValueError for points within 100 km of the Earth's centre, where the geodetic
     latitude is not unique.
     """
-    n, batched, (r,) = batch((as_vectors(r_eb_e, 'r_eb_e'), 1))
+    r_ = as_vectors(r_eb_e, 'r_eb_e', check=False)
+    n, batched, (r,) = batch((r_, 1))
     lat, lon, h = np.empty(n), np.empty(n), np.empty(n)
-    if _core.ecef2geodetic(r, ellipsoid.R0, ellipsoid.e2, iterations, lat, lon, h) >= 0:
+    bad, centre = _core.ecef2geodetic(r, ellipsoid.R0, ellipsoid.e2, iterations, lat, lon, h)
+    refuse_non_finite(bad, ('r_eb_e', r_))
+    if centre >= 0:
         raise ValueError('r_eb_e is within 100 km of the Earth centre: latitude is undefined')
     return unbatch(lat, batched), unbatch(lon, batched), unbatch(h, batched)

@@ -205,3 +205,39 @@ def test_random_geodetic_helper_reaches_the_edges():
     assert np.abs(lat).max() == math.pi / 2
     assert np.abs(lon).max() == math.pi
     assert h.min() < 0 and h.max() > 1e7
+
+
+def test_whole_state_in_one_pass_equals_the_five_conversions():
+    rng = np.random.default_rng(21)
+    n = 1000
+    r = fc.geodetic2ecef(rng.uniform(-1.5, 1.5, n), rng.uniform(-3, 3, n), rng.uniform(0, 1e5, n))
+    v, a, w = (rng.normal(size=(n, 3)) * s for s in (100.0, 10.0, 0.1))
+    c = fc.euler2dcm(*rng.uniform(-3, 3, (3, n)))
+    dt = rng.uniform(-1e5, 1e5, n)
+    got = fc.ecef2eci_kinematics(r, v, a, w, c, dt)
+    want = (fc.ecef2eci(r, dt), fc.ecef2eciv(r, v, dt), fc.ecef2ecia(r, v, a, dt),
+            fc.ecef2eci_rate(w, dt), fc.ecef2eci_attitude(c, dt))
+    for g, e in zip(got, want):
+        np.testing.assert_array_equal(g, e)   # the same kernels, the same bits
+    one = fc.ecef2eci_kinematics(r[0], v[0], a[0], w[0], c[0], dt[0])
+    assert one[0].shape == (3,) and one[4].shape == (3, 3)
+    np.testing.assert_array_equal(one[1], got[1][0])
+
+
+@pytest.mark.parametrize('bad', ['r', 'dt', 'c'])
+def test_a_non_finite_state_in_a_batch_is_refused_by_name(bad):
+    n = 50
+    args = {'r': np.full((n, 3), 7e6), 'v': np.zeros((n, 3)), 'a': np.zeros((n, 3)),
+            'w': np.zeros((n, 3)), 'c': np.tile(np.eye(3), (n, 1, 1)), 'dt': np.zeros(n)}
+    args[bad][17] = np.nan
+    name = {'r': 'r_eb_e', 'dt': 'dt', 'c': 'c_b_e'}[bad]
+    with pytest.raises(ValueError, match=f'{name} must be finite'):
+        fc.ecef2eci_kinematics(*(args[k] for k in ('r', 'v', 'a', 'w', 'c', 'dt')))
+    if bad != 'c':
+        with pytest.raises(ValueError, match=f'{name} must be finite'):
+            fc.ecef2eci(args['r'], args['dt'])
+    if bad == 'r':
+        with pytest.raises(ValueError, match='r_eb_e must be finite'):
+            fc.ecef2ned(args['r'], 0.5, 0.5, 0.0)
+        with pytest.raises(ValueError, match='r_eb_e must be finite'):
+            fc.ecef2geodetic(args['r'])
