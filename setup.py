@@ -30,9 +30,9 @@ class BuildCore(build_ext):
 
 extensions = cythonize(
     [Extension(f'{package_name}._core', [f'{package_name}/_core.pyx'],
-               extra_compile_args=['-O3']),
+               extra_compile_args=['-O3', '-fno-math-errno']),
      Extension(f'{package_name}._cdr', [f'{package_name}/_cdr.pyx'],
-               extra_compile_args=['-O3'])],
+               extra_compile_args=['-O3', '-fno-math-errno'])],
     compiler_directives={'language_level': 3}, quiet=True)
 
 setup(

@@ -61,39 +61,49 @@ cdef inline void geodetic2ecef_1(double lat, double lon, double h, double R0, do
     out[2] = ((1.0 - e2) * r_e + h) * sl
 
 
-cdef inline bint ecef2geodetic_1(const double* r, double R0, double e2, int iterations,
-                                 double* lat, double* lon, double* h) noexcept nogil:
+cdef inline void bowring_1(const double* r, double R0, double e2, double one_f,
+                           double ep2_b, int iterations, double* num, double* den,
+                           double* h) noexcept nogil:
     # Bowring's iteration on the reduced latitude beta, carried as (cos, sin), and each
-    # step's latitude as the (denominator, numerator) of its tangent: no trigonometry in
-    # the loop. Two steps converge to well under a micrometre from -10 km to beyond
-    # 40,000 km, poles included. The height p cos L + z sin L - R0 sqrt(1 - e^2 sin^2 L)
-    # stays accurate at the poles, where p / cos L does not. False within 100 km of the
-    # centre, where the latitude is not unique.
+    # step's latitude as the (denominator, numerator) of its tangent: no trigonometry and
+    # no branch, so a batch loop over it vectorises. Two steps converge to well under a
+    # micrometre from -10 km to beyond 40,000 km, poles included. The height
+    # p cos L + z sin L - R0 sqrt(1 - e^2 sin^2 L) stays accurate at the poles, where
+    # p / cos L does not. one_f = sqrt(1 - e^2), ep2_b = e^2 / (1 - e^2) R0 one_f.
     cdef double x = r[0], y = r[1], z = r[2]
     cdef double p = sqrt(x * x + y * y)
-    if p * p + z * z < _MIN_R2:
-        return False
-    cdef double one_f = sqrt(1.0 - e2)
-    cdef double ep2_b = e2 / (1.0 - e2) * R0 * one_f
     cdef double e2_a = e2 * R0
     cdef double cos_b = one_f * p, sin_b = z
     cdef double inv = 1.0 / sqrt(cos_b * cos_b + sin_b * sin_b)
-    cdef double num = z, den = p, fnum
+    cdef double n_ = z, d_ = p, fnum
     cdef int k
     cos_b = cos_b * inv
     sin_b = sin_b * inv
     for k in range(iterations):
-        num = z + ep2_b * (sin_b * sin_b * sin_b)
-        den = p - e2_a * (cos_b * cos_b * cos_b)
-        fnum = one_f * num
-        inv = 1.0 / sqrt(den * den + fnum * fnum)
-        cos_b = den * inv
+        n_ = z + ep2_b * (sin_b * sin_b * sin_b)
+        d_ = p - e2_a * (cos_b * cos_b * cos_b)
+        fnum = one_f * n_
+        inv = 1.0 / sqrt(d_ * d_ + fnum * fnum)
+        cos_b = d_ * inv
         sin_b = fnum * inv
-    lat[0] = atan2(num, den)
-    inv = 1.0 / sqrt(num * num + den * den)
-    cdef double sin_lat = num * inv, cos_lat = den * inv
+    inv = 1.0 / sqrt(n_ * n_ + d_ * d_)
+    cdef double sin_lat = n_ * inv, cos_lat = d_ * inv
     h[0] = p * cos_lat + z * sin_lat - R0 * sqrt(1.0 - e2 * (sin_lat * sin_lat))
-    lon[0] = atan2(y, x)
+    num[0] = n_
+    den[0] = d_
+
+
+cdef inline bint ecef2geodetic_1(const double* r, double R0, double e2, int iterations,
+                                 double* lat, double* lon, double* h) noexcept nogil:
+    # Geodetic latitude, longitude and height of r_eb^e by bowring_1; False within 100 km
+    # of the centre, where the latitude is not unique.
+    cdef double num, den
+    if r[0] * r[0] + r[1] * r[1] + r[2] * r[2] < _MIN_R2:
+        return False
+    cdef double one_f = sqrt(1.0 - e2)
+    bowring_1(r, R0, e2, one_f, e2 / (1.0 - e2) * R0 * one_f, iterations, &num, &den, h)
+    lat[0] = atan2(num, den)
+    lon[0] = atan2(r[1], r[0])
     return True
 
 
@@ -509,12 +519,19 @@ def ecef2geodetic(const double[:, ::1] r, double R0, double e2, int iterations,
     the centre, each -1 if none."""
     cdef Py_ssize_t i, n = lat.shape[0], bad = -1, centre = -1
     cdef double acc = 0.0
+    cdef double one_f = sqrt(1.0 - e2)
+    cdef double ep2_b = e2 / (1.0 - e2) * R0 * one_f
     with nogil:
+        # Bowring's arithmetic for the whole batch first (it vectorises), the latitude's
+        # tangent parked in lat and lon, then the two atan2 per point.
         for i in range(n):
             acc = acc + nan_sum(&r[i, 0], 3)
-            if not ecef2geodetic_1(&r[i, 0], R0, e2, iterations, &lat[i], &lon[i], &h[i]):
-                if centre < 0:
-                    centre = i
+            bowring_1(&r[i, 0], R0, e2, one_f, ep2_b, iterations, &lat[i], &lon[i], &h[i])
+        for i in range(n):
+            lat[i] = atan2(lat[i], lon[i])
+            lon[i] = atan2(r[i, 1], r[i, 0])
+            if centre < 0 and dot3(&r[i, 0], &r[i, 0]) < _MIN_R2:
+                centre = i
         if acc != 0.0:
             bad = first_bad(&r[0, 0], n, 3, 3)
     return bad, centre
