@@ -11,8 +11,7 @@ Every helper is inline, nogil and noexcept, and none allocates. A reader never r
 at or past `size`, and writes `inp` only once the whole message is known to be valid; a
 writer writes exactly odometry_size / imu_size bytes, little-endian, padding zero.
 
-The buffers are the compiled core's (_core.pyx, "one message"): the layout below restates
-its enum under the same names, and test_cdr.py checks that both agree.
+The buffers are the compiled core's, laid out in _layout.pxd, which both cimport.
 """
 
 from libc.stdint cimport int32_t, uint32_t, uint64_t

@@ -1,9 +1,9 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False
 """Python entry points of the XCDR1 codec (_cdr.pxd) for tests and Python callers.
 
-The node's fused path cimports the inline readers and writers from _cdr.pxd; these wrappers
-run the same code on Python objects: bytes in, (stamp, frame ids, the core's buffer) out,
-and back.
+The node's boundary (conversions.py) calls these: bytes in, (stamp, frame ids, the core's
+buffer) out, and back; the inline readers and writers of _cdr.pxd are there for a compiled
+caller too.
 """
 
 from cpython.bytes cimport PyBytes_AS_STRING, PyBytes_FromStringAndSize
@@ -16,7 +16,7 @@ OK, TRUNCATED, BAD_ENCAPSULATION, BAD_STRING, OVERSIZED = \
 # Limits of the reader: the longest string length field (NUL included), the bytes allowed
 # after the last field.
 STRING_LIMIT, PADDING_LIMIT = MAX_STRING, MAX_PADDING
-# The buffer layout the codec assumes (test_cdr.py checks it against _core's).
+# The buffer layout the codec uses (_layout.pxd, shared with the core; test_cdr.py checks).
 LAYOUT = {'ODOM_R': O_R, 'ODOM_Q': O_Q, 'ODOM_V': O_V, 'ODOM_W': O_W,
           'ODOM_POSE_COV': O_POSE, 'ODOM_TWIST_COV': O_TWIST, 'ODOM_SIZE': O_SIZE,
           'IMU_Q': I_Q, 'IMU_W': I_W, 'IMU_A': I_A, 'IMU_Q_COV': I_Q_COV,

@@ -18,7 +18,7 @@ from libc.math cimport atan2, cos, fabs, sin, sqrt, tan, asin, M_PI
 
 from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, \
     O_SIZE, O_TWIST, O_V, O_W
-from ._linalg cimport add3, block_diag, congruence, copy, cross3, dot3, eye3, finite_all, \
+from ._linalg cimport add3, block_diag, congruence, copy, dot3, eye3, finite_all, \
     get_block, mat3_mul, mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, \
     sub3, transpose3
 
@@ -809,12 +809,13 @@ def inertial(int kind, bint inverse, const double[:, ::1] c, const double[:, ::1
              const double[:, ::1] c_ddot, const double[:, ::1] w, const double[:, ::1] x0,
              const double[:, ::1] x1, const double[:, ::1] x2, double[:, ::1] out):
     """ECEF <-> any inertial frame given C_e^i (N or 1, 9), C', C'' and omega_ie^e (N or 1, 3)."""
-    cdef Py_ssize_t i, n = out.shape[0], sm = c.shape[0] > 1
+    cdef Py_ssize_t i, n = out.shape[0], sc = c.shape[0] > 1, sd = c_dot.shape[0] > 1
+    cdef Py_ssize_t sdd = c_ddot.shape[0] > 1, sw = w.shape[0] > 1
     cdef Py_ssize_t s0 = x0.shape[0] > 1, s1 = x1.shape[0] > 1, s2 = x2.shape[0] > 1
     cdef Motion m
     with nogil:
         for i in range(n):
-            motion_from(&c[i * sm, 0], &c_dot[i * sm, 0], &c_ddot[i * sm, 0], &w[i * sm, 0],
+            motion_from(&c[i * sc, 0], &c_dot[i * sd, 0], &c_ddot[i * sdd, 0], &w[i * sw, 0],
                         &m)
             inertial_op(kind, inverse, &m, &x0[i * s0, 0], &x1[i * s1, 0], &x2[i * s2, 0],
                         &out[i, 0])
@@ -825,11 +826,11 @@ def gcrs_motion(const double[:, ::1] q, const double[:, ::1] q_dot, const double
                 double[:, ::1] c_ddot, double[:, ::1] w_ie):
     """The GCRS motion per state from Q, Q' (N or 1, 9), ERA (N or 1,) and W (N or 1, 9)."""
     cdef Py_ssize_t i, n = c.shape[0], sq = q.shape[0] > 1, se = era.shape[0] > 1
-    cdef Py_ssize_t sw = w.shape[0] > 1
+    cdef Py_ssize_t sw = w.shape[0] > 1, sd = q_dot.shape[0] > 1
     cdef Motion m
     with nogil:
         for i in range(n):
-            gcrs_motion_1(&q[i * sq, 0], &q_dot[i * sq, 0], era[i * se], &w[i * sw, 0],
+            gcrs_motion_1(&q[i * sq, 0], &q_dot[i * sd, 0], era[i * se], &w[i * sw, 0],
                           era_rate, &m)
             copy(m.c, &c[i, 0], 9)
             copy(m.c_dot, &c_dot[i, 0], 9)

@@ -7,17 +7,8 @@ and none allocates: the caller owns each output, which must not alias an input u
 helper says it may.
 """
 
-from libc.math cimport sqrt
-
-
 cdef inline double dot3(const double* a, const double* b) noexcept nogil:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-cdef inline void cross3(const double* a, const double* b, double* out) noexcept nogil:
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
 
 
 cdef inline void copy(const double* a, double* out, int n) noexcept nogil:
@@ -169,6 +160,3 @@ cdef inline bint finite_all(const double* a, Py_ssize_t n) noexcept nogil:
         s = s + (a[i] - a[i])
     return s == 0.0
 
-
-cdef inline double norm3(const double* v) noexcept nogil:
-    return sqrt(dot3(v, v))

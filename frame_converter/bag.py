@@ -7,8 +7,8 @@ Odometry and Imu in log-time order through its callbacks, as the CDR bytes the b
 sinks that keep the CDR bytes it would publish. Every topic of the input is copied
 untouched; each converted message is written at the log time of its input.
 
-Run: convert_bag INPUT OUTPUT [--params-file FILE] [-r FROM:=TO] [--namespace NS]
-[--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag ...)
+Run: convert_bag INPUT OUTPUT [--params-file FILE] [-p NAME:=VALUE] [-r FROM:=TO]
+[--namespace NS] [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag)
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ from ._arrays import FloatArray
 from .converter import ConversionError
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
-           'stamp_from_msg', 'odometry_to_buffer', 'odometry_from_row', 'imu_to_buffer',
+           'odometry_to_buffer', 'odometry_from_row', 'imu_to_buffer',
            'imu_from_row', 'NOT_PROVIDED', 'Incoming', 'read_odometry', 'read_imu',
            'write_odometry', 'write_imu']
 
@@ -53,13 +53,6 @@ def vector_from_msg(v: Any) -> tuple[float, float, float]:
 def vector_to_msg(v: Sequence[float], out: Any) -> None:
     """Write (x, y, z) into a Vector3 or Point."""
     out.x, out.y, out.z = v
-
-
-def stamp_from_msg(stamp: Any) -> tuple[int, int]:
-    """Return (sec, nanosec) of a builtin_interfaces Time, refusing nanosec >= 1e9."""
-    if not 0 <= stamp.nanosec < _NS:
-        raise ConversionError('bad_stamp', f'nanosec {stamp.nanosec} is outside [0, 1e9)')
-    return int(stamp.sec), int(stamp.nanosec)
 
 
 def _copy_stamp(source: Any, out: Any) -> None:
@@ -237,5 +230,7 @@ def write_imu(incoming: Incoming, row: FloatArray, frame_id: str,
               out: Imu | None = None) -> Imu | bytes:
     """Return the output of `row` in frame_id, the way `incoming` came (bytes or object)."""
     if incoming.source is None:
-        return _cdr.encode_imu(incoming.sec, incoming.nanosec, frame_id.encode(), row)
+        # A kept frame id (a sensor frame) goes back as the bytes that came, undecoded.
+        raw = incoming.raw_frame_id if frame_id == incoming.frame_id else frame_id.encode()
+        return _cdr.encode_imu(incoming.sec, incoming.nanosec, raw, row)
     return imu_from_row(incoming.source, row, frame_id, out)

@@ -24,12 +24,11 @@ import numpy as np
 from . import _core
 from ._arrays import FloatArray
 from .frames import elapsed_seconds, split_seconds
-from .gcrs import EarthOrientation, gcrs_motion, GcrsClock
-from .inertial import FrameMotion, groves_motion
+from .gcrs import EarthOrientation, GcrsClock
 from .wgs84 import WGS84
 
 __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS',
-           'ConversionError', 'Settings', 'OdometryState', 'ImuState', 'EcefFix', 'eci_motion',
+           'ConversionError', 'Settings', 'OdometryState', 'ImuState', 'EcefFix',
            'convert_odometry', 'convert_imu', 'convert_odometry_buffer', 'convert_imu_buffer',
            'PackedFix', 'Fix']
 
@@ -218,7 +217,7 @@ class EcefFix:
     def from_packed(cls, buf: FloatArray, flags: int) -> EcefFix:
         """Return the fix of the core's FIX_* buffer and flags (the arrays are views).
 
-        The buffer is kept as it is, not packed again: this is the node's per-message path.
+        The buffer is kept as it is, not packed again.
         """
         def block(start: int, present: bool) -> FloatArray | None:
             return buf[start:start + 9].reshape(3, 3) if present else None
@@ -252,13 +251,6 @@ class PackedFix:
 
 
 Fix = EcefFix | PackedFix
-
-
-def eci_motion(settings: Settings, stamp: tuple[int, int]) -> FrameMotion:
-    """Return C_e^i and its derivatives at a header stamp (sec, nanosec), per eci_model."""
-    if settings.eci_model == 'gcrs':
-        return gcrs_motion(stamp[0], stamp[1], settings.eop)
-    return groves_motion(_elapsed(settings, stamp), settings.earth_rate)
 
 
 def _elapsed(settings: Settings, stamp: tuple[int, int]) -> float:

@@ -232,10 +232,13 @@ def ned_displacement(r_eb_e: ArrayLike, r_e0_e: FloatArray, c_e_n: FloatArray) -
     The body of ecef2ned, for callers that convert many positions against one origin.
     """
     r_ = as_vectors(r_eb_e, 'r_eb_e', check=False)
+    r0 = as_vectors(r_e0_e, 'r_e0_e')
+    c = as_matrices(c_e_n, 'c_e_n')
+    if r0.shape != (3,) or c.shape != (3, 3):
+        raise ValueError('the origin must be one point: r_e0_e (3,) and c_e_n (3, 3)')
     n, batched, (r,) = batch((r_, 1))
     out = np.empty((n, 3))
-    bad = _core.ned_displacement(r, np.ascontiguousarray(c_e_n, dtype=np.float64),
-                                 np.ascontiguousarray(r_e0_e, dtype=np.float64), out)
+    bad = _core.ned_displacement(r, np.ascontiguousarray(c), np.ascontiguousarray(r0), out)
     refuse_non_finite(bad, ('r_eb_e', r_))
     return unbatch(out, batched)
 

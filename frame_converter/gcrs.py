@@ -196,7 +196,10 @@ class GcrsClock:
         self._era = 0.0
 
     def packed(self, sec: int, nanosec: int) -> FloatArray:
-        """Return the motion at the stamp (sec, nanosec) as FrameMotion.packed() has it."""
+        """Return the motion at the stamp (sec, nanosec) packed for the core, 30 numbers.
+
+        C, C', C'' (row-major) and omega_ie^e.
+        """
         node = sec - sec % 60
         if node != self._node:
             q, q_dot, q_ddot, era, w = _orientation(node, 0, self._eop, False)

@@ -43,11 +43,6 @@ class FrameMotion:
         out: FloatArray = self.c.mT @ self.c_dot
         return out
 
-    def packed(self) -> FloatArray:
-        """One instant's C, C', C'' (row-major) and omega_ie^e as 30 numbers, for the core."""
-        return np.concatenate([self.c.ravel(), self.c_dot.ravel(), self.c_ddot.ravel(),
-                               self.w_ie_e.ravel()])
-
 
 def groves_motion(dt: ArrayLike, omega_ie: float = WGS84.omega_ie) -> FrameMotion:
     """Return the motion of Groves' ECI at t - t0 = dt (s): eq. 2.145 and its derivatives."""

@@ -241,3 +241,23 @@ def test_a_non_finite_state_in_a_batch_is_refused_by_name(bad):
             fc.ecef2ned(args['r'], 0.5, 0.5, 0.0)
         with pytest.raises(ValueError, match='r_eb_e must be finite'):
             fc.ecef2geodetic(args['r'])
+
+
+def test_motion_fields_broadcast_each_on_its_own():
+    # A batched C with a single omega_ie^e, and the reverse: each field's leading axis is
+    # its own (a shared one read past the single field's end).
+    from frame_converter.inertial import ecef2inertial_rate, FrameMotion
+    c = fc.eci_dcm(np.array([0.0, 10.0, 20.0, 30.0]))
+    w = np.array([0.0, 0.0, 7.292115e-5])
+    one = FrameMotion(c=c, c_dot=np.zeros((4, 3, 3)), c_ddot=np.zeros((4, 3, 3)), w_ie_e=w)
+    got = ecef2inertial_rate(one, np.zeros(3))
+    np.testing.assert_allclose(got, np.einsum('nij,j->ni', c, w), rtol=0, atol=1e-20)
+    many = FrameMotion(c=np.eye(3), c_dot=np.zeros((3, 3)), c_ddot=np.zeros((3, 3)),
+                       w_ie_e=np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]))
+    np.testing.assert_array_equal(ecef2inertial_rate(many, np.zeros(3)),
+                                  [[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
+
+
+def test_ned_displacement_refuses_an_origin_of_the_wrong_shape():
+    with pytest.raises(ValueError, match='one point'):
+        fc.frames.ned_displacement(np.zeros((5, 3)), np.zeros((2, 3)), np.eye(3))
