@@ -1116,7 +1116,6 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
                 # axes, on v_eb^n = C_b^n v^b (eqs 2.152, 2.153, 5.44).
                 for i in range(36):
                     jac[i] = 0.0
-                mat3_vec(c_e_n, w_e, x3)                 # C_e^n omega_eb^e
                 if child:
                     # omega_nb^b = omega_eb^b - C_n^b omega_en^n: with psi_n = C_e^n psi^e
                     # - K C_e^n dr and A = [omega_en x] - K [v^n x], d omega = -C_n^b (A psi_n
@@ -1138,6 +1137,7 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
                     skew3(u, a9)                         # v^n = C_e^n v^e turns with the axes
                     mat3_mul(a9, kc9, b9)
                     set_block(jac, 0, 0, b9)
+                    mat3_vec(c_e_n, w_e, x3)             # C_e^n omega_eb^e
                     local_rate_dr_1(k9, kc9, c_e_n, x3, u, lat, h, cfg.R0, cfg.e2, b9)
                     set_block(jac, 3, 0, b9)
                 congruence(jac, inp + O_POSE, 6, 6, tmp36, acc36)
