@@ -11,16 +11,27 @@ Three layers, one coding: `cdef inline` kernels on one state (pointers to 3-vect
 row-major 3x3 / 6x6 matrices, nogil); `def` batch loops over the same kernels, which the
 Python modules call once their arguments are checked (each batched array has a leading axis
 of N or 1, a length-1 axis broadcasting over the batch); and one fused call per message
-(`odometry`, `imu`) for the node. Units are SI, angles radians.
+(`odometry`, `imu`), and `Serialized`, the same call from a message's CDR bytes to its
+outputs' CDR bytes (through the codec, _cdr.pxd), for the node. Units are SI, angles
+radians.
 """
 
+from cpython.bytes cimport PyBytes_AS_STRING, PyBytes_FromStringAndSize, PyBytes_GET_SIZE
+from cpython.ref cimport Py_INCREF
+from cpython.tuple cimport PyTuple_New, PyTuple_SET_ITEM
 from libc.math cimport atan2, cos, fabs, sin, sqrt, tan, asin, M_PI
+from libc.stdint cimport int32_t, int64_t, uint32_t
+from libc.string cimport memcmp
 
+from ._cdr cimport CDR_OK, Header, KIND_IMU, KIND_ODOMETRY, message_size, read_message, \
+    write_message
 from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, \
     O_SIZE, O_TWIST, O_V, O_W
 from ._linalg cimport add3, block_diag, congruence, copy, dot3, eye3, finite_all, \
     get_block, mat3_mul, mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, \
     sub3, transpose3
+
+import numpy as np
 
 # Below this geocentric radius the geodetic latitude is not unique (the ellipsoid's evolute
 # reaches about 43 km from the centre).
@@ -252,6 +263,36 @@ cdef inline void gcrs_motion_1(const double* q, const double* q_dot, double era,
     m.w[0] = 0.5 * (a[7] - a[5])
     m.w[1] = 0.5 * (a[2] - a[6])
     m.w[2] = 0.5 * (a[3] - a[1])
+
+
+ctypedef struct ClockNode:
+    # gcrs.GcrsClock's minute node: Q, Q', Q'' (row-major, 1/s, 1/s^2), ERA (rad) and W.
+    double q[9]
+    double q_dot[9]
+    double q_ddot[9]
+    double w[9]
+    double era
+
+
+cdef inline void clock_motion_1(const ClockNode* n, double dt, double era_rate,
+                                Motion* m) noexcept nogil:
+    # The GCRS motion dt seconds (< 60) after a minute node: Q + Q' dt + Q'' dt^2 / 2,
+    # Q' + Q'' dt and ERA + ERA' dt (ERA is linear in UT1, IERS Conventions 2010 eq. 5.15).
+    cdef double q[9]
+    cdef double q_dot[9]
+    cdef int i
+    for i in range(9):
+        q[i] = n.q[i] + (n.q_dot[i] + 0.5 * dt * n.q_ddot[i]) * dt
+        q_dot[i] = n.q_dot[i] + n.q_ddot[i] * dt
+    gcrs_motion_1(q, q_dot, n.era + era_rate * dt, n.w, era_rate, m)
+
+
+cdef inline void pack_motion(const Motion* m, double* out) noexcept nogil:
+    # C, C', C'' (row-major) and omega_ie^e: the 30 numbers `odometry` and `imu` take.
+    copy(m.c, out, 9)
+    copy(m.c_dot, out + 9, 9)
+    copy(m.c_ddot, out + 18, 9)
+    copy(m.w, out + 27, 3)
 
 
 cdef inline void inertial_r_1(const Motion* m, const double* r, double* out) noexcept nogil:
@@ -836,6 +877,24 @@ def gcrs_motion(const double[:, ::1] q, const double[:, ::1] q_dot, const double
             copy(m.c_dot, &c_dot[i, 0], 9)
             copy(m.c_ddot, &c_ddot[i, 0], 9)
             copy(m.w, &w_ie[i, 0], 3)
+
+
+def clock_motion(const double[::1] q, const double[::1] q_dot, const double[::1] q_ddot,
+                 double era, const double[::1] w, double era_rate, double dt,
+                 double[::1] out):
+    """The GCRS motion dt s after a minute node (Q, Q', Q'', W: 9 each), packed into 30."""
+    cdef ClockNode n
+    if q.shape[0] != 9 or q_dot.shape[0] != 9 or q_ddot.shape[0] != 9 or w.shape[0] != 9 \
+            or out.shape[0] != 30:
+        raise ValueError('clock_motion: buffers of the wrong size')
+    cdef Motion m
+    copy(&q[0], n.q, 9)
+    copy(&q_dot[0], n.q_dot, 9)
+    copy(&q_ddot[0], n.q_ddot, 9)
+    copy(&w[0], n.w, 9)
+    n.era = era
+    clock_motion_1(&n, dt, era_rate, &m)
+    pack_motion(&m, &out[0])
 
 
 def groves_motion(const double[::1] dt, double omega, double[:, ::1] c, double[:, ::1] c_dot,
@@ -1424,3 +1483,248 @@ def imu(Config cfg, const double[::1] inp, int flags, double dt, const double[::
         code = imu_1(&cfg.c, &inp[0], flags, &m, &fix[0], fix_flags, has_fix, &out[0, 0],
                      &missing, &detail)
     return code, missing, detail
+
+
+# --- serialized messages --------------------------------------------------------------------
+
+cdef int64_t _NS = 1000000000
+
+
+cdef class LatestFix:
+    """The latest converted Odometry's fix, kept for the Imus: FIX_* buffer, flags, stamp.
+
+    Written by `Serialized.odometry` and, on the node's object path, by `store`; `array`
+    is the buffer itself, overwritten by the next Odometry, and `valid` is False until the
+    first one.
+    """
+
+    cdef readonly object array
+    cdef double* p
+    cdef readonly int flags
+    cdef readonly bint valid
+    cdef readonly int64_t stamp_ns
+
+    def __init__(self):
+        self.array = np.zeros(F_SIZE)
+        cdef double[::1] view = self.array
+        self.p = &view[0]
+        self.flags, self.valid, self.stamp_ns = 0, False, 0
+
+    def store(self, const double[::1] fix not None, int flags, int64_t stamp_ns):
+        """Keep a fix (FIX_* layout) with its flags, from an Odometry stamped stamp_ns."""
+        if fix.shape[0] != F_SIZE:
+            raise ValueError(f'store: {F_SIZE} numbers, not {fix.shape[0]}')
+        copy(&fix[0], self.p, F_SIZE)
+        self.flags, self.valid, self.stamp_ns = flags, True, stamp_ns
+
+    cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept:
+        # Within max_age_ns of the stamp (max_age_ns: the age limit floored to integer ns,
+        # so the comparison is exact where a float of the stamps would round).
+        cdef int64_t age = stamp_ns - self.stamp_ns
+        return self.valid and (age if age >= 0 else -age) <= max_age_ns
+
+
+cdef class Serialized:
+    """One configuration's conversion from a message's CDR bytes to its outputs' CDR bytes.
+
+    The node's serialized path in one call: read the bytes (_cdr.pxd), check the frame ids
+    and the stamp, convert (odometry_1, imu_1, the motion of ECI from the stamp) and write
+    every output, with the stamp and child frame copied, in the outputs' order. It covers
+    the messages that convert without a word to say: for any other (bytes that are no
+    message, a wrong frame id, a bad stamp, a number the core refuses, an exception) it
+    returns None, and the caller runs the node's checked path (conversions.read_*,
+    converter.convert_*_buffer), which finds the reason and its detail, so that what is
+    published, dropped and counted is that path's in every case.
+
+    cfg: the core's configuration; ecef_frame_id: the inputs' frame id; frame_ids and rows:
+    per output, its frame id (UTF-8, NUL-free) and its row in the core's buffers (0 ECI, 1
+    NED, 2 ENU); t0 as (sec, nanosec); max_age_ns: max_odom_age floored to nanoseconds;
+    clock: the gcrs.GcrsClock when ECI is GCRS (`node_terms`), and ERA's rate, rad/s.
+    """
+
+    cdef ConfigC c
+    cdef bytes ecef
+    cdef tuple frames
+    cdef const char* frame_p[3]
+    cdef Py_ssize_t frame_n[3]
+    cdef int rows[3]
+    cdef int n_out
+    cdef int64_t t0_sec, t0_ns, max_age_ns
+    cdef object clock
+    cdef bint clocked
+    cdef ClockNode node
+    cdef int64_t node_sec
+    cdef bint has_node
+    cdef double era_rate
+    cdef double inp[O_SIZE]
+    cdef double out[3 * O_SIZE]
+    cdef double no_fix[F_SIZE]
+
+    def __init__(self, Config cfg not None, bytes ecef_frame_id not None,
+                 tuple frame_ids not None, tuple rows not None, int64_t t0_sec,
+                 int64_t t0_nanosec, int64_t max_age_ns, object clock, double era_rate):
+        cdef int k
+        if len(frame_ids) != len(rows) or not 0 < len(rows) <= 3:
+            raise ValueError('Serialized: one frame id per output row, 1 to 3 of them')
+        self.c = cfg.c
+        self.ecef = ecef_frame_id
+        self.frames = tuple(bytes(f) for f in frame_ids)
+        self.n_out = len(rows)
+        for k in range(self.n_out):
+            self.rows[k] = rows[k]
+            if not 0 <= self.rows[k] < 3 or not cfg.c.outputs & (1 << self.rows[k]):
+                raise ValueError(f'Serialized: row {rows[k]} is not an output')
+            self.frame_p[k] = PyBytes_AS_STRING(self.frames[k])
+            self.frame_n[k] = PyBytes_GET_SIZE(self.frames[k])
+        self.t0_sec, self.t0_ns, self.max_age_ns = t0_sec, t0_nanosec, max_age_ns
+        self.clocked = cfg.c.gcrs and cfg.c.outputs & B_ECI
+        if self.clocked and clock is None:
+            raise ValueError('Serialized: GCRS needs its clock')
+        self.clock, self.era_rate, self.has_node = clock, era_rate, False
+        for k in range(F_SIZE):
+            self.no_fix[k] = 0.0
+
+    cdef int motion(self, int32_t sec, uint32_t nanosec, Motion* m) except -1:
+        # The motion of ECI at the stamp, as converter._motion gives it to the core.
+        cdef int64_t node
+        cdef int k
+        if self.clocked:
+            node = sec - ((sec % 60) + 60) % 60        # the whole minute, as GcrsClock's
+            if not self.has_node or node != self.node_sec:
+                terms = self.clock.node_terms(node)
+                for k in range(9):
+                    self.node.q[k] = terms[0][k]
+                    self.node.q_dot[k] = terms[1][k]
+                    self.node.q_ddot[k] = terms[2][k]
+                    self.node.w[k] = terms[4][k]
+                self.node.era = terms[3]
+                self.node_sec, self.has_node = node, True
+            clock_motion_1(&self.node, <double>(sec - node) + nanosec * 1e-9, self.era_rate,
+                           m)
+        elif self.c.gcrs:
+            for k in range(9):
+                m.c[k] = 0.0
+                m.c_dot[k] = 0.0
+                m.c_ddot[k] = 0.0
+            for k in range(3):
+                m.w[k] = 0.0
+        else:
+            groves_motion_1(<double>(sec - self.t0_sec)
+                            + <double>(<int64_t>nanosec - self.t0_ns) * 1e-9, self.c.omega, m)
+        return 0
+
+    cdef bint is_ecef(self, const unsigned char* p, const Header* hdr) noexcept:
+        return hdr.frame_id_len == PyBytes_GET_SIZE(self.ecef) and memcmp(
+            p + hdr.frame_id, PyBytes_AS_STRING(self.ecef), hdr.frame_id_len) == 0
+
+    def odometry(self, data, LatestFix latest not None):
+        """Convert one serialized Odometry: a tuple of the outputs' CDR bytes, or None.
+
+        On success `latest` holds the message's fix.
+        """
+        cdef const unsigned char[::1] view
+        cdef const unsigned char* p
+        cdef Py_ssize_t size
+        cdef Header hdr
+        cdef Motion m
+        cdef double fix[F_SIZE]
+        cdef double detail = 0.0
+        cdef int k, flags = 0
+        if type(data) is bytes:
+            p = <const unsigned char*>PyBytes_AS_STRING(data)
+            size = PyBytes_GET_SIZE(data)
+        else:
+            try:
+                view = data
+            except (TypeError, ValueError, BufferError):
+                return None
+            size = view.shape[0]
+            p = &view[0] if size else NULL
+        if read_message(KIND_ODOMETRY, p, size, self.inp, &hdr) != CDR_OK \
+                or not self.is_ecef(p, &hdr) or hdr.child_len == 0 \
+                or (hdr.child_len == hdr.frame_id_len
+                    and memcmp(p + hdr.child, p + hdr.frame_id, hdr.child_len) == 0) \
+                or hdr.nanosec >= _NS:
+            return None
+        try:
+            self.motion(hdr.sec, hdr.nanosec, &m)
+        except Exception:   # the checked path raises it again, and counts it
+            return None
+        if odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0, self.inp[O_TWIST] != -1.0,
+                      &m, self.out, fix, &flags, &detail) != C_OK:
+            return None
+        result = PyTuple_New(self.n_out)
+        for k in range(self.n_out):
+            item = PyBytes_FromStringAndSize(
+                NULL, message_size(KIND_ODOMETRY, self.frame_n[k], hdr.child_len))
+            write_message(KIND_ODOMETRY, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
+                          hdr.nanosec, self.frame_p[k], self.frame_n[k],
+                          <const char*>p + hdr.child, hdr.child_len,
+                          self.out + self.rows[k] * O_SIZE)
+            Py_INCREF(item)
+            PyTuple_SET_ITEM(result, k, item)
+        copy(fix, latest.p, F_SIZE)
+        latest.flags, latest.valid = flags, True
+        latest.stamp_ns = <int64_t>hdr.sec * _NS + hdr.nanosec
+        return result
+
+    def imu(self, data, LatestFix latest not None):
+        """Convert one serialized Imu: per output its CDR bytes, or None where it needs a
+        fix and `latest` is none within max_odom_age; or None for the whole message.
+        """
+        cdef const unsigned char[::1] view
+        cdef const unsigned char* p
+        cdef const char* frame
+        cdef Py_ssize_t size, frame_n
+        cdef Header hdr
+        cdef Motion m
+        cdef double detail = 0.0
+        cdef int k, flags = 0, missing = 0
+        cdef bint ecef, has_fix
+        if type(data) is bytes:
+            p = <const unsigned char*>PyBytes_AS_STRING(data)
+            size = PyBytes_GET_SIZE(data)
+        else:
+            try:
+                view = data
+            except (TypeError, ValueError, BufferError):
+                return None
+            size = view.shape[0]
+            p = &view[0] if size else NULL
+        if read_message(KIND_IMU, p, size, self.inp, &hdr) != CDR_OK \
+                or hdr.frame_id_len == 0 or hdr.nanosec >= _NS:
+            return None
+        ecef = self.is_ecef(p, &hdr)
+        # A covariance whose element 0 is -1 marks its field as not provided (sensor_msgs).
+        if self.inp[I_Q_COV] != -1.0:
+            flags |= I_HAS_Q
+        if self.inp[I_W_COV] != -1.0:
+            flags |= I_HAS_W
+        if self.inp[I_A_COV] != -1.0:
+            flags |= I_HAS_A
+        if ecef:
+            flags |= I_ECEF
+        try:
+            self.motion(hdr.sec, hdr.nanosec, &m)
+        except Exception:   # the checked path raises it again, and counts it
+            return None
+        has_fix = latest.fresh(<int64_t>hdr.sec * _NS + hdr.nanosec, self.max_age_ns)
+        if imu_1(&self.c, self.inp, flags, &m, latest.p if has_fix else self.no_fix,
+                 latest.flags if has_fix else 0, has_fix, self.out, &missing,
+                 &detail) != C_OK:
+            return None
+        result = PyTuple_New(self.n_out)
+        for k in range(self.n_out):
+            if missing & (1 << self.rows[k]):
+                item = None
+            else:
+                # A sensor frame (REP 145) is kept as the bytes that came.
+                frame = self.frame_p[k] if ecef else <const char*>p + hdr.frame_id
+                frame_n = self.frame_n[k] if ecef else hdr.frame_id_len
+                item = PyBytes_FromStringAndSize(NULL, message_size(KIND_IMU, frame_n, 0))
+                write_message(KIND_IMU, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
+                              hdr.nanosec, frame, frame_n, NULL, 0,
+                              self.out + self.rows[k] * I_SIZE)
+            Py_INCREF(item)
+            PyTuple_SET_ITEM(result, k, item)
+        return result

@@ -1,10 +1,13 @@
 """The boundary between ROS messages and arrays: the only module that reads or fills them.
 
 A message arrives as its serialized CDR bytes (the node subscribes raw) or as a message
-object (library users, tests). Either is read once into an `Incoming`: its stamp, frame ids
-and one flat buffer of numbers in the compiled core's layout (`_core.ODOM_*`,
-`_core.IMU_*`); the core converts the buffer in one call, and each output row is written
-back the way the input came: CDR bytes by the compiled codec (`_cdr`), or a message object.
+object (library users, tests). Bytes take one compiled call from input to outputs
+(`serialized_path`: `_core.Serialized`) when the message converts without a word to say.
+Any other message, and every object, goes the checked way: it is read once into an
+`Incoming` (its stamp, frame ids and one flat buffer of numbers in the compiled core's
+layout, `_core.ODOM_*`, `_core.IMU_*`), the core converts the buffer in one call, which
+says why a message is refused, and each output row is written back the way the input came:
+CDR bytes by the compiled codec (`_cdr`), or a message object.
 ROS quaternions are (x, y, z, w); the core's are (w, x, y, z): converted by
 `quaternion_from_msg` / `quaternion_to_msg` for objects and by the codec's field table for
 bytes, nowhere else.
@@ -13,6 +16,7 @@ bytes, nowhere else.
 from __future__ import annotations
 
 from collections.abc import Sequence
+import math
 from typing import Any
 
 from nav_msgs.msg import Odometry
@@ -21,12 +25,14 @@ from sensor_msgs.msg import Imu
 
 from . import _cdr, _core
 from ._arrays import FloatArray
-from .converter import ConversionError
+from ._core import LatestFix
+from .converter import ConversionError, OUTPUT_ROWS, Settings
+from .gcrs import ERA_RATE
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
            'odometry_to_buffer', 'odometry_from_row', 'imu_to_buffer',
            'imu_from_row', 'NOT_PROVIDED', 'Incoming', 'read_odometry', 'read_imu',
-           'write_odometry', 'write_imu']
+           'write_odometry', 'write_imu', 'serialized_path', 'LatestFix']
 
 # nav_msgs / sensor_msgs: a covariance whose element 0 is -1 marks its field as absent.
 NOT_PROVIDED = -1.0
@@ -171,6 +177,33 @@ class Incoming:
 
 
 _RAW = (bytes, bytearray, memoryview)
+# The stamps' seconds the compiled path takes in 64-bit integers with t0 subtracted.
+_T0_LIMIT = 2 ** 62
+
+
+def _cdr_string(text: str) -> bool:
+    # A frame id the codec writes as it is (conversions.write_* refuse any other).
+    raw = text.encode()
+    return b'\0' not in raw and len(raw) + 1 <= _cdr.STRING_LIMIT
+
+
+def serialized_path(settings: Settings, ecef_frame_id: str,
+                    frame_ids: dict[str, str]) -> _core.Serialized | None:
+    """Return the one-call conversion of CDR bytes for this configuration, or None.
+
+    None where the checked path must see every message: a frame id the codec cannot write,
+    an ECEF frame id holding U+FFFD (which undecodable bytes also read as), or a t0 beyond
+    64-bit nanosecond arithmetic.
+    """
+    outputs = settings.outputs
+    t0_sec, t0_nanosec = settings.t0_split
+    if not all(_cdr_string(frame_ids[o]) for o in outputs) or '\ufffd' in ecef_frame_id \
+            or abs(t0_sec) > _T0_LIMIT:
+        return None
+    return _core.Serialized(
+        settings.core, ecef_frame_id.encode(), tuple(frame_ids[o].encode() for o in outputs),
+        tuple(OUTPUT_ROWS[o] for o in outputs), t0_sec, t0_nanosec,
+        math.floor(settings.max_odom_age * 1e9), settings.gcrs_clock, ERA_RATE)
 
 
 def _text(raw: bytes) -> str:

@@ -192,8 +192,22 @@ class GcrsClock:
     def __init__(self, eop: EarthOrientation) -> None:
         self._eop = eop
         self._node: int | None = None
-        self._q = self._q_dot = self._q_ddot = self._w = np.eye(3)
+        self._q = self._q_dot = self._q_ddot = self._w = np.eye(3).reshape(9)
         self._era = 0.0
+
+    def node_terms(self, node: int) -> tuple[FloatArray, FloatArray, FloatArray, float,
+                                             FloatArray]:
+        """Return Q, Q', Q'' (9 each, row-major), ERA and W at the whole minute `node` (s).
+
+        ERFA is asked when the minute changes; the terms are kept until the next one.
+        """
+        if node != self._node:
+            q, q_dot, q_ddot, era, w = _orientation(node, 0, self._eop, False)
+            self._q, self._q_dot = q.reshape(9), q_dot.reshape(9)
+            self._q_ddot, self._w = q_ddot.reshape(9), w.reshape(9)
+            self._era = float(era)
+            self._node = node
+        return self._q, self._q_dot, self._q_ddot, self._era, self._w
 
     def packed(self, sec: int, nanosec: int) -> FloatArray:
         """Return the motion at the stamp (sec, nanosec) packed for the core, 30 numbers.
@@ -201,19 +215,10 @@ class GcrsClock:
         C, C', C'' (row-major) and omega_ie^e.
         """
         node = sec - sec % 60
-        if node != self._node:
-            q, q_dot, q_ddot, era, w = _orientation(node, 0, self._eop, False)
-            self._q, self._q_dot = q.reshape(1, 9), q_dot.reshape(1, 9)
-            self._q_ddot, self._w = q_ddot.reshape(1, 9), w.reshape(1, 9)
-            self._era = float(era)
-            self._node = node
-        dt = float(sec - node) + nanosec * 1e-9
+        q, q_dot, q_ddot, era, w = self.node_terms(node)
         out = np.empty(30)
-        _core.gcrs_motion(self._q + (self._q_dot + 0.5 * dt * self._q_ddot) * dt,
-                          self._q_dot + self._q_ddot * dt,
-                          np.array([self._era + ERA_RATE * dt]), self._w, ERA_RATE,
-                          out[0:9].reshape(1, 9), out[9:18].reshape(1, 9),
-                          out[18:27].reshape(1, 9), out[27:30].reshape(1, 3))
+        _core.clock_motion(q, q_dot, q_ddot, era, w, ERA_RATE,
+                           float(sec - node) + nanosec * 1e-9, out)
         return out
 
 

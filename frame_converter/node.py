@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from collections import Counter
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 import sys
 import time
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Iterable, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
@@ -29,11 +29,12 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from .conversions import Incoming, read_imu, read_odometry, write_imu, write_odometry
+from .conversions import Incoming, LatestFix, read_imu, read_odometry, serialized_path, \
+    write_imu, write_odometry
 from .converter import ConversionError, convert_imu_buffer, convert_odometry_buffer, \
-    ECI_MODELS, Fix, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, REASONS, \
+    ECI_MODELS, Fix, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, PackedFix, REASONS, \
     Settings, TWIST_FRAMES
-from ._core import ECEF_FRAMED
+from ._core import ECEF_FRAMED, Serialized
 from .wgs84 import ecef2geodetic, WGS84
 
 __all__ = ['FrameConverterNode', 'NodeConfig', 'spin_until_shutdown', 'main']
@@ -152,6 +153,8 @@ class NodeConfig:
     ecef_frame_id: str
     frame_ids: dict[str, str]
     origin: str = 'parameters'
+    # The one-call conversion of CDR bytes with this configuration (None: none can be had).
+    serialized: Serialized | None = field(default=None, compare=False, repr=False)
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> NodeConfig:
@@ -176,7 +179,8 @@ class NodeConfig:
             polar_motion_x=float(values['polar_motion_x']),
             polar_motion_y=float(values['polar_motion_y']))
         return cls(settings=settings, ecef_frame_id=ecef, frame_ids=frame_ids,
-                   origin=str(values['origin']))
+                   origin=str(values['origin']),
+                   serialized=serialized_path(settings, ecef, frame_ids))
 
 
 class FrameConverterNode(Node):
@@ -199,8 +203,8 @@ class FrameConverterNode(Node):
         self.skipped: Counter[str] = Counter()
         self._drops_since_report = 0
         self._last_warning: dict[str, float] = {}
-        self._fix: Fix | None = None
-        self._fix_stamp_ns = 0
+        # The latest converted Odometry, for the Imus: written by either path.
+        self._latest = LatestFix()
         # first_fix: NED/ENU outputs wait for a valid Odometry to become the origin.
         self._awaiting_origin = self._config.origin == 'first_fix'
         self._setting_origin = False
@@ -395,10 +399,20 @@ class FrameConverterNode(Node):
         return None
 
     def _publish(self, publishers: dict[str, Any], kind: str,
-                 messages: list[tuple[str, Any]]) -> None:
+                 messages: Iterable[tuple[str, Any]]) -> None:
         for output, out_msg in messages:
             publishers[output].publish(out_msg)
             self.published[f'{output}/{kind}'] += 1
+
+    def _publish_present(self, outputs: tuple[bytes | None, ...]) -> None:
+        # An Imu's outputs from the compiled call: None where it needs a fix and has none.
+        messages = []
+        for output, data in zip(self._config.settings.outputs, outputs):
+            if data is None:
+                self._skip(output)
+            else:
+                messages.append((output, data))
+        self._publish(self._imu_pubs, 'imu', messages)
 
     def _convert_odom(self, msg: Incoming,
                       config: NodeConfig) -> tuple[list[tuple[str, Any]], Fix]:
@@ -416,6 +430,14 @@ class FrameConverterNode(Node):
 
     def _on_odom(self, msg: Odometry | bytes) -> None:
         self.received['odom'] += 1
+        fast = self._config.serialized
+        if fast is not None and not self._awaiting_origin and type(msg) is bytes:
+            outputs = fast.odometry(msg, self._latest)
+            if outputs is not None:
+                self._publish(self._odom_pubs, 'odom',
+                              zip(self._config.settings.outputs, outputs))
+                return
+        # Objects, and bytes with anything to say: read, checked and converted step by step.
         incoming = self._guarded('Odometry', _read_odometry, msg)
         if incoming is None:
             return
@@ -426,8 +448,8 @@ class FrameConverterNode(Node):
         done = self._guarded('Odometry', self._convert_odom, incoming, candidate)
         if done is None:
             return
-        messages, self._fix = done
-        self._fix_stamp_ns = incoming.stamp_ns
+        messages, fix = done
+        self._latest.store(fix.packed[0], fix.packed[1], incoming.stamp_ns)
         if self._awaiting_origin and (candidate is None
                                       or not self._adopt_origin(candidate, _stamp(incoming))):
             messages = self._hold_local('odom', messages)
@@ -440,10 +462,9 @@ class FrameConverterNode(Node):
             raise ConversionError('wrong_frame_id', 'header.frame_id is empty')
         ecef_framed = frame_id == config.ecef_frame_id
         stamp = _stamp(msg)
-        fix = self._fix
-        if fix is not None and abs(msg.stamp_ns - self._fix_stamp_ns) \
-                > config.settings.max_odom_age * 1e9:
-            fix = None
+        latest = self._latest
+        fix = PackedFix(latest.array, latest.flags) if latest.valid and abs(
+            msg.stamp_ns - latest.stamp_ns) <= config.settings.max_odom_age * 1e9 else None
         flags = msg.flags | (ECEF_FRAMED if ecef_framed else 0)
         rows, missing = convert_imu_buffer(config.settings, stamp, msg.numbers, flags, fix)
         return [(o, write_imu(msg, rows[OUTPUT_ROWS[o]],
@@ -454,6 +475,12 @@ class FrameConverterNode(Node):
 
     def _on_imu(self, msg: Imu | bytes) -> None:
         self.received['imu'] += 1
+        fast = self._config.serialized
+        if fast is not None and not self._awaiting_origin and type(msg) is bytes:
+            outputs = fast.imu(msg, self._latest)
+            if outputs is not None:
+                self._publish_present(outputs)
+                return
         incoming = self._guarded('Imu', _read_imu, msg)
         if incoming is None:
             return

@@ -11,6 +11,7 @@ input for the same reason. Big-endian input must give the same outputs as little
 from __future__ import annotations
 
 from collections import Counter
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,9 @@ import rclpy
 from rclpy.serialization import serialize_message
 from rosbags.typesys import get_typestore, Stores
 
-from frame_converter import _cdr
+from frame_converter import _cdr, _core
+from frame_converter.conversions import serialized_path
+from frame_converter.converter import Settings
 from frame_converter.node import FrameConverterNode
 from test_fuzz import BIG_DEPTH, make_cases, ORIGIN
 
@@ -121,3 +124,112 @@ def test_truncated_bytes_are_a_counted_drop_and_the_next_converts(make_node):
     assert node.dropped == Counter(malformed=7)
     node._on_odom(data)
     assert len(node.sent) == 3 and node.dropped == Counter(malformed=7)
+
+
+class Counted:
+    """Stands in for a configuration's one-call path: counts what it converts and refuses."""
+
+    def __init__(self, path: Any) -> None:
+        self.path = path
+        self.converted: Counter[str] = Counter()
+        self.refused: Counter[str] = Counter()
+
+    def _count(self, kind: str, result: Any) -> Any:
+        (self.refused if result is None else self.converted)[kind] += 1
+        return result
+
+    def odometry(self, data: bytes, latest: Any) -> Any:
+        return self._count('odom', self.path.odometry(data, latest))
+
+    def imu(self, data: bytes, latest: Any) -> Any:
+        return self._count('imu', self.path.imu(data, latest))
+
+
+MODES = [{}, {'ned_mode': 'local_level', 'twist_frame': 'parent'}, {'eci_model': 'gcrs'}]
+
+
+@pytest.mark.parametrize('parameters', MODES)
+def test_one_call_converts_every_valid_message_and_refuses_every_drop(make_node, parameters):
+    # The compiled path may only hand a message back when the checked path drops it; what
+    # it converts must equal the checked path on the same bytes.
+    cases = make_cases(np.random.default_rng(13))
+    fast, checked = make_node(**parameters), make_node(**parameters)
+    counted = Counted(fast.config.serialized)
+    fast._config = dataclasses.replace(fast.config, serialized=counted)
+    checked._config = dataclasses.replace(checked.config, serialized=None)
+    assert feed(fast, cases, serialized=True) == feed(checked, cases, serialized=True)
+    assert fast.dropped == checked.dropped and fast.skipped == checked.skipped
+    refused = sum(counted.refused.values())
+    assert refused == sum(checked.dropped.values()) > 1000
+    assert sum(counted.converted.values()) == len(cases) - refused
+    assert min(counted.converted.values()) > 1000   # both kinds
+
+
+def test_a_fix_exactly_max_odom_age_old_is_used_and_one_nanosecond_more_is_not(make_node):
+    case = next(c for c in make_cases(np.random.default_rng(3))
+                if c.reason is None and type(c.msg).__name__ == 'Odometry')
+    imu = next(c.msg for c in make_cases(np.random.default_rng(3))
+               if c.reason is None and type(c.msg).__name__ == 'Imu'
+               and c.msg.header.frame_id == 'earth')
+    results = []
+    for serialized in (True, False):
+        node = make_node(max_odom_age=0.25)
+        node._on_odom(serialize_message(case.msg) if serialized else case.msg)
+        start = case.msg.header.stamp.sec * 10**9 + case.msg.header.stamp.nanosec
+        for late in (250_000_000, 250_000_001, -250_000_000, -250_000_001):
+            stamp = start + late
+            imu.header.stamp.sec, imu.header.stamp.nanosec = divmod(stamp, 10**9)
+            node._on_imu(serialize_message(imu) if serialized else imu)
+        results.append((node.skipped, node.published))
+    assert results[0] == results[1]
+    assert results[0][0] == Counter(eci=2)   # the ECI acceleration needs the fix
+
+
+def test_other_buffers_convert_as_bytes_do(make_node):
+    cases = [c for c in make_cases(np.random.default_rng(17))[:300] if c.reason is None]
+    path = make_node().config.serialized
+    for kind in ('odometry', 'imu'):
+        for case in cases:
+            if (type(case.msg).__name__ == 'Odometry') != (kind == 'odometry'):
+                continue
+            data = serialize_message(case.msg)
+            want = getattr(path, kind)(data, _core.LatestFix())
+            for other in (bytearray(data), memoryview(data)):
+                assert getattr(path, kind)(other, _core.LatestFix()) == want
+            assert getattr(path, kind)(memoryview(data)[::2], _core.LatestFix()) is None
+
+
+@pytest.mark.parametrize('data', [b'', b'\x00', b'\x00\x01\x00\x00', b'\x01' * 400])
+def test_bytes_that_are_no_message_go_the_checked_way(make_node, data):
+    path = make_node().config.serialized
+    latest = _core.LatestFix()
+    assert path.odometry(data, latest) is None and path.imu(data, latest) is None
+    assert not latest.valid
+
+
+def _settings(**kwargs: Any) -> Settings:
+    return Settings(**{'outputs': ('eci', 'ned'), **kwargs})
+
+
+@pytest.mark.parametrize('settings, ecef, frames', [
+    (_settings(t0=1e20), 'earth', {'eci': 'eci', 'ned': 'ned'}),
+    (_settings(), 'earth\ufffd', {'eci': 'eci', 'ned': 'ned'}),
+    (_settings(), 'earth', {'eci': 'e\0ci', 'ned': 'ned'}),
+    (_settings(), 'earth', {'eci': 'x' * 70000, 'ned': 'ned'}),
+])
+def test_a_configuration_the_one_call_cannot_take_has_none(settings, ecef, frames):
+    assert serialized_path(settings, ecef, frames) is None
+    assert serialized_path(_settings(), 'earth', {'eci': 'eci', 'ned': 'ned'}) is not None
+
+
+def test_the_one_call_refuses_a_wrong_construction():
+    cfg = _settings().core
+    args = (0, 0, 0, None, 0.0)
+    with pytest.raises(ValueError, match='one frame id per output'):
+        _core.Serialized(cfg, b'earth', (b'eci',), (0, 1), *args)
+    with pytest.raises(ValueError, match='not an output'):
+        _core.Serialized(cfg, b'earth', (b'eci', b'enu'), (0, 2), *args)
+    with pytest.raises(ValueError, match='needs its clock'):
+        _core.Serialized(_settings(eci_model='gcrs').core, b'earth', (b'eci',), (0,), *args)
+    with pytest.raises(ValueError, match='36 numbers, not 37'):
+        _core.LatestFix().store(np.zeros(37), 0, 0)
