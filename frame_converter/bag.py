@@ -20,6 +20,7 @@ import os
 from pathlib import Path
 import shutil
 import signal
+import sqlite3
 import sys
 import tempfile
 import time
@@ -31,12 +32,13 @@ from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, \
     QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import Reader, StoragePlugin, WriterError
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu
 from tqdm import tqdm
 
+from .bag_storage import BagWriter
 from .converter import REASONS
 from .node import FrameConverterNode, INTERNAL_ERROR
 
@@ -224,7 +226,7 @@ def _qos(profile: Any) -> Qos:
                avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
-def _copy_connection(writer: Writer, conn: Connection, typestore: Any) -> Connection:
+def _copy_connection(writer: BagWriter, conn: Connection, typestore: Any) -> Connection:
     ext = conn.ext
     assert isinstance(ext, ConnectionExtRosbag2)
     msgdef: str | None = conn.msgdef.data
@@ -270,7 +272,7 @@ def _make_node(args: argparse.Namespace, context: rclpy.Context) -> OfflineNode:
         raise BagError(f'invalid parameters: {_one_line(exc)}') from None
 
 
-def _convert(reader: Reader, node: OfflineNode, writer: Writer,
+def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
              summary: Summary) -> None:
     typestore = get_typestore(Stores.ROS2_JAZZY)
     odom_topic, imu_topic = node.input_topic(Odometry), node.input_topic(Imu)
@@ -302,30 +304,42 @@ def _convert(reader: Reader, node: OfflineNode, writer: Writer,
             offered_qos_profiles=[_qos(pub.qos_profile)])
         summary.types[pub.topic_name] = msgtype
 
-    read, converted, written = summary.read, summary.converted, summary.written
+    # Per message only what must happen per message: the copy, the callback and its
+    # outputs, each one append to the storage. Counts come from the storage at the end.
+    record = writer.fast.record
+    copy_ids = {cid: conn.id for cid, conn in copies.items()}
+    output_ids = {topic: conn.id for topic, conn in outputs.items()}
+    converted = dict.fromkeys(handlers, 0)
     outbox = node.outbox
     progress = tqdm(total=reader.message_count, unit='msg', file=sys.stderr,
                     disable=not sys.stderr.isatty())
     try:
         for count, (conn, log_time, data) in enumerate(_messages(reader, summary.input), 1):
-            topic = conn.topic
-            read[topic] += 1
-            writer.write(copies[conn.id], log_time, data)
-            written[topic] += 1
+            cid = conn.id
+            record(copy_ids[cid], log_time, data)
             if count % PROGRESS_STEP == 0:
                 progress.update(PROGRESS_STEP)
-            handler = handlers.get(conn.id)
+            handler = handlers.get(cid)
             if handler is None:
                 continue
             handler(data)
             if outbox:
-                converted[topic] += 1
+                converted[cid] += 1
                 for out_topic, blob in outbox:
-                    writer.write(outputs[out_topic], log_time, blob)
-                    written[out_topic] += 1
+                    record(output_ids[out_topic], log_time, blob)
                 outbox.clear()
     finally:
         progress.close()
+    storage = writer.fast
+    storage.flush()
+    topics = {conn.id: conn.topic for conn in writer.connections}
+    for conn_id in set(copy_ids.values()):
+        summary.read[topics[conn_id]] += storage.counts[conn_id]
+    for conn_id, n in storage.counts.items():
+        summary.written[topics[conn_id]] += n
+    for conn in reader.connections:
+        if converted.get(conn.id):
+            summary.converted[conn.topic] += converted[conn.id]
     summary.dropped.update(node.dropped)
     summary.skipped.update(node.skipped)
 
@@ -370,7 +384,8 @@ def run(argv: Sequence[str] | None = None) -> Summary:
             raise BagError(f'cannot write beside {output}: {_one_line(exc)}') from None
         try:
             staged = scratch / output.name
-            writer = Writer(staged, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+            writer = BagWriter(staged, version=BAG_VERSION,
+                               storage_plugin=STORAGES[storage])
             try:
                 writer.open()
                 _convert(reader, node, writer, summary)
@@ -379,7 +394,7 @@ def run(argv: Sequence[str] | None = None) -> Summary:
                 writer.abort()
                 raise
             _replace(staged, output, scratch / 'replaced')
-        except (OSError, WriterError) as exc:
+        except (OSError, sqlite3.Error, WriterError) as exc:
             raise BagError(f'cannot write {output}: {_one_line(exc)}') from None
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
