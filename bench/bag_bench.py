@@ -1,12 +1,15 @@
 """convert_bag's throughput and peak RSS, against a plain rosbags copy of the same bag.
 
-The bag: half ECEF Odometry, half ECEF-framed Imu (100 Hz each, with covariances), MCAP.
-Timed, alternately and repeated, each in a process of its own: (a) `convert_bag` on it
-(outputs eci, ned), (b) a plain copy with rosbags (read, deserialize_cdr, serialize_cdr,
-write; no conversion). Reports messages read per second for both, their ratio (target
->= 0.5) and each process's peak RSS (target < 500 MB for convert_bag).
+The bag: half ECEF Odometry, half ECEF-framed Imu (100 Hz each, with covariances), MCAP
+(or SQLite with --storage sqlite3). Timed, alternately and repeated, each in a process of its
+own: (a) `convert_bag` on it (outputs eci, ned; the output in the input's storage), (b) a
+plain copy with rosbags into the same storage (read, deserialize_cdr, serialize_cdr, write;
+no conversion). Reports messages read per second for both, their ratio (target >= 0.5; the
+serialized path's target, issue 13, >= 2.0) and each process's peak RSS (target < 500 MB for
+convert_bag).
 
-Run: python bench/bag_bench.py [--messages N] [--repeats R] [--output DIR]
+Run: python bench/bag_bench.py [--messages N] [--repeats R] [--storage mcap|sqlite3]
+[--output DIR]
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ from rosbags.typesys import get_typestore, Stores  # noqa: E402
 MESSAGES = 1_000_000
 REPEATS = 3
 TARGET_RATIO = 0.5
+TARGET_RATIO_SERIALIZED = 2.0   # issue 13
+PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 TARGET_RSS_MB = 500.0
 STEP_NS = 10_000_000    # 100 Hz of Odometry, and as many Imu, 1 ms after each
 START_NS = 1_765_000_000 * 10 ** 9
@@ -48,7 +53,7 @@ def summary(values: list[float]) -> dict[str, float]:
     return {'median': statistics.median(values), 'min': min(values), 'max': max(values)}
 
 
-def make_bag(path: Path, messages: int) -> None:
+def make_bag(path: Path, messages: int, storage: str = 'mcap') -> None:
     """Write `messages` messages, Odometry and Imu alternating, each at its stamp."""
     from rclpy.serialization import serialize_message
 
@@ -58,7 +63,7 @@ def make_bag(path: Path, messages: int) -> None:
     templates = [('/ecef/odom', 'nav_msgs/msg/Odometry', bytearray(serialize_message(odometry()))),
                  ('/ecef/imu', 'sensor_msgs/msg/Imu', bytearray(serialize_message(imu())))]
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+    with Writer(path, version=8, storage_plugin=PLUGINS[storage]) as writer:
         conns = [writer.add_connection(topic, msgtype, typestore=typestore)
                  for topic, msgtype, _ in templates]
         for k in range(messages):
@@ -68,12 +73,12 @@ def make_bag(path: Path, messages: int) -> None:
             writer.write(conns[k % 2], t, bytes(data))
 
 
-def plain_copy(source: Path, target: Path) -> int:
+def plain_copy(source: Path, target: Path, storage: str = 'mcap') -> int:
     """Copy a bag with rosbags, every message deserialised and serialised again."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
     count = 0
     with Reader(source) as reader, Writer(target, version=8,
-                                          storage_plugin=StoragePlugin.MCAP) as writer:
+                                          storage_plugin=PLUGINS[storage]) as writer:
         conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=typestore)
                  for c in reader.connections}
         for conn, log_time, data in reader.messages():
@@ -104,7 +109,8 @@ def timed(command: list[str]) -> tuple[float, float]:
     return seconds, usage.ru_maxrss / 1024.0   # KiB on Linux
 
 
-def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS) -> dict[str, Any]:
+def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS,
+        storage: str = 'mcap') -> dict[str, Any]:
     """Make the bag in output_dir, time convert_bag and the plain copy; return the figures."""
     output_dir.mkdir(parents=True, exist_ok=True)
     work = output_dir / 'bag_bench'
@@ -112,14 +118,14 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS) -> d
     work.mkdir()
     source = work / 'input'
     started = time.perf_counter()
-    make_bag(source, messages)
+    make_bag(source, messages, storage)
     made = time.perf_counter() - started
     env_python = [sys.executable]
     commands = {
         'convert_bag': [*env_python, '-m', 'frame_converter.bag', str(source),
                         str(work / 'converted'), *CONVERT_ARGS, '--overwrite'],
         'rosbags_copy': [*env_python, str(Path(__file__).resolve()), '--copy', str(source),
-                         str(work / 'copied')],
+                         str(work / 'copied'), '--storage', storage],
     }
     rates: dict[str, list[float]] = {name: [] for name in commands}
     rss: dict[str, list[float]] = {name: [] for name in commands}
@@ -134,11 +140,15 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS) -> d
     ratio = statistics.median(rates['convert_bag']) / statistics.median(rates['rosbags_copy'])
     peak_rss = max(rss['convert_bag'])
     shutil.rmtree(work, ignore_errors=True)
+    ratios = [c / p for c, p in zip(rates['convert_bag'], rates['rosbags_copy'])]
     return {
-        'messages': messages, 'repeats': repeats, 'bag_made_s': made,
+        'messages': messages, 'repeats': repeats, 'storage': storage, 'bag_made_s': made,
         'convert_bag_per_s': summary(rates['convert_bag']),
         'rosbags_copy_per_s': summary(rates['rosbags_copy']),
         'ratio': ratio, 'ratio_target': TARGET_RATIO, 'ratio_met': ratio >= TARGET_RATIO,
+        'ratio_per_repeat': summary(ratios),
+        'ratio_target_serialized': TARGET_RATIO_SERIALIZED,
+        'ratio_met_serialized': ratio >= TARGET_RATIO_SERIALIZED,
         'convert_bag_peak_rss_mb': peak_rss, 'rosbags_copy_peak_rss_mb': max(
             rss['rosbags_copy']),
         'rss_target_mb': TARGET_RSS_MB, 'rss_met': peak_rss < TARGET_RSS_MB,
@@ -149,14 +159,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--messages', type=int, default=MESSAGES)
     parser.add_argument('--repeats', type=int, default=REPEATS)
+    parser.add_argument('--storage', choices=sorted(PLUGINS), default='mcap')
     parser.add_argument('--output', type=Path, default=ROOT / 'bench_output')
     parser.add_argument('--copy', nargs=2, type=Path, metavar=('SOURCE', 'TARGET'),
                         help=argparse.SUPPRESS)   # the timed plain copy's own process
     args = parser.parse_args()
     if args.copy:
-        plain_copy(*args.copy)
+        plain_copy(*args.copy, args.storage)
         return 0
-    results = run(args.output, args.messages, args.repeats)
+    results = run(args.output, args.messages, args.repeats, args.storage)
     print(json.dumps(results, indent=2))
     (args.output / 'bag_bench.json').write_text(json.dumps(results, indent=2))
     return 0

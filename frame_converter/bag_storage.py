@@ -12,7 +12,8 @@ more than append the message to the storage:
   record with one `struct.pack` into the open chunk and keeps the indexes in arrays, instead
   of a BytesIO and a dozen calls per message.
 - `Sqlite3Storage` is rosbags' SQLite writer (same schema, one transaction, committed at the
-  end) whose messages are inserted by `executemany` in batches.
+  end) whose messages are inserted by `executemany` in batches, with the journal in memory
+  and no sync, as rosbag2's own SQLite plugin writes by default.
 
 Per channel message counts and the first and last log time are gathered by the storages (in
 bulk, per chunk or batch) and handed to rosbags' `Writer` when it closes, which writes them
@@ -132,7 +133,7 @@ class McapStorage:
         """Add a channel: the connection's topic, its schema and its QoS profiles."""
         if connection.id in self.counts or not 0 < connection.id < 1 << 16:
             raise WriterError(f'cannot add channel {connection.id} to {self.path}')
-        ext = cast('ConnectionExtRosbag2', connection.ext)
+        ext = cast(ConnectionExtRosbag2, connection.ext)
         metadata = _string('offered_qos_profiles') + _string(offered_qos_profiles)
         record = _record(OP_CHANNEL, _U16.pack(connection.id)
                          + _U16.pack(self._schemas[connection.msgtype])
@@ -240,6 +241,10 @@ class Sqlite3Storage(Sqlite3Writer):
 
     def __init__(self, path: Path, compression: CompressionMode) -> None:
         super().__init__(path, compression)
+        # rosbag2's own SQLite plugin writes so by default: the journal in memory, no sync
+        # per commit. (The bag is written under a temporary name and discarded on failure.)
+        self.conn.execute('PRAGMA journal_mode=MEMORY')
+        self.conn.execute('PRAGMA synchronous=OFF')
         self.counts: dict[int, int] = {}
         self.start_time: int | None = None
         self.end_time: int | None = None

@@ -7,6 +7,7 @@ import math
 import os
 from pathlib import Path
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -21,7 +22,7 @@ from sensor_msgs.msg import Imu
 import yaml
 
 import frame_converter as fc
-from frame_converter import bag
+from frame_converter import bag, bag_storage
 from frame_converter.processes import run_installed
 from messages import make_imu, make_odom, wxyz_to_xyzw
 from node_harness import Harness
@@ -241,6 +242,47 @@ def test_every_input_topic_is_copied_untouched_at_its_log_time(tmp_path, storage
     assert (tmp_path / 'other' / f'other{suffix[other]}').is_file()
 
 
+@pytest.mark.parametrize('storage', STORAGES)
+def test_a_bag_without_messages_gives_one_without_messages(tmp_path, storage):
+    source = tmp_path / 'in'
+    with Writer(source, version=8, storage_plugin=PLUGINS[storage]) as writer:
+        writer.add_connection('/ecef/odom', TYPES[Odometry], typestore=TYPESTORE)
+    out = tmp_path / 'out'
+    summary = bag.run([str(source), str(out)])
+    types, records = read_bag(out)
+    assert records == []
+    assert set(types) == {'/ecef/odom', '/eci/odom', '/ned/odom', '/eci/imu', '/ned/imu'}
+    assert summary.read == {'/ecef/odom': 0} and sum(summary.written.values()) == 0
+    info = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == 0 and info['version'] == 8
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_a_long_bag_converts_across_chunks_and_batches(tmp_path, storage):
+    # Many chunks (MCAP) and batches (SQLite): the order, the log times and the bytes of
+    # every message as in the input, each output after its input at the same log time.
+    odom = make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, 0), pose_cov=np.eye(6))
+    imu = make_imu(w=[0.0, 0.0, 0.1], t=(EPOCH, 1000))
+    records = ros_records([('/ecef/odom', odom), ('/ecef/imu', imu)] * 2500
+                          + [('/ecef/odom', odom)])
+    big = string_msg('x' * (3 << 20))   # a message larger than a chunk
+    source = write_bag(tmp_path / 'in', storage, [*records[:2000], big, *records[2000:]])
+    out = tmp_path / 'out'
+    summary = bag.run([str(source), str(out)])
+    _, inputs = read_bag(source)
+    _, outputs = read_bag(out)
+    assert [r for r in outputs if r[0] in ('/ecef/odom', '/ecef/imu', '/chatter')] == inputs
+    assert len(outputs) == len(inputs) + 2 * (len(inputs) - 1)
+    last_input = None
+    for topic, t, _ in outputs:
+        if topic.startswith(('/eci/', '/ned/')):
+            assert t == last_input
+        else:
+            last_input = t
+    assert summary.converted == {'/ecef/odom': 2501, '/ecef/imu': 2500}
+    assert summary.written['/ned/imu'] == 2500 and summary.read['/chatter'] == 1
+
+
 def test_the_summary_counts_per_topic_and_drops_by_reason(tmp_path, capsys):
     records = ros_records([('/ecef/odom', make_odom([4.0e6, 2.9e6, 4.0e6], t=(EPOCH, 0))),
                            ('/ecef/odom', make_odom([np.nan, 2.9e6, 4.0e6], t=(EPOCH, 1))),
@@ -404,15 +446,29 @@ def test_an_unwritable_output_is_refused(tmp_path, capsys):
                    'does not exist')
 
 
-def test_a_failure_while_writing_leaves_no_output(tmp_path, capsys, monkeypatch):
-    source = many_bag(tmp_path / 'in', 'mcap')
+@pytest.mark.parametrize('storage', STORAGES)
+def test_a_failure_while_writing_leaves_no_output(tmp_path, capsys, monkeypatch, storage):
+    source = many_bag(tmp_path / 'in', storage)
+    # Where each storage's messages reach the file: MCAP per chunk, SQLite per batch.
+    storage_class = bag_storage.McapStorage if storage == 'mcap' else bag_storage.Sqlite3Storage
+    flush = storage_class.flush
+    calls = []
 
-    def full(*args):
-        raise OSError(28, 'No space left on device')
+    def full(self):
+        # Fails once the writing is under way, as a disk that fills up does.
+        calls.append(self)
+        if len(calls) > 2:
+            if storage == 'sqlite3':
+                raise sqlite3.OperationalError('database or disk is full')
+            raise OSError(28, 'No space left on device')
+        flush(self)
 
-    monkeypatch.setattr(Writer, 'write', full)
+    monkeypatch.setattr(bag_storage, 'CHUNK_SIZE', 4096)
+    monkeypatch.setattr(bag_storage, 'SQLITE_BATCH', 10)
+    monkeypatch.setattr(storage_class, 'flush', full)
     assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')],
-                   'No space left on device')
+                   'No space left on device' if storage == 'mcap' else 'disk is full')
+    assert len(calls) == 3
 
 
 @pytest.mark.parametrize('param, words', [
