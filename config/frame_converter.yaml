@@ -38,3 +38,6 @@
     dut1: 0.0
     polar_motion_x: 0.0
     polar_motion_y: 0.0
+    # What spins the node (read-only: set at start): events (rclpy's EventsExecutor: a
+    # third of the CPU per message of rclpy.spin) or single_threaded (rclpy.spin).
+    executor: events

@@ -20,13 +20,14 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, QoSPolicyKind, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
+from rclpy.task import Future
 from std_srvs.srv import Trigger
 
 from .conversions import Incoming, LatestFix, read_imu, read_odometry, serialized_path, \
@@ -64,6 +65,17 @@ QOS_FIXES = {
                   QoSPolicyKind.DURABILITY: ('durability', 'transient_local')},
 }
 T = TypeVar('T')
+
+EventsExecutor: Callable[..., Executor] | None
+try:   # rclpy's C++ events executor: Jazzy from rclpy 7.1.4 (the backport of ros2/rclpy#1391)
+    from rclpy.experimental.events_executor import EventsExecutor
+except ImportError:   # older Jazzy
+    EventsExecutor = None
+EXECUTORS = ('events', 'single_threaded')
+# How long one EventsExecutor call may wait for work, s. It must be finite: without a
+# timeout, Jazzy's EventsExecutor (rclpy 7.1.5) runs no callback, spins a core and holds a
+# lock that rclpy.shutdown() waits on, so no signal stops it.
+SPIN_SLICE = 1.0
 
 
 def reliable_qos(depth: int = OUTPUT_DEPTH) -> QoSProfile:
@@ -141,6 +153,9 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
                        _range(-2.0, 2.0), False, ''),
     'polar_motion_y': (0.0, 'pole y coordinate for eci_model gcrs, arcseconds (IERS)',
                        _range(-2.0, 2.0), False, ''),
+    'executor': ('events', 'what spins the node: events (rclpy.experimental.EventsExecutor, '
+                 'a third of the CPU per message) or single_threaded (rclpy.spin)', None, True,
+                 'one of: ' + ', '.join(EXECUTORS)),
 }
 _FRAME_KEYS = {'eci': 'eci_frame_id', 'ned': 'ned_frame_id', 'enu': 'enu_frame_id'}
 
@@ -153,6 +168,7 @@ class NodeConfig:
     ecef_frame_id: str
     frame_ids: dict[str, str]
     origin: str = 'parameters'
+    executor: str = 'events'
     # The one-call conversion of CDR bytes with this configuration (None: none can be had).
     serialized: Serialized | None = field(default=None, compare=False, repr=False)
 
@@ -168,6 +184,9 @@ class NodeConfig:
             raise ValueError(f'frame ids must be distinct, got {names}')
         if values['origin'] not in ORIGINS:
             raise ValueError(f'origin must be one of {ORIGINS}, got {values["origin"]!r}')
+        if values['executor'] not in EXECUTORS:
+            raise ValueError(f'executor must be one of {EXECUTORS}, '
+                             f'got {values["executor"]!r}')
         settings = Settings(
             latitude=float(values['latitude']), longitude=float(values['longitude']),
             altitude=float(values['altitude']), t0=float(values['t0']),
@@ -179,7 +198,7 @@ class NodeConfig:
             polar_motion_x=float(values['polar_motion_x']),
             polar_motion_y=float(values['polar_motion_y']))
         return cls(settings=settings, ecef_frame_id=ecef, frame_ids=frame_ids,
-                   origin=str(values['origin']),
+                   origin=str(values['origin']), executor=str(values['executor']),
                    serialized=serialized_path(settings, ecef, frame_ids))
 
 
@@ -557,19 +576,40 @@ def _shut_down_within(seconds: float) -> bool:
     return True
 
 
-def spin_until_shutdown(node: Node) -> None:
-    """Spin `node` until SIGINT or SIGTERM shuts rclpy down; a clean stop returns."""
+def _spin(node: Node, events: bool) -> None:
+    if not events or EventsExecutor is None:
+        rclpy.spin(node, SingleThreadedExecutor(context=node.context))
+        return
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    never: Future = Future()
     try:
-        rclpy.spin(node)
+        # Never spin() or spin_once() without a timeout (see SPIN_SLICE).
+        while node.context.ok():
+            executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=SHUTDOWN_GRACE)
+
+
+def spin_until_shutdown(node: Node, events: bool = False) -> None:
+    """Spin `node` until SIGINT or SIGTERM shuts rclpy down; a clean stop returns.
+
+    With `events`, on rclpy's EventsExecutor where this rclpy has one (it dispatches each
+    message from the middleware's event without rebuilding a wait set over every entity);
+    otherwise with rclpy.spin.
+    """
+    try:
+        _spin(node, events)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (_rclpy.RCLError, RuntimeError):
         # A signal shuts the context down from rclpy's signal handler. If that lands while
         # the executor builds its wait set, rclpy raises RCLError (ros2/rclpy#398,
-        # ros2/ros2cli#854); while it takes a message, a RuntimeError from pybind11 (seen
-        # in our SIGINT-mid-burst test), sometimes a moment before the context reports
-        # the shutdown. Once the context is down either is a clean stop; otherwise it is a
-        # real error.
+        # ros2/ros2cli#854); while it takes or publishes a message, an RCLError or a
+        # RuntimeError from pybind11 (seen in our SIGINT-mid-burst test), sometimes a
+        # moment before the context reports the shutdown. Once the context is down either
+        # is a clean stop; otherwise it is a real error.
         if not _shut_down_within(SHUTDOWN_GRACE):
             raise
 
@@ -581,7 +621,10 @@ def main(args: list[str] | None = None) -> int:
     status = 0
     try:
         node = FrameConverterNode()
-        spin_until_shutdown(node)
+        events = node.config.executor == 'events'
+        if events and EventsExecutor is None:
+            node.get_logger().info('this rclpy has no EventsExecutor: spinning with rclpy.spin')
+        spin_until_shutdown(node, events)
     except ValueError as exc:
         # An invalid configuration at start-up: say why, and fail.
         print(f'frame_converter: invalid parameters: {exc}', file=sys.stderr)

@@ -23,7 +23,7 @@ from sensor_msgs.msg import Imu
 
 import frame_converter as fc
 from frame_converter.processes import processes_using, SpinningNode, start_node, stop_node
-from frame_converter.node import FrameConverterNode
+from frame_converter.node import EXECUTORS, FrameConverterNode
 from messages import all_finite, make_imu, make_odom, vec
 from node_harness import Harness
 
@@ -82,10 +82,11 @@ def imu_stream(n: int, start: int = 0) -> list[Imu]:
             for k in range(n)]
 
 
+@pytest.mark.parametrize('executor', EXECUTORS)
 @pytest.mark.parametrize('kind', ['imu', 'odom'])
-def test_burst_of_10000_is_delivered_complete(install, kind, capsys):
+def test_burst_of_10000_is_delivered_complete(install, kind, executor, capsys):
     topic_in = f'ecef/{kind}'
-    proc = start_node(install, '-p', 'outputs:=[ned]',
+    proc = start_node(install, '-p', 'outputs:=[ned]', '-p', f'executor:={executor}',
                       *burst_qos_args((topic_in, 'subscription'), (f'ned/{kind}', 'publisher')))
     probe = ExternalProbe(f'/ned/{kind}', Imu if kind == 'imu' else Odometry, f'/{topic_in}')
     try:
@@ -100,7 +101,7 @@ def test_burst_of_10000_is_delivered_complete(install, kind, capsys):
         took = time.monotonic() - start
         got = len(probe.received)
         with capsys.disabled():
-            print(f'\n  burst of {BURST} {kind}: published in {published:.2f} s '
+            print(f'\n  burst of {BURST} {kind} ({executor}): published in {published:.2f} s '
                   f'({BURST / published:.0f}/s), {got} arrived in {took:.2f} s '
                   f'({got / took:.0f}/s), reliable, depth {DEPTH}')
         assert got == BURST
@@ -112,9 +113,10 @@ def test_burst_of_10000_is_delivered_complete(install, kind, capsys):
     assert code == 0, out
 
 
+@pytest.mark.parametrize('executor', EXECUTORS)
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_signal_during_a_burst_exits_0_and_leaves_nothing(install, sig):
-    proc = start_node(install, '-p', 'outputs:=[eci, ned]',
+def test_signal_during_a_burst_exits_0_and_leaves_nothing(install, sig, executor):
+    proc = start_node(install, '-p', 'outputs:=[eci, ned]', '-p', f'executor:={executor}',
                       *burst_qos_args(('ecef/imu', 'subscription')))
     probe = ExternalProbe('/ned/imu', Imu, '/ecef/imu')
     stop = threading.Event()
