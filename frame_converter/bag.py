@@ -38,6 +38,7 @@ from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu
 from tqdm import tqdm
 
+from .bag_reader import BagMessages, Batch
 from .bag_storage import BagWriter
 from .converter import REASONS
 from .node import FrameConverterNode, INTERNAL_ERROR
@@ -49,7 +50,6 @@ IMU = 'sensor_msgs/msg/Imu'
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
 BAG_VERSION: Final[Literal[8]] = 8
-PROGRESS_STEP = 1000   # messages between progress-bar updates
 
 
 class BagError(Exception):
@@ -247,11 +247,12 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= 300 else text[:297] + '...'
 
 
-def _messages(reader: Reader, path: Path) -> Iterator[tuple[Connection, int, bytes]]:
-    # Errors of the reader itself (a truncated or corrupt file found mid-way), not of the
-    # conversion, become the input's error.
+def _batches(reader: Reader, path: Path) -> Iterator[Batch]:
+    # The messages as rosbags' reader yields them, read in batches (bag_reader). Errors of
+    # the reader itself (a truncated or corrupt file found mid-way), not of the conversion,
+    # become the input's error.
     try:
-        yield from reader.messages()
+        yield from BagMessages(reader)
     except Exception as exc:  # noqa: B902
         raise BagError(f'input {path} is damaged: {_one_line(exc)}') from None
 
@@ -314,20 +315,19 @@ def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
     progress = tqdm(total=reader.message_count, unit='msg', file=sys.stderr,
                     disable=not sys.stderr.isatty())
     try:
-        for count, (conn, log_time, data) in enumerate(_messages(reader, summary.input), 1):
-            cid = conn.id
-            record(copy_ids[cid], log_time, data)
-            if count % PROGRESS_STEP == 0:
-                progress.update(PROGRESS_STEP)
-            handler = handlers.get(cid)
-            if handler is None:
-                continue
-            handler(data)
-            if outbox:
-                converted[cid] += 1
-                for out_topic, blob in outbox:
-                    record(output_ids[out_topic], log_time, blob)
-                outbox.clear()
+        for ids, times, datas in _batches(reader, summary.input):
+            for cid, log_time, data in zip(ids, times, datas):
+                record(copy_ids[cid], log_time, data)
+                handler = handlers.get(cid)
+                if handler is None:
+                    continue
+                handler(data)
+                if outbox:
+                    converted[cid] += 1
+                    for out_topic, blob in outbox:
+                        record(output_ids[out_topic], log_time, blob)
+                    outbox.clear()
+            progress.update(len(ids))
     finally:
         progress.close()
     storage = writer.fast
