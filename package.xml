@@ -11,8 +11,8 @@
   <maintainer email="maintainers@frame-converter.example.com">frame_converter maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- Every key resolves in rosdistro's rosdep database or, for python3-erfa and
-       build-essential, in rosdep/frame_converter.yaml (see the README for the source line).
+  <!-- Every key resolves in rosdistro's rosdep database or, for python3-erfa,
+       python3-mcap-pip and build-essential, in rosdep/frame_converter.yaml (see the README for the source line).
        test/test_dependencies.py checks that every imported module is declared here. -->
   <buildtool_depend>python3-setuptools</buildtool_depend>
   <!-- The compiled core: Cython, the Python headers and a C compiler. -->
@@ -44,6 +44,8 @@
   <test_depend>python3-astropy</test_depend>
   <test_depend>python3-pymap3d</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
+  <!-- An independent MCAP reader and writer, for the tests of convert_bag's MCAP. -->
+  <test_depend>python3-mcap-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -26,6 +26,22 @@ python3-erfa:
     pip:
       packages: [pyerfa]
 
+# The `mcap` package of PyPI (mcap.reader, mcap.writer), for the tests of convert_bag's MCAP.
+# No distribution packages it: pip on every platform.
+python3-mcap-pip:
+  debian:
+    pip:
+      packages: [mcap]
+  ubuntu:
+    pip:
+      packages: [mcap]
+  fedora:
+    pip:
+      packages: [mcap]
+  osx:
+    pip:
+      packages: [mcap]
+
 # A C compiler for the compiled core (Cython's output); ros-dev-tools brings it too.
 build-essential:
   debian: [build-essential]

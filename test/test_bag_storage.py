@@ -11,6 +11,7 @@ import io
 from pathlib import Path
 import struct
 
+from mcap import reader as mcap_reader, records as records_module, stream_reader
 import pytest
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, \
     QosReliability, QosTime
@@ -126,9 +127,6 @@ def test_abort_leaves_the_storage_closed(tmp_path):
 # --- MCAP, as other MCAP readers see it --------------------------------------------------------
 
 def test_mcap_summary_indexes_and_records_are_valid(tmp_path, monkeypatch):
-    mcap_reader = pytest.importorskip('mcap.reader')
-    stream_reader = pytest.importorskip('mcap.stream_reader')
-    records_module = pytest.importorskip('mcap.records')
     monkeypatch.setattr(bag_storage, 'CHUNK_SIZE', 8192)
     recs = records(2000, big=100_000)
     path = write(BagWriter, tmp_path / 'bag', 'mcap', recs) / 'bag.mcap'
@@ -195,7 +193,6 @@ def test_mcap_summary_indexes_and_records_are_valid(tmp_path, monkeypatch):
 
 
 def test_an_empty_mcap_reads_as_empty(tmp_path):
-    mcap_reader = pytest.importorskip('mcap.reader')
     path = write(BagWriter, tmp_path / 'bag', 'mcap', []) / 'bag.mcap'
     with path.open('rb') as f:
         reader = mcap_reader.make_reader(f, validate_crcs=True)

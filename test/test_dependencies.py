@@ -35,13 +35,15 @@ MODULE_KEYS = {
     'astropy': 'python3-astropy',
     'pymap3d': 'python3-pymap3d',
     'catkin_pkg': 'python3-catkin-pkg',
+    'mcap': 'python3-mcap-pip',
     **{name: name for name in ('rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs',
                                'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'std_msgs',
                                'builtin_interfaces')},
 }
 # Keys of rosdistro's rosdep/python.yaml (none of base.yaml is used), checked against
 # ros/rosdistro at 8468e88 (2026-08-22). Neither file has python3-erfa (nor any erfa) or a
-# C compiler key: those are in rosdep/frame_converter.yaml.
+# C compiler key, nor any key of the `mcap` package (PyPI's mcap; the tests' independent
+# MCAP reader and writer): those are in rosdep/frame_converter.yaml.
 ROSDISTRO_KEYS = {'python3-numpy', 'python3-matplotlib', 'python3-yaml', 'python3-pymap3d',
                   'python3-catkin-pkg', 'python3-pytest', 'python3-hypothesis',
                   'python3-astropy', 'cython3', 'python3-tqdm', 'python3-dev',
@@ -126,6 +128,7 @@ def test_the_scan_finds_what_the_code_imports():
     assert {'rclpy', 'std_srvs'} <= third_party_imports(ROOT / 'frame_converter' / 'node.py')
     assert {'matplotlib', 'yaml'} <= third_party_imports(ROOT / 'frame_converter' / 'demo.py')
     assert 'catkin_pkg' in third_party_imports(ROOT / 'test' / 'test_package_build.py')
+    assert {'mcap', 'rosbags'} <= third_party_imports(ROOT / 'test' / 'test_bag_storage.py')
     assert 'setuptools' in third_party_imports(ROOT / 'setup.py')
     assert 'messages' not in third_party_imports(ROOT / 'test' / 'test_node.py')
 
@@ -144,7 +147,7 @@ def test_every_key_resolves():
                                  *PACKAGE.test_depends, *PACKAGE.doc_depends]}
     unresolved = declared - ROSDISTRO_KEYS - JAZZY_PACKAGES - set(OWN_ROSDEP)
     assert not unresolved, f'no rosdep definition for {sorted(unresolved)}'
-    assert 'python3-erfa' in OWN_ROSDEP
+    assert {'python3-erfa', 'python3-mcap-pip'} <= set(OWN_ROSDEP)
     # The own file adds keys, never redefines rosdistro's (the earlier source would win).
     assert not set(OWN_ROSDEP) & (ROSDISTRO_KEYS | JAZZY_PACKAGES)
     assert set(OWN_ROSDEP) <= declared   # no stale key
