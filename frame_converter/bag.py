@@ -5,7 +5,9 @@ is created on a private Context with discovery off and never spun: it is fed the
 Odometry and Imu in log-time order through its callbacks, as the CDR bytes the bag holds
 (the node's own serialized path: no message objects), and its publishers are replaced by
 sinks that keep the CDR bytes it would publish. Every topic of the input is copied
-untouched; each converted message is written at the log time of its input.
+untouched; each converted message is written at the log time of its input. The messages are
+read in batches, exactly as rosbags' Reader yields them (bag_reader: an indexed MCAP's
+chunks directly, anything else through rosbags), and written by bag_storage's writers.
 
 Run: convert_bag INPUT OUTPUT [--params-file FILE] [-p NAME:=VALUE] [-r FROM:=TO]
 [--namespace NS] [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag)
@@ -306,7 +308,8 @@ def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
         summary.types[pub.topic_name] = msgtype
 
     # Per message only what must happen per message: the copy, the callback and its
-    # outputs, each one append to the storage. Counts come from the storage at the end.
+    # outputs, each one append to the storage. Messages come in batches (an MCAP chunk's);
+    # the progress bar moves per batch; counts come from the storage at the end.
     record = writer.fast.record
     copy_ids = {cid: conn.id for cid, conn in copies.items()}
     output_ids = {topic: conn.id for topic, conn in outputs.items()}

@@ -22,7 +22,7 @@ from sensor_msgs.msg import Imu
 import yaml
 
 import frame_converter as fc
-from frame_converter import bag, bag_storage
+from frame_converter import bag, bag_reader, bag_storage
 from frame_converter.processes import run_installed
 from messages import make_imu, make_odom, wxyz_to_xyzw
 from node_harness import Harness
@@ -39,9 +39,10 @@ FEED_TIMEOUT = 5.0             # s for the in-process node to take one message
 
 # --- bags ------------------------------------------------------------------------------------
 
-def write_bag(path: Path, storage: str, records: list[tuple[str, str, bytes]]) -> Path:
+def write_bag(path: Path, storage: str, records: list[tuple[str, str, bytes]],
+              cls: type[Writer] = Writer) -> Path:
     """Write (topic, type, CDR bytes) records at log times 1 ms apart; return `path`."""
-    with Writer(path, version=8, storage_plugin=PLUGINS[storage]) as writer:
+    with cls(path, version=8, storage_plugin=PLUGINS[storage]) as writer:
         conns = {}
         for k, (topic, msgtype, data) in enumerate(records):
             if topic not in conns:
@@ -186,18 +187,35 @@ def assert_same_imu(a: Imu, b: Imu) -> None:
         close(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-18)
 
 
+class RecordingMessages(bag_reader.BagMessages):
+    """BagMessages that keeps every instance, to see which way the input was read."""
+
+    made: list[bag_reader.BagMessages] = []
+
+    def __init__(self, reader: Reader) -> None:
+        super().__init__(reader)
+        self.made.append(self)
+
+
 @pytest.mark.parametrize('ned_mode, twist_frame, eci_model', MODES)
-def test_the_bag_converts_as_the_node_publishes(tmp_path, ned_mode, twist_frame, eci_model):
+def test_the_bag_converts_as_the_node_publishes(tmp_path, monkeypatch, ned_mode, twist_frame,
+                                                eci_model):
+    # Inputs of rosbags' Writer (SQLite; MCAP in one chunk, which rosbags' chunk reader
+    # reads) and of BagWriter (MCAP in many small chunks, which bag_reader reads itself).
+    monkeypatch.setattr(bag_storage, 'CHUNK_SIZE', 2048)
+    monkeypatch.setattr(bag, 'BagMessages', RecordingMessages)
+    RecordingMessages.made.clear()
     msgs = sequence()
     params = params_file(tmp_path / 'params.yaml', ned_mode, twist_frame, eci_model)
     live, dropped, skipped = through_the_node(params, msgs)
     # The sequence exercises what it claims to: drops, skips and every output topic.
     assert sum(dropped.values()) == 6 and skipped['eci'] >= 1
     assert all(live[t] for t in OUTPUT_TOPICS)
-    for storage in STORAGES:
-        source = write_bag(tmp_path / f'in_{storage}', storage,
-                           ros_records([(f'/{t}', m) for t, m in msgs]))
-        out = tmp_path / f'out_{storage}'
+    for storage, writer in [*((s, Writer) for s in STORAGES), ('mcap', bag_storage.BagWriter)]:
+        name = f'{storage}_{writer.__name__}'
+        source = write_bag(tmp_path / f'in_{name}', storage,
+                           ros_records([(f'/{t}', m) for t, m in msgs]), writer)
+        out = tmp_path / f'out_{name}'
         summary = bag.run([str(source), str(out), '--params-file', str(params)])
         types, records = read_bag(out)
         for topic in OUTPUT_TOPICS:
@@ -210,6 +228,13 @@ def test_the_bag_converts_as_the_node_publishes(tmp_path, ned_mode, twist_frame,
         assert {k: v for k, v in summary.dropped.items() if v} == dropped
         assert {k: v for k, v in summary.skipped.items() if v} == skipped
         assert summary.storage == storage
+        read = RecordingMessages.made[-1]
+        if writer is bag_storage.BagWriter:
+            assert read.fast_chunks > 5 and read.rosbags_chunks == read.rosbags_storages == 0
+        elif storage == 'mcap':
+            assert (read.fast_chunks, read.rosbags_chunks, read.rosbags_storages) == (0, 1, 0)
+        else:
+            assert read.rosbags_storages == 1
 
 
 # --- what the output holds -------------------------------------------------------------------
