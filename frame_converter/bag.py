@@ -5,7 +5,9 @@ is created on a private Context with discovery off and never spun: it is fed the
 Odometry and Imu in log-time order through its callbacks, as the CDR bytes the bag holds
 (the node's own serialized path: no message objects), and its publishers are replaced by
 sinks that keep the CDR bytes it would publish. Every topic of the input is copied
-untouched; each converted message is written at the log time of its input.
+untouched; each converted message is written at the log time of its input. The messages are
+read in batches, exactly as rosbags' Reader yields them (bag_reader: an indexed MCAP's
+chunks directly, anything else through rosbags), and written by bag_storage's writers.
 
 Run: convert_bag INPUT OUTPUT [--params-file FILE] [-p NAME:=VALUE] [-r FROM:=TO]
 [--namespace NS] [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag)
@@ -38,6 +40,7 @@ from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu
 from tqdm import tqdm
 
+from .bag_reader import BagMessages, Batch
 from .bag_storage import BagWriter
 from .converter import REASONS
 from .node import FrameConverterNode, INTERNAL_ERROR
@@ -49,7 +52,6 @@ IMU = 'sensor_msgs/msg/Imu'
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
 BAG_VERSION: Final[Literal[8]] = 8
-PROGRESS_STEP = 1000   # messages between progress-bar updates
 
 
 class BagError(Exception):
@@ -247,11 +249,12 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= 300 else text[:297] + '...'
 
 
-def _messages(reader: Reader, path: Path) -> Iterator[tuple[Connection, int, bytes]]:
-    # Errors of the reader itself (a truncated or corrupt file found mid-way), not of the
-    # conversion, become the input's error.
+def _batches(reader: Reader, path: Path) -> Iterator[Batch]:
+    # The messages as rosbags' reader yields them, read in batches (bag_reader). Errors of
+    # the reader itself (a truncated or corrupt file found mid-way), not of the conversion,
+    # become the input's error.
     try:
-        yield from reader.messages()
+        yield from BagMessages(reader)
     except Exception as exc:  # noqa: B902
         raise BagError(f'input {path} is damaged: {_one_line(exc)}') from None
 
@@ -305,7 +308,8 @@ def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
         summary.types[pub.topic_name] = msgtype
 
     # Per message only what must happen per message: the copy, the callback and its
-    # outputs, each one append to the storage. Counts come from the storage at the end.
+    # outputs, each one append to the storage. Messages come in batches (an MCAP chunk's);
+    # the progress bar moves per batch; counts come from the storage at the end.
     record = writer.fast.record
     copy_ids = {cid: conn.id for cid, conn in copies.items()}
     output_ids = {topic: conn.id for topic, conn in outputs.items()}
@@ -314,20 +318,19 @@ def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
     progress = tqdm(total=reader.message_count, unit='msg', file=sys.stderr,
                     disable=not sys.stderr.isatty())
     try:
-        for count, (conn, log_time, data) in enumerate(_messages(reader, summary.input), 1):
-            cid = conn.id
-            record(copy_ids[cid], log_time, data)
-            if count % PROGRESS_STEP == 0:
-                progress.update(PROGRESS_STEP)
-            handler = handlers.get(cid)
-            if handler is None:
-                continue
-            handler(data)
-            if outbox:
-                converted[cid] += 1
-                for out_topic, blob in outbox:
-                    record(output_ids[out_topic], log_time, blob)
-                outbox.clear()
+        for ids, times, datas in _batches(reader, summary.input):
+            for cid, log_time, data in zip(ids, times, datas):
+                record(copy_ids[cid], log_time, data)
+                handler = handlers.get(cid)
+                if handler is None:
+                    continue
+                handler(data)
+                if outbox:
+                    converted[cid] += 1
+                    for out_topic, blob in outbox:
+                        record(output_ids[out_topic], log_time, blob)
+                    outbox.clear()
+            progress.update(len(ids))
     finally:
         progress.close()
     storage = writer.fast
