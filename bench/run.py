@@ -598,15 +598,15 @@ def gcrs(plan: Plan) -> dict[str, Any]:
             'max_velocity_difference_m_s': float(np.abs(v_ours[:k] - v_ref).max())}
 
 
-def bag(output: Path, quick: bool) -> dict[str, Any] | None:
-    """Run bench/bag_bench.py's `run(output_dir)` if that module exists."""
+def bag(output: Path, quick: bool, storage: str = 'mcap') -> dict[str, Any] | None:
+    """Run bench/bag_bench.py's `run(output_dir)` on `storage` if that module exists."""
     if importlib.util.find_spec('bag_bench') is None:
         return None
     import bag_bench
-    kwargs: dict[str, Any] = {}
+    params = inspect.signature(bag_bench.run).parameters
+    kwargs: dict[str, Any] = {'storage': storage} if 'storage' in params else {}
     if quick:
-        params = inspect.signature(bag_bench.run).parameters
-        kwargs = {k: v for k, v in (('messages', 20_000), ('repeats', 1)) if k in params}
+        kwargs.update({k: v for k, v in (('messages', 20_000), ('repeats', 1)) if k in params})
     result: dict[str, Any] = bag_bench.run(output, **kwargs)
     return result
 
@@ -738,17 +738,29 @@ def core_rows(table: Table, cr: dict[str, Any], gc: dict[str, Any] | None) -> No
                   '>= 5x', gc['speedup']['median'] >= 5, 'x')
 
 
-def bag_rows(table: Table, result: dict[str, Any]) -> None:
+def bag_rows(table: Table, result: dict[str, Any], storage: str) -> None:
     if 'ratio' in result:
+        # The median of the per-repeat ratios (convert_bag and the copy alternate), as for
+        # the node's figures.
+        ratio = result.get('ratio_per_repeat', float(result['ratio']))
+        median = ratio['median'] if isinstance(ratio, dict) else ratio
+        rates = ''
+        if 'convert_bag_per_s' in result:
+            rates = (f" ({result['convert_bag_per_s']['median']:,.0f} / "
+                     f"{result['rosbags_copy_per_s']['median']:,.0f} per s)")
         target = result.get('ratio_target')
-        table.add('bag conversion / a plain rosbags copy, messages/s (bench/bag_bench.py)',
-                  float(result['ratio']), '.2f',
-                  f'>= {target}' if target is not None else '(reported)',
-                  result.get('ratio_met') if target is not None else None)
+        table.add(f"bag conversion / a plain rosbags copy, {storage}, "
+                  f"{result.get('messages', 0):,} messages{rates}",
+                  ratio, '.2f', f'>= {target}' if target is not None else '(reported)',
+                  median >= target if target is not None else None)
+        if 'ratio_target_serialized' in result:
+            target = result['ratio_target_serialized']
+            table.add("  the same against issue 13's target", ratio, '.2f',
+                      f'>= {target} (13)', median >= target)
     if 'convert_bag_peak_rss_mb' in result:
         target = result.get('rss_target_mb')
-        table.add('convert_bag peak RSS, MB', float(result['convert_bag_peak_rss_mb']), '.0f',
-                  f'< {target:.0f}' if target is not None else '(reported)',
+        table.add(f'convert_bag peak RSS, {storage}, MB', float(result['convert_bag_peak_rss_mb']),
+                  '.0f', f'< {target:.0f}' if target is not None else '(reported)',
                   result.get('rss_met') if target is not None else None)
 
 
@@ -798,13 +810,14 @@ def main(argv: list[str] | None = None) -> int:
         results.update(core=cr, gcrs=gc)
         core_rows(table, cr, gc)
     if not args.skip_bag:
-        print('the bag converter (bench/bag_bench.py)', flush=True)
-        bag_result = bag(args.output, args.quick)
-        if bag_result is None:
-            print('  bench/bag_bench.py not there: skipped')
-        else:
-            results['bag'] = bag_result
-            bag_rows(table, bag_result)
+        for storage, key in (('mcap', 'bag'), ('sqlite3', 'bag_sqlite3')):
+            print(f'the bag converter, {storage} (bench/bag_bench.py)', flush=True)
+            bag_result = bag(args.output, args.quick, storage)
+            if bag_result is None:
+                print('  bench/bag_bench.py not there: skipped')
+                break
+            results[key] = bag_result
+            bag_rows(table, bag_result, storage)
     results['seconds'] = time.monotonic() - started
     table.print()
     (args.output / 'results.json').write_text(json.dumps(results, indent=2, default=float))
