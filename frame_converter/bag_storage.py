@@ -238,6 +238,9 @@ class Sqlite3Storage(Sqlite3Writer):
     """rosbags' rosbag2 SQLite storage, its messages inserted by executemany in batches."""
 
     INSERT: Final = 'INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)'
+    # rosbags' (and rosbag2's) index on the log times, built once at close rather than kept
+    # up to date row by row: 1.9 against 2.6 us a row on the CI VM.
+    INDEX: Final = 'CREATE INDEX timestamp_idx ON messages (timestamp ASC)'
 
     def __init__(self, path: Path, compression: CompressionMode) -> None:
         super().__init__(path, compression)
@@ -245,6 +248,7 @@ class Sqlite3Storage(Sqlite3Writer):
         # per commit. (The bag is written under a temporary name and discarded on failure.)
         self.conn.execute('PRAGMA journal_mode=MEMORY')
         self.conn.execute('PRAGMA synchronous=OFF')
+        self.conn.execute('DROP INDEX timestamp_idx')
         self.counts: dict[int, int] = {}
         self.start_time: int | None = None
         self.end_time: int | None = None
@@ -284,8 +288,9 @@ class Sqlite3Storage(Sqlite3Writer):
         self._rows = []
 
     def close(self, version: int, metadata: str) -> None:
-        """Insert what is queued, then close as rosbags does (metadata row, commit)."""
+        """Insert what is queued, index, then close as rosbags does (metadata row, commit)."""
         self.flush()
+        self.cursor.execute(self.INDEX)
         super().close(version, metadata)
 
 

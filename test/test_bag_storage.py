@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+import sqlite3
 import struct
 
 from mcap import reader as mcap_reader, records as records_module, stream_reader
@@ -100,6 +101,24 @@ def test_it_reads_back_as_rosbags_writer_writes_it(tmp_path, storage, n, big, ch
     assert got == want
     assert got[1] == [(TOPICS[k][0], t, d) for k, t, d in sorted(recs, key=lambda r: r[1])]
     assert metadata(ours) == metadata(theirs)
+
+
+def test_the_sqlite_database_has_rosbags_schema_and_its_index(tmp_path):
+    recs = records(300)
+    found = []
+    for cls, name in ((BagWriter, 'ours'), (Writer, 'theirs')):
+        path = write(cls, tmp_path / name, 'sqlite3', recs) / f'{name}.db3'
+        with sqlite3.connect(path) as db:
+            found.append((sorted(db.execute('SELECT type, name, tbl_name, sql '
+                                            'FROM sqlite_master')),
+                          db.execute('SELECT * FROM messages ORDER BY id').fetchall(),
+                          db.execute('EXPLAIN QUERY PLAN SELECT * FROM messages '
+                                     'ORDER BY timestamp').fetchall()[0][-1]))
+        db.close()
+    assert found[0] == found[1]
+    assert ('index', 'timestamp_idx', 'messages',
+            'CREATE INDEX timestamp_idx ON messages (timestamp ASC)') in found[0][0]
+    assert 'timestamp_idx' in found[0][2]
 
 
 @pytest.mark.parametrize('storage', PLUGINS)
