@@ -28,11 +28,16 @@ class BuildCore(build_ext):
                      f'install build-essential) and the Python headers (python3-dev).')
 
 
+# -ffp-contract=off: no fused multiply-add (GCC's default on aarch64, or with -mfma), which
+# rounds a * b + c once where Python rounds twice: the one-call path must give the checked
+# path's numbers bit for bit (e.g. t - t0 = s + ns * 1e-9).
+COMPILE_ARGS = ['-O3', '-fno-math-errno', '-ffp-contract=off']
+
 extensions = cythonize(
     [Extension(f'{package_name}._core', [f'{package_name}/_core.pyx'],
-               extra_compile_args=['-O3', '-fno-math-errno']),
+               extra_compile_args=COMPILE_ARGS),
      Extension(f'{package_name}._cdr', [f'{package_name}/_cdr.pyx'],
-               extra_compile_args=['-O3', '-fno-math-errno'])],
+               extra_compile_args=COMPILE_ARGS)],
     compiler_directives={'language_level': 3}, quiet=True)
 
 setup(

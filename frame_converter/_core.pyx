@@ -1586,10 +1586,10 @@ cdef class Serialized:
 
     cdef int motion(self, int32_t sec, uint32_t nanosec, Motion* m) except -1:
         # The motion of ECI at the stamp, as converter._motion gives it to the core.
-        cdef int64_t node
+        cdef int64_t s = sec, node      # 64-bit: the minute of sec = -2^31 is below int32
         cdef int k
         if self.clocked:
-            node = sec - ((sec % 60) + 60) % 60        # the whole minute, as GcrsClock's
+            node = s - ((s % 60) + 60) % 60            # the whole minute, as GcrsClock's
             if not self.has_node or node != self.node_sec:
                 terms = self.clock.node_terms(node)
                 for k in range(9):
@@ -1599,8 +1599,7 @@ cdef class Serialized:
                     self.node.w[k] = terms[4][k]
                 self.node.era = terms[3]
                 self.node_sec, self.has_node = node, True
-            clock_motion_1(&self.node, <double>(sec - node) + nanosec * 1e-9, self.era_rate,
-                           m)
+            clock_motion_1(&self.node, <double>(s - node) + nanosec * 1e-9, self.era_rate, m)
         elif self.c.gcrs:
             for k in range(9):
                 m.c[k] = 0.0
@@ -1609,7 +1608,7 @@ cdef class Serialized:
             for k in range(3):
                 m.w[k] = 0.0
         else:
-            groves_motion_1(<double>(sec - self.t0_sec)
+            groves_motion_1(<double>(s - self.t0_sec)
                             + <double>(<int64_t>nanosec - self.t0_ns) * 1e-9, self.c.omega, m)
         return 0
 

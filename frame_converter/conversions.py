@@ -183,7 +183,10 @@ _T0_LIMIT = 2 ** 62
 
 def _cdr_string(text: str) -> bool:
     # A frame id the codec writes as it is (conversions.write_* refuse any other).
-    raw = text.encode()
+    try:
+        raw = text.encode()
+    except UnicodeEncodeError:   # a lone surrogate
+        return False
     return b'\0' not in raw and len(raw) + 1 <= _cdr.STRING_LIMIT
 
 
@@ -197,8 +200,8 @@ def serialized_path(settings: Settings, ecef_frame_id: str,
     """
     outputs = settings.outputs
     t0_sec, t0_nanosec = settings.t0_split
-    if not all(_cdr_string(frame_ids[o]) for o in outputs) or '\ufffd' in ecef_frame_id \
-            or abs(t0_sec) > _T0_LIMIT:
+    if not all(_cdr_string(frame_ids[o]) for o in outputs) or not _cdr_string(
+            ecef_frame_id) or '\ufffd' in ecef_frame_id or abs(t0_sec) > _T0_LIMIT:
         return None
     return _core.Serialized(
         settings.core, ecef_frame_id.encode(), tuple(frame_ids[o].encode() for o in outputs),

@@ -451,7 +451,7 @@ class FrameConverterNode(Node):
         self.received['odom'] += 1
         fast = self._config.serialized
         if fast is not None and not self._awaiting_origin and type(msg) is bytes:
-            outputs = fast.odometry(msg, self._latest)
+            outputs = _fast(fast.odometry, msg, self._latest)
             if outputs is not None:
                 self._publish(self._odom_pubs, 'odom',
                               zip(self._config.settings.outputs, outputs))
@@ -496,7 +496,7 @@ class FrameConverterNode(Node):
         self.received['imu'] += 1
         fast = self._config.serialized
         if fast is not None and not self._awaiting_origin and type(msg) is bytes:
-            outputs = fast.imu(msg, self._latest)
+            outputs = _fast(fast.imu, msg, self._latest)
             if outputs is not None:
                 self._publish_present(outputs)
                 return
@@ -552,6 +552,16 @@ class FrameConverterNode(Node):
         self._diagnostics.publish(array)
 
 
+def _fast(convert: Callable[[bytes, LatestFix], T | None], msg: bytes,
+          latest: LatestFix) -> T | None:
+    # The one compiled call; whatever it raises (a MemoryError making the outputs) sends
+    # the message down the checked path, which counts it.
+    try:
+        return convert(msg, latest)
+    except Exception:  # noqa: B902
+        return None
+
+
 def _stamp(msg: Incoming) -> tuple[int, int]:
     """(sec, nanosec) of a message's header stamp, refusing nanosec >= 1e9."""
     if not 0 <= msg.nanosec < 1_000_000_000:
@@ -578,7 +588,11 @@ def _shut_down_within(seconds: float) -> bool:
 
 def _spin(node: Node, events: bool) -> None:
     if not events or EventsExecutor is None:
-        rclpy.spin(node, SingleThreadedExecutor(context=node.context))
+        single = SingleThreadedExecutor(context=node.context)
+        try:
+            rclpy.spin(node, single)
+        finally:
+            single.shutdown()
         return
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
@@ -624,6 +638,8 @@ def main(args: list[str] | None = None) -> int:
         events = node.config.executor == 'events'
         if events and EventsExecutor is None:
             node.get_logger().info('this rclpy has no EventsExecutor: spinning with rclpy.spin')
+        node.get_logger().info('converting; spinning with ' + (
+            'the EventsExecutor' if events and EventsExecutor is not None else 'rclpy.spin'))
         spin_until_shutdown(node, events)
     except ValueError as exc:
         # An invalid configuration at start-up: say why, and fail.

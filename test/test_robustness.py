@@ -111,6 +111,8 @@ def test_burst_of_10000_is_delivered_complete(install, kind, executor, capsys):
         probe.close()
         code, out = stop_node(proc)
     assert code == 0, out
+    assert ('spinning with the EventsExecutor' if executor == 'events'
+            else 'spinning with rclpy.spin') in out
 
 
 @pytest.mark.parametrize('executor', EXECUTORS)

@@ -165,7 +165,10 @@ def test_one_call_converts_every_valid_message_and_refuses_every_drop(make_node,
     assert min(counted.converted.values()) > 1000   # both kinds
 
 
-def test_a_fix_exactly_max_odom_age_old_is_used_and_one_nanosecond_more_is_not(make_node):
+# max_odom_age (s) and the largest stamp difference (ns) that still uses the fix: exact in
+# nanoseconds, and not (0.1234567891234 s is 123456789.1234 ns).
+@pytest.mark.parametrize('age, limit', [(0.25, 250_000_000), (0.1234567891234, 123_456_789)])
+def test_a_fix_max_odom_age_old_is_used_and_one_nanosecond_more_is_not(make_node, age, limit):
     case = next(c for c in make_cases(np.random.default_rng(3))
                 if c.reason is None and type(c.msg).__name__ == 'Odometry')
     imu = next(c.msg for c in make_cases(np.random.default_rng(3))
@@ -173,10 +176,10 @@ def test_a_fix_exactly_max_odom_age_old_is_used_and_one_nanosecond_more_is_not(m
                and c.msg.header.frame_id == 'earth')
     results = []
     for serialized in (True, False):
-        node = make_node(max_odom_age=0.25)
+        node = make_node(max_odom_age=age)
         node._on_odom(serialize_message(case.msg) if serialized else case.msg)
         start = case.msg.header.stamp.sec * 10**9 + case.msg.header.stamp.nanosec
-        for late in (250_000_000, 250_000_001, -250_000_000, -250_000_001):
+        for late in (limit, limit + 1, -limit, -limit - 1):
             stamp = start + late
             imu.header.stamp.sec, imu.header.stamp.nanosec = divmod(stamp, 10**9)
             node._on_imu(serialize_message(imu) if serialized else imu)
@@ -194,6 +197,7 @@ def test_other_buffers_convert_as_bytes_do(make_node):
                 continue
             data = serialize_message(case.msg)
             want = getattr(path, kind)(data, _core.LatestFix())
+            assert want is not None
             for other in (bytearray(data), memoryview(data)):
                 assert getattr(path, kind)(other, _core.LatestFix()) == want
             assert getattr(path, kind)(memoryview(data)[::2], _core.LatestFix()) is None
@@ -211,7 +215,25 @@ def _settings(**kwargs: Any) -> Settings:
     return Settings(**{'outputs': ('eci', 'ned'), **kwargs})
 
 
+@pytest.mark.parametrize('parameters', MODES)
+@pytest.mark.parametrize('sec', [-2**31, -2**31 + 7, -61, -60, -1, 0, 59, 2**31 - 1])
+def test_extreme_stamps_convert_as_the_checked_path_converts_them(make_node, parameters, sec):
+    # The GCRS minute of sec = -2^31 lies below the int32 range.
+    valid = [c.msg for c in make_cases(np.random.default_rng(19))[:200] if c.reason is None]
+    fast, checked = make_node(**parameters), make_node(**parameters)
+    checked._config = dataclasses.replace(checked.config, serialized=None)
+    for msg in valid[:20]:
+        msg.header.stamp.sec = sec
+        for node in (fast, checked):
+            (node._on_odom if type(msg).__name__ == 'Odometry' else node._on_imu)(
+                serialize_message(msg))
+    assert len(fast.sent) > 10 and fast.sent == checked.sent
+    assert fast.dropped == checked.dropped and fast.skipped == checked.skipped
+
+
 @pytest.mark.parametrize('settings, ecef, frames', [
+    (_settings(), 'earth\ud800', {'eci': 'eci', 'ned': 'ned'}),
+    (_settings(), 'earth', {'eci': 'eci\udfff', 'ned': 'ned'}),
     (_settings(t0=1e20), 'earth', {'eci': 'eci', 'ned': 'ned'}),
     (_settings(), 'earth\ufffd', {'eci': 'eci', 'ned': 'ned'}),
     (_settings(), 'earth', {'eci': 'e\0ci', 'ned': 'ned'}),
