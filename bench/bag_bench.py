@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 import shutil
 import statistics
@@ -88,17 +87,19 @@ def plain_copy(source: Path, target: Path, storage: str = 'mcap') -> int:
     return count
 
 
-def timed(command: list[str]) -> tuple[float, float]:
-    """Run `command`; return its wall time (s) and its own peak RSS (MB)."""
+def timed(command: list[str], report: Path) -> tuple[float, float]:
+    """Run the Python `command` (the interpreter's arguments); return wall time and peak RSS.
+
+    Seconds, and MB of the program's own peak, which bench/peak_rss.py records in `report`.
+    """
     started = time.perf_counter()
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            preexec_fn=die_with_parent)
+    proc = subprocess.Popen([sys.executable, str(ROOT / 'bench' / 'peak_rss.py'), str(report),
+                             *command], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, preexec_fn=die_with_parent)
     try:
-        # wait4 gives this child's own rusage, not the maximum over all children.
         assert proc.stderr is not None
         err = proc.stderr.read()
-        _, status, usage = os.wait4(proc.pid, 0)
-        proc.returncode = os.waitstatus_to_exitcode(status)
+        proc.wait()
     except BaseException:
         proc.kill()
         proc.wait()
@@ -106,7 +107,7 @@ def timed(command: list[str]) -> tuple[float, float]:
     seconds = time.perf_counter() - started
     if proc.returncode != 0:
         raise RuntimeError(f'{command} failed ({proc.returncode}): {err.decode()[-2000:]}')
-    return seconds, usage.ru_maxrss / 1024.0   # KiB on Linux
+    return seconds, int(report.read_text()) / 1024.0
 
 
 def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS,
@@ -120,11 +121,10 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS,
     started = time.perf_counter()
     make_bag(source, messages, storage)
     made = time.perf_counter() - started
-    env_python = [sys.executable]
     commands = {
-        'convert_bag': [*env_python, '-m', 'frame_converter.bag', str(source),
-                        str(work / 'converted'), *CONVERT_ARGS, '--overwrite'],
-        'rosbags_copy': [*env_python, str(Path(__file__).resolve()), '--copy', str(source),
+        'convert_bag': ['-m', 'frame_converter.bag', str(source), str(work / 'converted'),
+                        *CONVERT_ARGS, '--overwrite'],
+        'rosbags_copy': [str(Path(__file__).resolve()), '--copy', str(source),
                          str(work / 'copied'), '--storage', storage],
     }
     rates: dict[str, list[float]] = {name: [] for name in commands}
@@ -132,7 +132,7 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS,
     for _ in range(repeats):
         for name, command in commands.items():   # alternately: the machine's load drifts
             shutil.rmtree(work / 'copied', ignore_errors=True)
-            seconds, peak = timed(command)
+            seconds, peak = timed(command, work / 'peak_rss_kb')
             rates[name].append(messages / seconds)
             rss[name].append(peak)
             print(f'  {name}: {messages} messages in {seconds:.1f} s '
