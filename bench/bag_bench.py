@@ -137,16 +137,17 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS,
             rss[name].append(peak)
             print(f'  {name}: {messages} messages in {seconds:.1f} s '
                   f'({messages / seconds:.0f}/s), peak RSS {peak:.0f} MB', flush=True)
-    ratio = statistics.median(rates['convert_bag']) / statistics.median(rates['rosbags_copy'])
     peak_rss = max(rss['convert_bag'])
     shutil.rmtree(work, ignore_errors=True)
-    ratios = [c / p for c, p in zip(rates['convert_bag'], rates['rosbags_copy'])]
+    # The median of the per-repeat ratios (the two alternate), as the node's figures are.
+    ratios = summary([c / p for c, p in zip(rates['convert_bag'], rates['rosbags_copy'])])
+    ratio = ratios['median']
     return {
         'messages': messages, 'repeats': repeats, 'storage': storage, 'bag_made_s': made,
         'convert_bag_per_s': summary(rates['convert_bag']),
         'rosbags_copy_per_s': summary(rates['rosbags_copy']),
         'ratio': ratio, 'ratio_target': TARGET_RATIO, 'ratio_met': ratio >= TARGET_RATIO,
-        'ratio_per_repeat': summary(ratios),
+        'ratio_per_repeat': ratios,
         'ratio_target_serialized': TARGET_RATIO_SERIALIZED,
         'ratio_met_serialized': ratio >= TARGET_RATIO_SERIALIZED,
         'convert_bag_peak_rss_mb': peak_rss, 'rosbags_copy_peak_rss_mb': max(

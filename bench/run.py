@@ -739,29 +739,16 @@ def core_rows(table: Table, cr: dict[str, Any], gc: dict[str, Any] | None) -> No
 
 
 def bag_rows(table: Table, result: dict[str, Any], storage: str) -> None:
-    if 'ratio' in result:
-        # The median of the per-repeat ratios (convert_bag and the copy alternate), as for
-        # the node's figures.
-        ratio = result.get('ratio_per_repeat', float(result['ratio']))
-        median = ratio['median'] if isinstance(ratio, dict) else ratio
-        rates = ''
-        if 'convert_bag_per_s' in result:
-            rates = (f" ({result['convert_bag_per_s']['median']:,.0f} / "
-                     f"{result['rosbags_copy_per_s']['median']:,.0f} per s)")
-        target = result.get('ratio_target')
-        table.add(f"bag conversion / a plain rosbags copy, {storage}, "
-                  f"{result.get('messages', 0):,} messages{rates}",
-                  ratio, '.2f', f'>= {target}' if target is not None else '(reported)',
-                  median >= target if target is not None else None)
-        if 'ratio_target_serialized' in result:
-            target = result['ratio_target_serialized']
-            table.add("  the same against issue 13's target", ratio, '.2f',
-                      f'>= {target} (13)', median >= target)
-    if 'convert_bag_peak_rss_mb' in result:
-        target = result.get('rss_target_mb')
-        table.add(f'convert_bag peak RSS, {storage}, MB', float(result['convert_bag_peak_rss_mb']),
-                  '.0f', f'< {target:.0f}' if target is not None else '(reported)',
-                  result.get('rss_met') if target is not None else None)
+    rates = (f"{result['convert_bag_per_s']['median']:,.0f} / "
+             f"{result['rosbags_copy_per_s']['median']:,.0f} per s")
+    ratio = result['ratio_per_repeat']
+    table.add(f"bag conversion / a plain rosbags copy, {storage}, {result['messages']:,} "
+              f'messages ({rates})', ratio, '.2f', f">= {result['ratio_target']}",
+              result['ratio_met'])
+    table.add("  the same against issue 13's target", ratio, '.2f',
+              f">= {result['ratio_target_serialized']} (13)", result['ratio_met_serialized'])
+    table.add(f'convert_bag peak RSS, {storage}, MB', float(result['convert_bag_peak_rss_mb']),
+              '.0f', f"< {result['rss_target_mb']:.0f}", result['rss_met'])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1517,6 +1517,11 @@ cdef class LatestFix:
         copy(&fix[0], self.p, F_SIZE)
         self.flags, self.valid, self.stamp_ns = flags, True, stamp_ns
 
+    @property
+    def packed(self):
+        """(array, flags): the fix as converter.convert_imu_buffer takes any fix."""
+        return self.array, self.flags
+
     cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept:
         # Within max_age_ns of the stamp (max_age_ns: the age limit floored to integer ns,
         # so the comparison is exact where a float of the stamps would round).
@@ -1568,7 +1573,9 @@ cdef class Serialized:
             raise ValueError('Serialized: one frame id per output row, 1 to 3 of them')
         self.c = cfg.c
         self.ecef = ecef_frame_id
-        self.frames = tuple(bytes(f) for f in frame_ids)
+        if not all(type(f) is bytes for f in frame_ids):
+            raise ValueError('Serialized: frame ids are bytes')
+        self.frames = frame_ids
         self.n_out = len(rows)
         for k in range(self.n_out):
             self.rows[k] = rows[k]

@@ -221,10 +221,10 @@ def read_odometry(msg: Odometry | bytes) -> Incoming:
             raise ConversionError('malformed', _CDR_ERRORS.get(code, f'code {code}'))
         return Incoming(None, sec, nanosec, _text(frame_id), _text(child), frame_id, child,
                         numbers, _odometry_flags(numbers))
-    numbers = odometry_to_buffer(msg)[0]
+    numbers, has_pose, has_twist = odometry_to_buffer(msg)
     stamp = msg.header.stamp
     return Incoming(msg, stamp.sec, stamp.nanosec, msg.header.frame_id, msg.child_frame_id,
-                    b'', b'', numbers, _odometry_flags(numbers))
+                    b'', b'', numbers, int(has_pose) | 2 * int(has_twist))
 
 
 def _odometry_flags(numbers: FloatArray) -> int:

@@ -250,7 +250,7 @@ class PackedFix:
         self.packed = (buf, flags)
 
 
-Fix = EcefFix | PackedFix
+Fix = EcefFix | PackedFix | _core.LatestFix
 
 
 def _elapsed(settings: Settings, stamp: tuple[int, int]) -> float:

@@ -33,7 +33,7 @@ from std_srvs.srv import Trigger
 from .conversions import Incoming, LatestFix, read_imu, read_odometry, serialized_path, \
     write_imu, write_odometry
 from .converter import ConversionError, convert_imu_buffer, convert_odometry_buffer, \
-    ECI_MODELS, Fix, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, PackedFix, REASONS, \
+    ECI_MODELS, Fix, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, REASONS, \
     Settings, TWIST_FRAMES
 from ._core import ECEF_FRAMED, Serialized
 from .wgs84 import ecef2geodetic, WGS84
@@ -482,8 +482,8 @@ class FrameConverterNode(Node):
         ecef_framed = frame_id == config.ecef_frame_id
         stamp = _stamp(msg)
         latest = self._latest
-        fix = PackedFix(latest.array, latest.flags) if latest.valid and abs(
-            msg.stamp_ns - latest.stamp_ns) <= config.settings.max_odom_age * 1e9 else None
+        fix = latest if latest.valid and abs(msg.stamp_ns - latest.stamp_ns) \
+            <= config.settings.max_odom_age * 1e9 else None
         flags = msg.flags | (ECEF_FRAMED if ecef_framed else 0)
         rows, missing = convert_imu_buffer(config.settings, stamp, msg.numbers, flags, fix)
         return [(o, write_imu(msg, rows[OUTPUT_ROWS[o]],

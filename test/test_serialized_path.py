@@ -249,6 +249,8 @@ def test_the_one_call_refuses_a_wrong_construction():
     args = (0, 0, 0, None, 0.0)
     with pytest.raises(ValueError, match='one frame id per output'):
         _core.Serialized(cfg, b'earth', (b'eci',), (0, 1), *args)
+    with pytest.raises(ValueError, match='frame ids are bytes'):
+        _core.Serialized(cfg, b'earth', (b'eci', 3), (0, 1), *args)
     with pytest.raises(ValueError, match='not an output'):
         _core.Serialized(cfg, b'earth', (b'eci', b'enu'), (0, 2), *args)
     with pytest.raises(ValueError, match='needs its clock'):
