@@ -1,20 +1,23 @@
 # cython: language_level=3
-"""XCDR1 (plain CDR) of nav_msgs/Odometry and sensor_msgs/Imu, straight to and from the core.
+"""XCDR1 (plain CDR) of nav_msgs/Odometry, sensor_msgs/Imu and sensor_msgs/NavSatFix.
 
-The serialized form rmw_fastrtps (and rclpy.serialization) uses: a 4-byte encapsulation
-header (0x00 0x00 CDR big-endian or 0x00 0x01 CDR little-endian, then 2 option bytes), then
-the fields in message order, each aligned to its own size relative to the payload start
-(byte 4): int32 / uint32 to 4, float64 to 8; a string is its uint32 length, NUL included,
-then its bytes and the NUL (OMG DDS-XTypes 1.3 section 7.4.3, XCDR version 1).
+Straight to and from the core's buffers. The serialized form rmw_fastrtps (and
+rclpy.serialization) uses: a 4-byte encapsulation header (0x00 0x00 CDR big-endian or
+0x00 0x01 CDR little-endian, then 2 option bytes), then the fields in message order, each
+aligned to its own size relative to the payload start (byte 4): int8 / uint8 to 1, uint16
+to 2, int32 / uint32 to 4, float64 to 8; a string is its uint32 length, NUL included, then
+its bytes and the NUL (OMG DDS-XTypes 1.3 section 7.4.3, XCDR version 1).
 
 Every helper is inline, nogil and noexcept, and none allocates. A reader never reads a byte
 at or past `size`, and writes `inp` only once the whole message is known to be valid; a
-writer writes exactly odometry_size / imu_size bytes, little-endian, padding zero.
+writer writes exactly message_size(...) bytes, little-endian, padding zero. What is
+specific to a kind is its strings (Odometry's child_frame_id) and its row of fields in
+`fields`, one table for measuring, reading and writing.
 
 The buffers are the compiled core's, laid out in _layout.pxd, which both cimport.
 """
 
-from libc.stdint cimport int32_t, uint32_t, uint64_t
+from libc.stdint cimport int8_t, int32_t, uint16_t, uint32_t, uint64_t
 from libc.string cimport memchr, memcpy, memset
 
 cdef extern from *:
@@ -32,28 +35,41 @@ cdef extern from *:
     #define FC_CDR_HOST_BIG_ENDIAN (__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__)
     """
     const bint HOST_BIG_ENDIAN "FC_CDR_HOST_BIG_ENDIAN"
+    uint16_t bswap16 "__builtin_bswap16"(uint16_t v) noexcept nogil
     uint32_t bswap32 "__builtin_bswap32"(uint32_t v) noexcept nogil
     uint64_t bswap64 "__builtin_bswap64"(uint64_t v) noexcept nogil
 
 
-from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, \
-    O_SIZE, O_TWIST, O_V, O_W
+from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_W, I_W_COV, N_ALT, N_COV, N_COV_TYPE, \
+    N_LAT, N_LON, N_SERVICE, N_STATUS, O_POSE, O_Q, O_R, O_TWIST, O_V, O_W
 
 
 cdef enum:
     # Which message.
     KIND_ODOMETRY = 0
     KIND_IMU = 1
+    KIND_NAVSATFIX = 2
 
     # The encapsulation header's length; alignment is relative to the payload after it.
     PAYLOAD = 4
     # A string length (NUL included) above this is corrupt, not a frame id.
     MAX_STRING = 65536
-    # Bytes a writer may append after the last field: rmw_fastrtps and rosbags append none
-    # (both messages end on a float64, 4 mod 8 into the buffer), but CycloneDDS pads the
-    # serialized size to 4 and DDS-XTypes lets a writer pad further (the options' low bits
-    # count them): a few are tolerated, more is a wrong message.
+    # Bytes a writer may append after the last field: rmw_fastrtps and rosbags append none,
+    # but CycloneDDS pads the serialized size to 4 (a NavSatFix ends on a uint8) and
+    # DDS-XTypes lets a writer pad further (the options' low bits count them): a few are
+    # tolerated, more is a wrong message.
     MAX_PADDING = 7
+
+    # What `fields` does with a kind's row: only find where it ends, or also move it.
+    MEASURE = 0
+    READ = 1
+    WRITE = 2
+
+    # A field's type on the wire; each aligns to its width.
+    WIRE_F64 = 0
+    WIRE_I8 = 1
+    WIRE_U8 = 2
+    WIRE_U16 = 3
 
     # What a reader returns. Distinct from the core's reasons (_core C_*, 0-5), so that a
     # fused call can return either.
@@ -67,7 +83,7 @@ cdef enum:
 ctypedef struct Header:
     # std_msgs/Header's stamp, and where the strings are in the input: the offset of the
     # first character and the length without the NUL. child: Odometry's child_frame_id
-    # (0, 0 for an Imu).
+    # (0, 0 for the other kinds).
     int32_t sec
     uint32_t nanosec
     Py_ssize_t frame_id
@@ -77,6 +93,12 @@ ctypedef struct Header:
 
 
 # --- bytes ----------------------------------------------------------------------------------
+
+cdef inline uint16_t load_u16(const unsigned char* p, bint swap) noexcept nogil:
+    cdef uint16_t v
+    memcpy(&v, p, 2)
+    return bswap16(v) if swap else v
+
 
 cdef inline uint32_t load_u32(const unsigned char* p, bint swap) noexcept nogil:
     cdef uint32_t v
@@ -104,46 +126,124 @@ cdef inline void store_u32(unsigned char* p, uint32_t v) noexcept nogil:
     memcpy(p, &v, 4)
 
 
-cdef inline unsigned char* move(bint read, bint swap, unsigned char* wire, double* buf,
-                                int n) noexcept nogil:
-    # n doubles between the message and the buffer (read: into buf), swapped if the
-    # message's byte order is not the host's; returns the next message position. n is a
-    # constant at each call site, so the copies compile to moves.
-    if read:
-        copy_f64(buf, wire, n, swap)
-    else:
-        copy_f64(wire, buf, n, swap)
-    return wire + 8 * n
-
-
-cdef inline void numbers(int kind, bint read, bint swap, unsigned char* wire,
-                         double* buf) noexcept nogil:
-    # The message's doubles, in the message's order, to or from the core's buffer: the
-    # order is defined here once, for reading and writing (a reader's wire is const; it is
-    # only written when not read). ROS quaternions are (x, y, z, w) and the core's
-    # (w, x, y, z): conversions.py's quaternion_from_msg / quaternion_to_msg are the one
-    # other place where that order is converted.
-    if kind == KIND_ODOMETRY:
-        wire = move(read, swap, wire, buf + O_R, 3)          # pose.pose.position
-        wire = move(read, swap, wire, buf + O_Q + 1, 3)      # pose.pose.orientation x, y, z
-        wire = move(read, swap, wire, buf + O_Q, 1)          # pose.pose.orientation w
-        wire = move(read, swap, wire, buf + O_POSE, 36)      # pose.covariance
-        wire = move(read, swap, wire, buf + O_V, 3)          # twist.twist.linear
-        wire = move(read, swap, wire, buf + O_W, 3)          # twist.twist.angular
-        move(read, swap, wire, buf + O_TWIST, 36)            # twist.covariance
-    else:
-        wire = move(read, swap, wire, buf + I_Q + 1, 3)      # orientation x, y, z
-        wire = move(read, swap, wire, buf + I_Q, 1)          # orientation w
-        wire = move(read, swap, wire, buf + I_Q_COV, 9)      # orientation_covariance
-        wire = move(read, swap, wire, buf + I_W, 3)          # angular_velocity
-        wire = move(read, swap, wire, buf + I_W_COV, 9)      # angular_velocity_covariance
-        wire = move(read, swap, wire, buf + I_A, 3)          # linear_acceleration
-        move(read, swap, wire, buf + I_A_COV, 9)             # linear_acceleration_covariance
-
-
 cdef inline Py_ssize_t align(Py_ssize_t pos, Py_ssize_t a) noexcept nogil:
     # The first offset >= pos that is a multiple of a (a power of 2) from the payload start.
     return pos + ((PAYLOAD - pos) & (a - 1))
+
+
+cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:
+    if to > pos:
+        memset(out + pos, 0, to - pos)
+
+
+ctypedef struct Cursor:
+    # Where `fields` is in a message (wire + pos, pos from the message's first byte), what
+    # it does (MEASURE, READ or WRITE), whether the message's byte order is not the host's,
+    # the row it reads into or writes from, and (WRITE) the integer fields whose row value
+    # their type cannot hold.
+    int mode
+    bint swap
+    unsigned char* wire
+    Py_ssize_t pos
+    double* row
+    int unrepresentable
+
+
+cdef inline void integer(Cursor* c, Py_ssize_t p, int at, int wire_type) noexcept nogil:
+    # One integer field between the message and a double of the row: exact both ways for a
+    # value the type holds; a value it does not hold (fractional, out of range, NaN) is
+    # written as the type's minimum and counted. For NavSatFix's fields that minimum is the
+    # safe reading: status -128 is below STATUS_NO_FIX, service 0 none, covariance type 0
+    # COVARIANCE_TYPE_UNKNOWN.
+    cdef double v, lo, hi
+    cdef uint16_t u
+    if c.mode == READ:
+        if wire_type == WIRE_I8:
+            c.row[at] = <int8_t>c.wire[p]
+        elif wire_type == WIRE_U8:
+            c.row[at] = c.wire[p]
+        else:
+            c.row[at] = load_u16(c.wire + p, c.swap)
+        return
+    lo = -128.0 if wire_type == WIRE_I8 else 0.0
+    hi = 127.0 if wire_type == WIRE_I8 else (255.0 if wire_type == WIRE_U8 else 65535.0)
+    v = c.row[at]
+    if not (lo <= v <= hi and v == <double><int>v):
+        v = lo
+        c.unrepresentable += 1
+    if wire_type == WIRE_U16:
+        u = <uint16_t><int>v
+        u = bswap16(u) if c.swap else u
+        memcpy(c.wire + p, &u, 2)
+    else:
+        c.wire[p] = <unsigned char><int8_t><int>v if wire_type == WIRE_I8 else \
+            <unsigned char><int>v
+
+
+cdef inline void field(Cursor* c, int at, int n, int wire_type) noexcept nogil:
+    # n fields of one type at c.pos, aligned (padding written zero), to or from row[at...];
+    # c.pos moves past them. n is a constant at each call site, so the copies compile to
+    # moves; the row and the wire are only touched when not measuring.
+    cdef int width = 8 if wire_type == WIRE_F64 else (2 if wire_type == WIRE_U16 else 1)
+    cdef Py_ssize_t p = align(c.pos, width)
+    cdef int k
+    if c.mode == WRITE:
+        pad(c.wire, c.pos, p)
+    c.pos = p + width * n
+    if c.mode == MEASURE:
+        return
+    if wire_type == WIRE_F64:
+        if c.mode == READ:
+            copy_f64(c.row + at, c.wire + p, n, c.swap)
+        else:
+            copy_f64(c.wire + p, c.row + at, n, c.swap)
+        return
+    for k in range(n):
+        integer(c, p + width * k, at + k, wire_type)
+
+
+cdef inline Py_ssize_t fields(int kind, int mode, bint swap, unsigned char* wire,
+                              Py_ssize_t pos, double* row, int* unrepresentable) noexcept nogil:
+    # A kind's fields after its strings (from pos), in the message's order, to or from the
+    # core's row: the order, types and alignment are defined here once, for measuring,
+    # reading and writing (a reader's wire is const; it is only written when WRITE). Returns
+    # where the fields end. ROS quaternions are (x, y, z, w) and the core's (w, x, y, z):
+    # conversions.py's quaternion_from_msg / quaternion_to_msg are the one other place where
+    # that order is converted.
+    cdef Cursor c
+    c.mode = mode
+    c.swap = swap
+    c.wire = wire
+    c.pos = pos
+    c.row = row
+    c.unrepresentable = 0
+    if kind == KIND_ODOMETRY:
+        field(&c, O_R, 3, WIRE_F64)              # pose.pose.position
+        field(&c, O_Q + 1, 3, WIRE_F64)          # pose.pose.orientation x, y, z
+        field(&c, O_Q, 1, WIRE_F64)              # pose.pose.orientation w
+        field(&c, O_POSE, 36, WIRE_F64)          # pose.covariance
+        field(&c, O_V, 3, WIRE_F64)              # twist.twist.linear
+        field(&c, O_W, 3, WIRE_F64)              # twist.twist.angular
+        field(&c, O_TWIST, 36, WIRE_F64)         # twist.covariance
+    elif kind == KIND_IMU:
+        field(&c, I_Q + 1, 3, WIRE_F64)          # orientation x, y, z
+        field(&c, I_Q, 1, WIRE_F64)              # orientation w
+        field(&c, I_Q_COV, 9, WIRE_F64)          # orientation_covariance
+        field(&c, I_W, 3, WIRE_F64)              # angular_velocity
+        field(&c, I_W_COV, 9, WIRE_F64)          # angular_velocity_covariance
+        field(&c, I_A, 3, WIRE_F64)              # linear_acceleration
+        field(&c, I_A_COV, 9, WIRE_F64)          # linear_acceleration_covariance
+    else:
+        field(&c, N_STATUS, 1, WIRE_I8)          # status.status
+        field(&c, N_SERVICE, 1, WIRE_U16)        # status.service
+        field(&c, N_LAT, 1, WIRE_F64)            # latitude
+        field(&c, N_LON, 1, WIRE_F64)            # longitude
+        field(&c, N_ALT, 1, WIRE_F64)            # altitude
+        field(&c, N_COV, 9, WIRE_F64)            # position_covariance
+        field(&c, N_COV_TYPE, 1, WIRE_U8)        # position_covariance_type
+    if unrepresentable != NULL:
+        unrepresentable[0] = c.unrepresentable
+    return c.pos
 
 
 # --- reading --------------------------------------------------------------------------------
@@ -176,7 +276,7 @@ cdef inline int read_message(int kind, const unsigned char* data, Py_ssize_t siz
                              double* inp, Header* hdr) noexcept nogil:
     # The header, the strings, then the numbers (checked to be all there first); an input
     # shorter than 4 bytes is truncated unless its bytes already say it is not CDR.
-    cdef Py_ssize_t pos, count
+    cdef Py_ssize_t pos, end
     cdef bint swap
     cdef int code
     if (size >= 1 and data[0] != 0) or (size >= 2 and data[1] > 1):
@@ -197,13 +297,12 @@ cdef inline int read_message(int kind, const unsigned char* data, Py_ssize_t siz
         code = read_string(data, size, swap, &pos, &hdr.child, &hdr.child_len)
         if code != CDR_OK:
             return code
-    pos = align(pos, 8)
-    count = 8 * (O_SIZE if kind == KIND_ODOMETRY else I_SIZE)
-    if size - pos < count:
+    end = fields(kind, MEASURE, swap, NULL, pos, NULL, NULL)
+    if size < end:
         return CDR_TRUNCATED
-    if size - pos - count > MAX_PADDING:
+    if size - end > MAX_PADDING:
         return CDR_OVERSIZED
-    numbers(kind, True, swap, <unsigned char*>data + pos, inp)
+    fields(kind, READ, swap, <unsigned char*>data, pos, inp, NULL)
     return CDR_OK
 
 
@@ -222,6 +321,12 @@ cdef inline int read_imu(const unsigned char* data, Py_ssize_t size, double* inp
     return read_message(KIND_IMU, data, size, inp, hdr)
 
 
+cdef inline int read_navsatfix(const unsigned char* data, Py_ssize_t size, double* inp,
+                               Header* hdr) noexcept nogil:
+    """Read a serialized sensor_msgs/NavSatFix into inp (N_SIZE doubles); CDR_OK or why not."""
+    return read_message(KIND_NAVSATFIX, data, size, inp, hdr)
+
+
 # --- writing --------------------------------------------------------------------------------
 
 cdef inline Py_ssize_t string_end(Py_ssize_t pos, Py_ssize_t length) noexcept nogil:
@@ -231,11 +336,11 @@ cdef inline Py_ssize_t string_end(Py_ssize_t pos, Py_ssize_t length) noexcept no
 
 cdef inline Py_ssize_t message_size(int kind, Py_ssize_t frame_id_len,
                                     Py_ssize_t child_len) noexcept nogil:
+    # The bytes write_message writes for a kind and these strings (child_len: Odometry's).
     cdef Py_ssize_t pos = string_end(PAYLOAD + 8, frame_id_len)
     if kind == KIND_ODOMETRY:
         pos = string_end(pos, child_len)
-        return align(pos, 8) + 8 * O_SIZE
-    return align(pos, 8) + 8 * I_SIZE
+    return fields(kind, MEASURE, False, NULL, pos, NULL, NULL)
 
 
 cdef inline Py_ssize_t odometry_size(Py_ssize_t frame_id_len, Py_ssize_t child_len) noexcept nogil:
@@ -248,9 +353,9 @@ cdef inline Py_ssize_t imu_size(Py_ssize_t frame_id_len) noexcept nogil:
     return message_size(KIND_IMU, frame_id_len, 0)
 
 
-cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept nogil:
-    if to > pos:
-        memset(out + pos, 0, to - pos)
+cdef inline Py_ssize_t navsatfix_size(Py_ssize_t frame_id_len) noexcept nogil:
+    """The bytes write_navsatfix writes (and serialize_message gives)."""
+    return message_size(KIND_NAVSATFIX, frame_id_len, 0)
 
 
 cdef inline Py_ssize_t write_string(unsigned char* out, Py_ssize_t pos, const char* s,
@@ -264,11 +369,16 @@ cdef inline Py_ssize_t write_string(unsigned char* out, Py_ssize_t pos, const ch
     return p + 5 + length
 
 
-cdef inline void write_message(int kind, unsigned char* out, int32_t sec, uint32_t nanosec,
-                               const char* frame_id, Py_ssize_t frame_id_len,
-                               const char* child, Py_ssize_t child_len,
-                               const double* row) noexcept nogil:
-    cdef Py_ssize_t pos, p
+cdef inline int write_message(int kind, unsigned char* out, int32_t sec, uint32_t nanosec,
+                              const char* frame_id, Py_ssize_t frame_id_len,
+                              const char* child, Py_ssize_t child_len,
+                              const double* row) noexcept nogil:
+    # A message of `kind` from a stamp, frame ids and a row, whatever kind they were read
+    # from (a NavSatFix's stamp and frame id into an Odometry, and back). child is only
+    # written for an Odometry. Returns the count of row values an integer field could not
+    # hold (each written as its type's minimum; see `integer`): 0 for Odometry and Imu.
+    cdef Py_ssize_t pos
+    cdef int unrepresentable
     out[0] = 0
     out[1] = 1                       # CDR_LE
     out[2] = 0
@@ -278,9 +388,8 @@ cdef inline void write_message(int kind, unsigned char* out, int32_t sec, uint32
     pos = write_string(out, PAYLOAD + 8, frame_id, frame_id_len)
     if kind == KIND_ODOMETRY:
         pos = write_string(out, pos, child, child_len)
-    p = align(pos, 8)
-    pad(out, pos, p)
-    numbers(kind, False, HOST_BIG_ENDIAN, out + p, <double*>row)
+    fields(kind, WRITE, HOST_BIG_ENDIAN, out, pos, <double*>row, &unrepresentable)
+    return unrepresentable
 
 
 cdef inline void write_odometry(unsigned char* out, int32_t sec, uint32_t nanosec,
@@ -301,3 +410,16 @@ cdef inline void write_imu(unsigned char* out, int32_t sec, uint32_t nanosec,
                            const double* row) noexcept nogil:
     """Serialize an Imu (row: I_SIZE doubles) into imu_size(frame_id_len) bytes at out."""
     write_message(KIND_IMU, out, sec, nanosec, frame_id, frame_id_len, NULL, 0, row)
+
+
+cdef inline int write_navsatfix(unsigned char* out, int32_t sec, uint32_t nanosec,
+                                const char* frame_id, Py_ssize_t frame_id_len,
+                                const double* row) noexcept nogil:
+    """Serialize a NavSatFix (row: N_SIZE doubles) into navsatfix_size(frame_id_len) bytes.
+
+    Returns how many of row's status, service and covariance type their integer type could
+    not hold (fractional, out of range or NaN); each of those is written as the type's
+    minimum (status -128, service 0, COVARIANCE_TYPE_UNKNOWN).
+    """
+    return write_message(KIND_NAVSATFIX, out, sec, nanosec, frame_id, frame_id_len, NULL, 0,
+                         row)

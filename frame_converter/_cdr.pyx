@@ -7,6 +7,11 @@ caller too.
 """
 
 from cpython.bytes cimport PyBytes_AS_STRING, PyBytes_FromStringAndSize
+from libc.stdint cimport int32_t, uint32_t
+
+from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, N_ALT, N_COV, \
+    N_COV_TYPE, N_LAT, N_LON, N_SERVICE, N_SIZE, N_STATUS, O_POSE, O_Q, O_R, O_SIZE, O_TWIST, \
+    O_V, O_W
 
 import numpy as np
 
@@ -21,6 +26,12 @@ LAYOUT = {'ODOM_R': O_R, 'ODOM_Q': O_Q, 'ODOM_V': O_V, 'ODOM_W': O_W,
           'ODOM_POSE_COV': O_POSE, 'ODOM_TWIST_COV': O_TWIST, 'ODOM_SIZE': O_SIZE,
           'IMU_Q': I_Q, 'IMU_W': I_W, 'IMU_A': I_A, 'IMU_Q_COV': I_Q_COV,
           'IMU_W_COV': I_W_COV, 'IMU_A_COV': I_A_COV, 'IMU_SIZE': I_SIZE}
+# NavSatFix's row (_layout.pxd N_*): degrees, metres, square metres; status, service and
+# covariance type as doubles. Apart from LAYOUT until the core exports the same names.
+NAVSATFIX_LAYOUT = {'NAVSATFIX_STATUS': N_STATUS, 'NAVSATFIX_SERVICE': N_SERVICE,
+                    'NAVSATFIX_LAT': N_LAT, 'NAVSATFIX_LON': N_LON, 'NAVSATFIX_ALT': N_ALT,
+                    'NAVSATFIX_COV': N_COV, 'NAVSATFIX_COV_TYPE': N_COV_TYPE,
+                    'NAVSATFIX_SIZE': N_SIZE}
 
 
 cdef tuple _decode(int kind, const unsigned char[::1] data, Py_ssize_t n_doubles):
@@ -55,11 +66,42 @@ def decode_imu(const unsigned char[::1] data not None):
     return code, sec, nanosec, frame_id, out
 
 
+def decode_navsatfix(const unsigned char[::1] data not None):
+    """Read a serialized sensor_msgs/NavSatFix: (code, sec, nanosec, frame_id, numbers).
+
+    The numbers in the NAVSATFIX_* layout: status.status, status.service and
+    position_covariance_type as doubles of their integer values.
+    """
+    code, sec, nanosec, frame_id, _, out = _decode(KIND_NAVSATFIX, data, N_SIZE)
+    return code, sec, nanosec, frame_id, out
+
+
 cdef Py_ssize_t _checked(bytes s) except -1:
     # A string the reader accepts back: no NUL inside, length field within MAX_STRING.
     if len(s) + 1 > MAX_STRING or b'\0' in s:
         raise ValueError(f'a CDR frame id holds no NUL and is under {MAX_STRING} bytes')
     return len(s)
+
+
+cdef bytes _encode(str caller, int kind, int32_t sec, uint32_t nanosec, bytes frame_id,
+                   bytes child_frame_id, const double[::1] row, Py_ssize_t n_doubles):
+    # The stamp, frame ids and row may come from a message of another kind: the writer
+    # reads nothing of the input message.
+    if row.shape[0] != n_doubles:
+        raise ValueError(f'{caller}: {n_doubles} numbers, not {row.shape[0]}')
+    cdef Py_ssize_t nf = _checked(frame_id), nc = _checked(child_frame_id)
+    cdef const char* f = frame_id
+    cdef const char* c = child_frame_id
+    cdef int unrepresentable
+    out = PyBytes_FromStringAndSize(NULL, message_size(kind, nf, nc))
+    cdef unsigned char* o = <unsigned char*>PyBytes_AS_STRING(out)
+    with nogil:
+        unrepresentable = write_message(kind, o, sec, nanosec, f, nf, c, nc, &row[0])
+    if unrepresentable:
+        raise ValueError(f'{caller}: {unrepresentable} integer field(s) out of their type '
+                         '(status int8, service uint16, covariance type uint8), fractional '
+                         'or NaN')
+    return out
 
 
 def encode_odometry(int32_t sec, uint32_t nanosec, bytes frame_id not None,
@@ -68,27 +110,22 @@ def encode_odometry(int32_t sec, uint32_t nanosec, bytes frame_id not None,
 
     The bytes equal rclpy.serialization.serialize_message of the same message.
     """
-    if row.shape[0] != O_SIZE:
-        raise ValueError(f'encode_odometry: {O_SIZE} numbers, not {row.shape[0]}')
-    cdef Py_ssize_t nf = _checked(frame_id), nc = _checked(child_frame_id)
-    cdef const char* f = frame_id
-    cdef const char* c = child_frame_id
-    out = PyBytes_FromStringAndSize(NULL, odometry_size(nf, nc))
-    cdef unsigned char* o = <unsigned char*>PyBytes_AS_STRING(out)
-    with nogil:
-        write_odometry(o, sec, nanosec, f, nf, c, nc, &row[0])
-    return out
+    return _encode('encode_odometry', KIND_ODOMETRY, sec, nanosec, frame_id, child_frame_id,
+                   row, O_SIZE)
 
 
 def encode_imu(int32_t sec, uint32_t nanosec, bytes frame_id not None,
                const double[::1] row not None):
     """Serialize an Imu (CDR_LE) of a stamp, a frame id and numbers (IMU_* layout)."""
-    if row.shape[0] != I_SIZE:
-        raise ValueError(f'encode_imu: {I_SIZE} numbers, not {row.shape[0]}')
-    cdef Py_ssize_t nf = _checked(frame_id)
-    cdef const char* f = frame_id
-    out = PyBytes_FromStringAndSize(NULL, imu_size(nf))
-    cdef unsigned char* o = <unsigned char*>PyBytes_AS_STRING(out)
-    with nogil:
-        write_imu(o, sec, nanosec, f, nf, &row[0])
-    return out
+    return _encode('encode_imu', KIND_IMU, sec, nanosec, frame_id, b'', row, I_SIZE)
+
+
+def encode_navsatfix(int32_t sec, uint32_t nanosec, bytes frame_id not None,
+                     const double[::1] row not None):
+    """Serialize a NavSatFix (CDR_LE) of a stamp, a frame id and numbers (NAVSATFIX_*).
+
+    Raises ValueError unless status, service and covariance type are integers their fields
+    hold (int8, uint16, uint8).
+    """
+    return _encode('encode_navsatfix', KIND_NAVSATFIX, sec, nanosec, frame_id, b'', row,
+                   N_SIZE)

@@ -23,3 +23,18 @@ cdef enum:
     I_W_COV = 19
     I_A_COV = 28
     I_SIZE = 37
+    # NavSatFix, in the message's order: status.status (int8), status.service (uint16),
+    # latitude, longitude (degrees), altitude (metres above the WGS-84 ellipsoid),
+    # position_covariance (3x3 row-major, ENU, square metres), position_covariance_type
+    # (uint8). The three integers are doubles here (exact: every int8, uint16 and uint8 is
+    # one), so that a row is the whole message but its stamp and frame id, the core computes
+    # an output's status and covariance type into the row as it does every other number, and
+    # one writer signature serves every kind.
+    N_STATUS = 0
+    N_SERVICE = 1
+    N_LAT = 2
+    N_LON = 3
+    N_ALT = 4
+    N_COV = 5
+    N_COV_TYPE = 14
+    N_SIZE = 15

@@ -1,4 +1,7 @@
-"""The XCDR1 codec against rclpy's own serialization (and rosbags' for big-endian input)."""
+"""The XCDR1 codec against rclpy's own serialization (and rosbags' for big-endian input).
+
+Odometry, Imu and NavSatFix: every codec test runs on each kind.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +17,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import get_typestore, Stores
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 from frame_converter import _cdr, _core
 from frame_converter.conversions import imu_from_row, imu_to_buffer, odometry_from_row, \
@@ -52,6 +55,35 @@ def name(rng: np.random.Generator, n: int) -> str:
     return ''.join(rng.choice(list('abcdefghijklmnopqrstuvwxyz_/0123456789'), n))
 
 
+# NavSatFix's row, read from the message independently of the codec (the reference the
+# codec is checked against).
+NAV = _cdr.NAVSATFIX_LAYOUT
+N_STATUS, N_SERVICE, N_COV_TYPE = (NAV[f'NAVSATFIX_{k}'] for k in ('STATUS', 'SERVICE',
+                                                                    'COV_TYPE'))
+N_LLH = [NAV['NAVSATFIX_LAT'], NAV['NAVSATFIX_LON'], NAV['NAVSATFIX_ALT']]
+N_COV = slice(NAV['NAVSATFIX_COV'], NAV['NAVSATFIX_COV'] + 9)
+# Each integer slot with its wire type's range.
+N_INTEGERS = ((N_STATUS, -2**7, 2**7 - 1), (N_SERVICE, 0, 2**16 - 1), (N_COV_TYPE, 0, 2**8 - 1))
+
+
+def navsatfix_to_buffer(msg: NavSatFix) -> np.ndarray:
+    row = np.full(NAV['NAVSATFIX_SIZE'], np.nan)
+    row[N_STATUS], row[N_SERVICE] = msg.status.status, msg.status.service
+    row[N_LLH] = msg.latitude, msg.longitude, msg.altitude
+    row[N_COV] = msg.position_covariance
+    row[N_COV_TYPE] = msg.position_covariance_type
+    return row
+
+
+def navsatfix_from_row(source: NavSatFix, row: np.ndarray, frame_id: str) -> NavSatFix:
+    source.header.frame_id = frame_id
+    source.status.status, source.status.service = int(row[N_STATUS]), int(row[N_SERVICE])
+    source.latitude, source.longitude, source.altitude = row[N_LLH].tolist()
+    source.position_covariance = row[N_COV]
+    source.position_covariance_type = int(row[N_COV_TYPE])
+    return source
+
+
 @dataclass(frozen=True)
 class Kind:
     """One message type and its paths: rclpy's message, the package's boundary, the codec."""
@@ -59,15 +91,26 @@ class Kind:
     typename: str
     size: int
     child: bool
+    blank: Callable[[str], Any]   # a message of the kind, given a child frame id
     to_buffer: Callable[[Any], np.ndarray]
     from_row: Callable[[Any, np.ndarray, str], Any]
     decode: Callable[[bytes], tuple[Any, ...]]
     encode: Callable[..., bytes]
+    # After the strings, each field run's (alignment, bytes), in the message's order.
+    tail: tuple[tuple[int, int], ...]
+    # The row's integer slots and their types' ranges.
+    integers: tuple[tuple[int, int, int], ...] = ()
+
+    def row(self, rng: np.random.Generator) -> np.ndarray:
+        """Return random numbers for every slot, integers within their types for those."""
+        row = numbers(rng, self.size)
+        for slot, lo, hi in self.integers:
+            row[slot] = rng.integers(lo, hi, endpoint=True)
+        return row
 
     def message(self, rng: np.random.Generator, frame_id: str, child: str = '') -> Any:
         """Return a message of the kind, random numbers in every field, stamp and frame ids."""
-        source = make_odom([0.0] * 3, child_frame_id=child) if self.child else make_imu()
-        msg = self.from_row(source, numbers(rng, self.size), frame_id)
+        msg = self.from_row(self.blank(child), self.row(rng), frame_id)
         msg.header.stamp.sec = int(rng.integers(-2**31, 2**31))
         msg.header.stamp.nanosec = int(rng.integers(0, 2**32))
         return msg
@@ -91,24 +134,35 @@ class Kind:
         """Return the alignment padding's byte offsets, by XCDR1's rules (payload at byte 4)."""
         pads: set[int] = set()
         pos = 12
-        for align, length in [(4, frame_id_len)] + ([(4, child_len)] if self.child else []):
-            end = pos + (-(pos - 4) % align)
+        for length in [frame_id_len] + ([child_len] if self.child else []):
+            end = pos + (-(pos - 4) % 4)
             pads.update(range(pos, end))
             pos = end + 4 + length + 1
-        pads.update(range(pos, pos + (-(pos - 4) % 8)))
+        for align, size in self.tail:
+            end = pos + (-(pos - 4) % align)
+            pads.update(range(pos, end))
+            pos = end + size
         return pads
 
 
 ODOMETRY = Kind('nav_msgs/msg/Odometry', _core.ODOM_SIZE, True,
+                lambda child: make_odom([0.0] * 3, child_frame_id=child),
                 lambda m: odometry_to_buffer(m)[0], odometry_from_row,
-                _cdr.decode_odometry, _cdr.encode_odometry)
-IMU = Kind('sensor_msgs/msg/Imu', _core.IMU_SIZE, False,
-           lambda m: imu_to_buffer(m, True)[0], imu_from_row, _cdr.decode_imu, _cdr.encode_imu)
-KINDS = pytest.mark.parametrize('kind', [ODOMETRY, IMU], ids=['odometry', 'imu'])
+                _cdr.decode_odometry, _cdr.encode_odometry, ((8, 8 * _core.ODOM_SIZE),))
+IMU = Kind('sensor_msgs/msg/Imu', _core.IMU_SIZE, False, lambda child: make_imu(),
+           lambda m: imu_to_buffer(m, True)[0], imu_from_row, _cdr.decode_imu, _cdr.encode_imu,
+           ((8, 8 * _core.IMU_SIZE),))
+# status.status int8, status.service uint16, 12 float64, position_covariance_type uint8.
+NAVSATFIX = Kind('sensor_msgs/msg/NavSatFix', NAV['NAVSATFIX_SIZE'], False,
+                 lambda child: NavSatFix(), navsatfix_to_buffer, navsatfix_from_row,
+                 _cdr.decode_navsatfix, _cdr.encode_navsatfix,
+                 ((1, 1), (2, 2), (8, 8 * 12), (1, 1)), N_INTEGERS)
+ALL_KINDS = [ODOMETRY, IMU, NAVSATFIX]
+KINDS = pytest.mark.parametrize('kind', ALL_KINDS, ids=['odometry', 'imu', 'navsatfix'])
 
 
 def rclpy_type(kind: Kind) -> type:
-    return Odometry if kind.child else Imu
+    return {ODOMETRY: Odometry, IMU: Imu, NAVSATFIX: NavSatFix}[kind]
 
 
 def check_decoded(kind: Kind, data: bytes, msg: Any) -> None:
@@ -126,7 +180,7 @@ def test_the_codec_and_the_core_share_one_buffer_layout():
     assert len(_cdr.LAYOUT) == 14
 
 
-@KINDS
+@pytest.mark.parametrize('kind', [ODOMETRY, IMU], ids=['odometry', 'imu'])
 def test_quaternion_order_is_swapped_both_ways(kind):
     # ROS's (x, y, z, w) in the bytes, the core's (w, x, y, z) in the buffer.
     q = (0.125, 0.25, 0.5, 0.75)
@@ -258,7 +312,8 @@ def with_length(data: bytes, offset: int, length: int, big: bool) -> bytes:
 
 @pytest.mark.parametrize('big', [False, True], ids=['le', 'be'])
 @pytest.mark.parametrize('kind,which', [(ODOMETRY, 'frame_id'), (ODOMETRY, 'child_frame_id'),
-                                        (IMU, 'frame_id')], ids=['odometry', 'child', 'imu'])
+                                        (IMU, 'frame_id'), (NAVSATFIX, 'frame_id')],
+                         ids=['odometry', 'child', 'imu', 'navsatfix'])
 def test_corrupt_string_lengths_are_refused(kind, big, which, at_page_end):
     frame_id_len, child_len = 5, 3
     _, data = valid(kind, frame_id_len, child_len, big)
@@ -333,3 +388,111 @@ def test_encode_refuses_what_the_decoder_would(kind):
             kind.encode(sec, nanosec, *strings, row)
     longest = b'x' * (_cdr.STRING_LIMIT - 1)
     assert kind.decoded(kind.encode(0, 0, longest, *strings[1:], row))[3] == longest
+
+
+# --- NavSatFix ------------------------------------------------------------------------------
+
+def test_the_navsatfix_layout_holds_every_field_once():
+    slots = [N_STATUS, N_SERVICE, *N_LLH, *range(N_COV.start, N_COV.stop), N_COV_TYPE]
+    assert sorted(slots) == list(range(NAV['NAVSATFIX_SIZE']))
+    assert len(NAV) == 8
+
+
+def fix(status: int = NavSatStatus.STATUS_FIX, service: int = NavSatStatus.SERVICE_GPS,
+        llh: tuple[float, float, float] = (48.1, 11.5, 520.0), cov_type: int = 2,
+        frame_id: str = 'gnss') -> NavSatFix:
+    msg = NavSatFix()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_000, 123_456_789
+    msg.header.frame_id = frame_id
+    msg.status.status, msg.status.service = status, service
+    msg.latitude, msg.longitude, msg.altitude = llh
+    msg.position_covariance = np.arange(1.0, 10.0)
+    msg.position_covariance_type = cov_type
+    return msg
+
+
+def check_navsatfix_both_ways(msg: NavSatFix) -> None:
+    """Decode rclpy's bytes (and rosbags' big-endian ones); encode and compare with both."""
+    data = serialize_message(msg)
+    check_decoded(NAVSATFIX, data, msg)
+    big = bytes(TYPESTORE.serialize_cdr(TYPESTORE.deserialize_cdr(data, NAVSATFIX.typename),
+                                        NAVSATFIX.typename, little_endian=False))
+    check_decoded(NAVSATFIX, big, msg)
+    ours = NAVSATFIX.encoded(msg)
+    back = deserialize_message(ours, NavSatFix)
+    assert back.header == msg.header and back.status == msg.status
+    assert back.position_covariance_type == msg.position_covariance_type
+    assert same_bits(navsatfix_to_buffer(back), navsatfix_to_buffer(msg))
+    assert ours == bytes(TYPESTORE.serialize_cdr(
+        TYPESTORE.deserialize_cdr(data, NAVSATFIX.typename), NAVSATFIX.typename))
+
+
+@pytest.mark.parametrize('status', [-128, NavSatStatus.STATUS_UNKNOWN, NavSatStatus.STATUS_NO_FIX,
+                                    NavSatStatus.STATUS_FIX, NavSatStatus.STATUS_SBAS_FIX,
+                                    NavSatStatus.STATUS_GBAS_FIX, 127])
+@pytest.mark.parametrize('service,cov_type', [(0, 0), (NavSatStatus.SERVICE_GALILEO, 3),
+                                              (0xFFFF, 255), (0x0100, 1), (0x00FF, 2)])
+def test_navsatfix_status_service_and_covariance_type_keep_their_values(status, service,
+                                                                         cov_type):
+    # A negative int8 (STATUS_NO_FIX = -1) must not come back as 255, and a uint16 whose
+    # bytes differ (0x0100, 0x00FF) must not be read in the wrong order.
+    msg = fix(status, service, cov_type=cov_type)
+    check_navsatfix_both_ways(msg)
+    row = NAVSATFIX.decoded(serialize_message(msg))[5]
+    assert (row[N_STATUS], row[N_SERVICE], row[N_COV_TYPE]) == (status, service, cov_type)
+
+
+@pytest.mark.parametrize('bits', SPECIAL_BITS)
+def test_navsatfix_special_numbers_keep_their_bits(bits):
+    value = float(np.array([bits], dtype=U64).view(np.float64)[0])
+    for where in range(3):
+        llh = [47.0, 8.0, 400.0]
+        llh[where] = value
+        msg = fix(NavSatStatus.STATUS_NO_FIX, llh=(llh[0], llh[1], llh[2]))
+        msg.position_covariance[where * 4] = value
+        check_navsatfix_both_ways(msg)
+
+
+@pytest.mark.parametrize('slot,values', [
+    (N_STATUS, [128.0, -129.0, 0.5, np.nan, np.inf]),
+    (N_SERVICE, [-1.0, 65536.0, 1.25, np.nan, -np.inf]),
+    (N_COV_TYPE, [-1.0, 256.0, 2.5, np.nan, 1e300])])
+def test_encode_navsatfix_refuses_integers_their_fields_cannot_hold(slot, values):
+    good = navsatfix_to_buffer(fix())
+    for value in values:
+        row = good.copy()
+        row[slot] = value
+        with pytest.raises(ValueError, match='1 integer field'):
+            _cdr.encode_navsatfix(0, 0, b'gnss', row)
+    row = good.copy()
+    row[[N_STATUS, N_SERVICE, N_COV_TYPE]] = -1000.0
+    with pytest.raises(ValueError, match='3 integer field'):
+        _cdr.encode_navsatfix(0, 0, b'gnss', row)
+    # Each type's own limits are held.
+    for lo_hi in zip(*[(lo, hi) for _, lo, hi in N_INTEGERS]):
+        row = good.copy()
+        row[[N_STATUS, N_SERVICE, N_COV_TYPE]] = lo_hi
+        back = deserialize_message(_cdr.encode_navsatfix(0, 0, b'gnss', row), NavSatFix)
+        assert (back.status.status, back.status.service, back.position_covariance_type) == lo_hi
+
+
+def test_a_stamp_and_frame_id_read_from_one_kind_write_another():
+    # Issue 20: Odometry on */gnss from a NavSatFix (the fix's frame as child_frame_id), and
+    # NavSatFix `fix` from an Odometry: the writer takes a stamp, frame ids and a row only.
+    rng = np.random.default_rng(20)
+    for frame_id_len in range(9):
+        msg = NAVSATFIX.message(rng, name(rng, frame_id_len))
+        code, sec, nanosec, frame_id, row = _cdr.decode_navsatfix(serialize_message(msg))
+        assert code == _cdr.OK
+        odometry_row = ODOMETRY.row(rng)
+        odom = deserialize_message(
+            _cdr.encode_odometry(sec, nanosec, b'earth', frame_id, odometry_row), Odometry)
+        assert odom.header.stamp == msg.header.stamp
+        assert (odom.header.frame_id, odom.child_frame_id) == ('earth', msg.header.frame_id)
+        assert same_bits(ODOMETRY.to_buffer(odom), odometry_row)
+
+        code, sec, nanosec, frame_id, child, _ = _cdr.decode_odometry(serialize_message(odom))
+        assert code == _cdr.OK
+        back = deserialize_message(_cdr.encode_navsatfix(sec, nanosec, child, row), NavSatFix)
+        assert back.header == msg.header
+        assert same_bits(navsatfix_to_buffer(back), navsatfix_to_buffer(msg))
