@@ -137,14 +137,16 @@ cdef inline void pad(unsigned char* out, Py_ssize_t pos, Py_ssize_t to) noexcept
 
 
 ctypedef struct Cursor:
-    # Where `fields` is in a message (wire + pos, pos from the message's first byte), what
-    # it does (MEASURE, READ or WRITE), whether the message's byte order is not the host's,
-    # the row it reads into or writes from, and (WRITE) the integer fields whose row value
-    # their type cannot hold.
+    # Where `fields` is in a message (wire + pos, pos from the message's first byte), the
+    # alignment pos is known to have (the last field's width: a run of doubles needs no
+    # alignment after the first), what it does (MEASURE, READ or WRITE), whether the
+    # message's byte order is not the host's, the row it reads into or writes from, and
+    # (WRITE) the integer fields whose row value their type cannot hold.
     int mode
     bint swap
     unsigned char* wire
     Py_ssize_t pos
+    int aligned
     double* row
     int unrepresentable
 
@@ -185,8 +187,10 @@ cdef inline void field(Cursor* c, int at, int n, int wire_type) noexcept nogil:
     # c.pos moves past them. n is a constant at each call site, so the copies compile to
     # moves; the row and the wire are only touched when not measuring.
     cdef int width = 8 if wire_type == WIRE_F64 else (2 if wire_type == WIRE_U16 else 1)
-    cdef Py_ssize_t p = align(c.pos, width)
+    # c.aligned is a constant once inlined, so known alignments compile away.
+    cdef Py_ssize_t p = align(c.pos, width) if width > c.aligned else c.pos
     cdef int k
+    c.aligned = width
     if c.mode == WRITE:
         pad(c.wire, c.pos, p)
     c.pos = p + width * n
@@ -215,6 +219,7 @@ cdef inline Py_ssize_t fields(int kind, int mode, bint swap, unsigned char* wire
     c.swap = swap
     c.wire = wire
     c.pos = pos
+    c.aligned = 1
     c.row = row
     c.unrepresentable = 0
     if kind == KIND_ODOMETRY:
