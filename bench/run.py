@@ -457,11 +457,12 @@ def ratios(raw: dict[str, Any], key: str, over: str, kind: str) -> dict[str, flo
 def warm_conversion_cost(plan: Plan) -> dict[str, Any]:
     """Return the node's callback work without DDS, in a warm loop in this process, us.
 
-    A real FrameConverterNode on a context of its own, its `_publish` replaced by a no-op:
-    the same work the timed node measures (callback less publish), with caches kept hot.
+    A real FrameConverterNode on a context of its own, its pipeline fed the CDR bytes the
+    node receives: the same work the timed node measures, with caches kept hot.
     """
     import rclpy
     from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
 
     from frame_converter.node import FrameConverterNode
     from publisher import imu, odometry
@@ -471,12 +472,12 @@ def warm_conversion_cost(plan: Plan) -> dict[str, Any]:
     node = FrameConverterNode(context=context, parameter_overrides=[
         Parameter('outputs', value=OUTPUTS), Parameter('max_odom_age', value=3600.0)])
     try:
-        node._publish = lambda *_: None   # type: ignore[method-assign]
-        odom, imu_msg = odometry(), imu()
-        node._on_odom(odom)
+        odom, imu_msg = serialize_message(odometry()), serialize_message(imu())
+        pipeline = node.pipeline
+        pipeline.odometry(odom)
         result = {}
-        for kind, call in (('odom', lambda: node._on_odom(odom)),
-                           ('imu', lambda: node._on_imu(imu_msg))):
+        for kind, call in (('odom', lambda: pipeline.odometry(odom)),
+                           ('imu', lambda: pipeline.imu(imu_msg))):
             times = []
             for _ in range(plan.core_repeats):
                 start = time.thread_time()   # CPU time, as in the timed node

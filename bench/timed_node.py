@@ -1,11 +1,11 @@
 """frame_converter with its conversion timed in place: `make bench`'s conversion figure.
 
-The node's callbacks `_on_odom` and `_on_imu` are timed in the CPU time of the thread
-that runs them (time.thread_time: on a shared machine a wall clock would count the
-moments another process has the core), less the time spent in `_publish` (rclpy's
-serialisation and DDS): what is left is the node's own work per message (reading the
-message, the checks, the math, filling the outputs), comparable with the CPU time per
-message the harness reads off /proc for a relay. A line on
+The node's pipeline (`Pipeline.odometry` and `Pipeline.imu`, what each callback calls
+before it publishes) is timed in the CPU time of the thread that runs it
+(time.thread_time: on a shared machine a wall clock would count the moments another process
+has the core): the node's own work per message (reading the message, the checks, the math,
+writing the outputs), comparable with the CPU time per message the harness reads off /proc
+for a relay. A line on
 stdin asks for the totals since the last request, answered with one line
 `conversion <kind> <count> <seconds>` per kind on stdout. Measured inside the running node
 rather than in a loop of its own: between two messages the executor and DDS run and take
@@ -20,32 +20,20 @@ import threading
 import time
 from typing import Any, Callable
 
-from frame_converter import node
+from frame_converter import node, pipeline
 
 TOTALS: dict[str, list[float]] = {'odom': [0, 0.0], 'imu': [0, 0.0]}
-PUBLISHING = [0.0]   # seconds spent in _publish during the current callback
 
 
 def _timed(kind: str, method: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(self: Any, msg: Any) -> Any:
-        PUBLISHING[0] = 0.0
         start = time.thread_time()
         try:
             return method(self, msg)
         finally:
             total = TOTALS[kind]
             total[0] += 1
-            total[1] += time.thread_time() - start - PUBLISHING[0]
-    return wrapper
-
-
-def _untimed(method: Callable[..., Any]) -> Callable[..., Any]:
-    def wrapper(self: Any, *args: Any) -> Any:
-        start = time.thread_time()
-        try:
-            return method(self, *args)
-        finally:
-            PUBLISHING[0] += time.thread_time() - start
+            total[1] += time.thread_time() - start
     return wrapper
 
 
@@ -58,10 +46,9 @@ def _report_on_request() -> None:
 
 
 def main() -> int:
-    cls = node.FrameConverterNode
-    cls._on_odom = _timed('odom', cls._on_odom)   # type: ignore[method-assign]
-    cls._on_imu = _timed('imu', cls._on_imu)      # type: ignore[method-assign]
-    cls._publish = _untimed(cls._publish)         # type: ignore[method-assign]
+    cls = pipeline.Pipeline
+    cls.odometry = _timed('odom', cls.odometry)   # type: ignore[method-assign]
+    cls.imu = _timed('imu', cls.imu)              # type: ignore[method-assign]
     threading.Thread(target=_report_on_request, daemon=True).start()
     return node.main()
 

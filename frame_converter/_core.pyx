@@ -1258,35 +1258,6 @@ cdef int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose, bint h
     return C_OK
 
 
-def odometry(Config cfg, const double[::1] inp, bint has_pose, bint has_twist, double dt,
-             const double[::1] motion, double[:, ::1] out, double[::1] fix):
-    """Convert one ECEF Odometry (the ODOM_* layout) into the rows of `out` (ECI, NED, ENU).
-
-    ECI: eqs 2.145-2.147 and 2.149, the twist relative to the inertial frame; the motion of
-    ECI is Groves' at t - t0 = dt, or the given `motion` (C, C', C'' row-major and
-    omega_ie^e: 30 numbers) when cfg.gcrs. NED: the displacement from the origin in the
-    origin's axes, the attitude and twist in the origin's axes or, local-level, the body's
-    own, with the transport rate. ENU: NED with its axes reordered. Covariances turn as
-    J Sigma J^T; a covariance not provided passes through. Only the rows of cfg.outputs are
-    written. Fills `fix` (the FIX_* layout) for the Imu conversion. Returns
-    (reason, fix flags, detail): reason OK or why the message is dropped, detail | |q| - 1 |.
-    """
-    cdef Motion m
-    cdef int code, flags = 0
-    cdef double detail = 0.0
-    if inp.shape[0] != O_SIZE or out.shape[0] != 3 or out.shape[1] != O_SIZE \
-            or fix.shape[0] != F_SIZE or motion.shape[0] != 30:
-        raise ValueError('odometry: buffers of the wrong size')
-    with nogil:
-        if cfg.c.gcrs:
-            motion_from(&motion[0], &motion[9], &motion[18], &motion[27], &m)
-        else:
-            groves_motion_1(dt, cfg.c.omega, &m)
-        code = odometry_1(&cfg.c, &inp[0], has_pose, has_twist, &m, &out[0, 0], &fix[0],
-                          &flags, &detail)
-    return code, flags, detail
-
-
 cdef inline void set_cols(double* j18, int col, const double* b) noexcept nogil:
     # The 3x3 block of a 3x6 matrix at column `col`.
     cdef int i, k
@@ -1458,93 +1429,184 @@ cdef int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m
     return C_OK
 
 
-def imu(Config cfg, const double[::1] inp, int flags, double dt, const double[::1] motion,
-        const double[::1] fix, int fix_flags, bint has_fix, double[:, ::1] out):
-    """Convert one Imu (the IMU_* layout) into the rows of `out` (ECI, NED, ENU).
-
-    ECEF-framed (flags & I_ECEF): orientation q_b^e, omega_eb^e and a_eb^e become
-    q_b^i, omega_ib^i and a_ib^i (eqs 2.148, 2.149; the acceleration needs the fix's r and
-    v) and q_b^n, omega_nb^n, a_eb^n (2.152, 2.153). Otherwise (REP 145 sensor frame) only
-    the orientation and its covariance turn. Fields not provided (flags HAS_Q, HAS_W,
-    HAS_A clear) pass through. `fix` is the latest Odometry's (FIX_* layout) when has_fix.
-    Returns (reason, mask of the outputs that lack a fix, detail).
-    """
-    cdef Motion m
-    cdef int code, missing = 0
-    cdef double detail = 0.0
-    if inp.shape[0] != I_SIZE or out.shape[0] != 3 or out.shape[1] != I_SIZE \
-            or fix.shape[0] != F_SIZE or motion.shape[0] != 30:
-        raise ValueError('imu: buffers of the wrong size')
-    with nogil:
-        if cfg.c.gcrs:
-            motion_from(&motion[0], &motion[9], &motion[18], &motion[27], &m)
-        else:
-            groves_motion_1(dt, cfg.c.omega, &m)
-        code = imu_1(&cfg.c, &inp[0], flags, &m, &fix[0], fix_flags, has_fix, &out[0, 0],
-                     &missing, &detail)
-    return code, missing, detail
-
-
-# --- serialized messages --------------------------------------------------------------------
+# --- the decision per message ---------------------------------------------------------------
 
 cdef int64_t _NS = 1000000000
 
+cdef enum:
+    # Why a message is dropped, beyond the kernels' C_* (0-5) and the codec's CDR_* (16-19,
+    # bytes that are no message).
+    C_WRONG_FRAME_ID = 6
+    C_BAD_STAMP = 7
+    # The field a wrong_frame_id concerns.
+    FIELD_FRAME_ID = 0
+    FIELD_CHILD_FRAME_ID = 1
 
-cdef class LatestFix:
-    """The latest converted Odometry's fix, kept for the Imus: FIX_* buffer, flags, stamp.
+WRONG_FRAME_ID, BAD_STAMP = C_WRONG_FRAME_ID, C_BAD_STAMP
+FRAME_ID, CHILD_FRAME_ID = FIELD_FRAME_ID, FIELD_CHILD_FRAME_ID
 
-    Written by `Serialized.odometry` and, on the node's object path, by `store`; `array`
-    is the buffer itself, overwritten by the next Odometry, and `valid` is False until the
-    first one.
+
+cdef class Fix:
+    """The latest converted Odometry, kept for the Imus: r_eb^e, v_eb^e and their covariances.
+
+    The FIX_* buffer: r (m) and v_eb^e (m/s, ECEF axes); their 3x3 covariances and
+    cross-covariance (ECEF axes; zero where not provided); with a local-level NED the body's
+    geodetic latitude, longitude (rad) and height (m). In child twist axes v_eb^e = C_b^e v^b
+    carries the attitude's error too, so the velocity's covariance holds the pose's share.
+    Written by `Stream` on each converted Odometry; `valid` is False until the first.
     """
 
-    cdef readonly object array
-    cdef double* p
+    cdef double buf[F_SIZE]
     cdef readonly int flags
     cdef readonly bint valid
     cdef readonly int64_t stamp_ns
 
-    def __init__(self):
-        self.array = np.zeros(F_SIZE)
-        cdef double[::1] view = self.array
-        self.p = &view[0]
-        self.flags, self.valid, self.stamp_ns = 0, False, 0
+    def __init__(self, r=None, v_e=None, r_cov=None, v_cov=None, rv_cov=None, geodetic=None,
+                 int64_t stamp_ns=0):
+        """An empty fix, or one of its parts (m, m/s, ECEF axes; geodetic rad, rad, m)."""
+        cdef int k
+        for k in range(F_SIZE):
+            self.buf[k] = 0.0
+        self.flags, self.valid, self.stamp_ns = 0, False, stamp_ns
+        if r is None:
+            return
+        parts = ((F_R, r, 3, 0), (F_V, v_e, 3, 0), (F_R_COV, r_cov, 9, F_HAS_R_COV),
+                 (F_V_COV, v_cov, 9, F_HAS_V_COV), (F_RV_COV, rv_cov, 9, 0),
+                 (F_GEO, geodetic, 3, F_HAS_GEO))
+        for start, value, size, bit in parts:
+            if value is None:
+                continue
+            flat = np.ascontiguousarray(value, dtype=float).reshape(-1)
+            if flat.shape[0] != size:
+                raise ValueError(f'Fix: {size} numbers where {flat.shape[0]} were given')
+            for k in range(size):
+                self.buf[start + k] = flat[k]
+            self.flags |= bit
+        self.valid = True
 
-    def store(self, const double[::1] fix not None, int flags, int64_t stamp_ns):
-        """Keep a fix (FIX_* layout) with its flags, from an Odometry stamped stamp_ns."""
-        if fix.shape[0] != F_SIZE:
-            raise ValueError(f'store: {F_SIZE} numbers, not {fix.shape[0]}')
-        copy(&fix[0], self.p, F_SIZE)
-        self.flags, self.valid, self.stamp_ns = flags, True, stamp_ns
+    cdef object _part(self, int start, int size, int bit):
+        if bit and not self.flags & bit:
+            return None
+        out = np.empty(size)
+        cdef double[::1] view = out
+        copy(self.buf + start, &view[0], size)
+        return out if size == 3 else out.reshape(3, 3)
 
     @property
-    def packed(self):
-        """(array, flags): the fix as converter.convert_imu_buffer takes any fix."""
-        return self.array, self.flags
+    def r(self):
+        """r_eb^e, m."""
+        return self._part(F_R, 3, 0)
+
+    @property
+    def v_e(self):
+        """v_eb^e, m/s, ECEF axes."""
+        return self._part(F_V, 3, 0)
+
+    @property
+    def r_cov(self):
+        """The position's covariance (3, 3), m^2, ECEF axes; None if not provided."""
+        return self._part(F_R_COV, 9, F_HAS_R_COV)
+
+    @property
+    def v_cov(self):
+        """The velocity's covariance (3, 3), (m/s)^2, ECEF axes; None if not provided."""
+        return self._part(F_V_COV, 9, F_HAS_V_COV)
+
+    @property
+    def rv_cov(self):
+        """The position-velocity cross-covariance (3, 3); None unless both are provided."""
+        if not (self.flags & F_HAS_R_COV and self.flags & F_HAS_V_COV):
+            return None
+        return self._part(F_RV_COV, 9, 0)
+
+    @property
+    def geodetic(self):
+        """(latitude, longitude, height) of r (rad, rad, m), kept for a local-level NED."""
+        if not self.flags & F_HAS_GEO:
+            return None
+        return (self.buf[F_GEO], self.buf[F_GEO + 1], self.buf[F_GEO + 2])
 
     cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept:
-        # Within max_age_ns of the stamp (max_age_ns: the age limit floored to integer ns,
-        # so the comparison is exact where a float of the stamps would round).
+        # Within max_age_ns of the stamp, in integer nanoseconds (max_age_ns: the limit
+        # floored), so that no float of the stamps rounds the comparison.
         cdef int64_t age = stamp_ns - self.stamp_ns
         return self.valid and (age if age >= 0 else -age) <= max_age_ns
 
 
-cdef class Serialized:
-    """One configuration's conversion from a message's CDR bytes to its outputs' CDR bytes.
+cdef class EciMotion:
+    """The motion of ECI relative to ECEF (C_e^i, C', C'', omega_ie^e) at a message's stamp.
 
-    The node's serialized path in one call: read the bytes (_cdr.pxd), check the frame ids
-    and the stamp, convert (odometry_1, imu_1, the motion of ECI from the stamp) and write
-    every output, with the stamp and child frame copied, in the outputs' order. It covers
-    the messages that convert without a word to say: for any other (bytes that are no
-    message, a wrong frame id, a bad stamp, a number the core refuses, an exception) it
-    returns None, and the caller runs the node's checked path (conversions.read_*,
-    converter.convert_*_buffer), which finds the reason and its detail, so that what is
-    published, dropped and counted is that path's in every case.
+    Groves' frame (eq. 2.145) turns at `omega` from t0 = (t0_sec, t0_nanosec); GCRS
+    (gcrs=True) takes Q + Q' dt + Q'' dt^2 / 2 and ERA + ERA' dt from the stamp's whole UTC
+    minute, whose terms `clock.node_terms(minute)` (gcrs.GcrsClock) gives when the minute
+    changes; `era_rate` is ERA's rate, rad/s.
+    """
+
+    cdef bint gcrs
+    cdef double omega, era_rate
+    cdef int64_t t0_sec, t0_ns
+    cdef object clock
+    cdef ClockNode node
+    cdef int64_t node_sec
+    cdef bint has_node
+
+    def __init__(self, bint gcrs, double omega, int64_t t0_sec, int64_t t0_nanosec,
+                 object clock, double era_rate):
+        if gcrs and clock is None:
+            raise ValueError('EciMotion: GCRS needs its clock')
+        self.gcrs, self.omega, self.era_rate = gcrs, omega, era_rate
+        self.t0_sec, self.t0_ns = t0_sec, t0_nanosec
+        self.clock, self.has_node, self.node_sec = clock, False, 0
+
+    cdef int at(self, int64_t sec, uint32_t nanosec, Motion* m) except -1:
+        cdef int64_t minute
+        cdef int k
+        if self.gcrs:
+            minute = sec - ((sec % 60) + 60) % 60     # floored: the minute of a negative sec
+            if not self.has_node or minute != self.node_sec:
+                terms = self.clock.node_terms(minute)
+                for k in range(9):
+                    self.node.q[k] = terms[0][k]
+                    self.node.q_dot[k] = terms[1][k]
+                    self.node.q_ddot[k] = terms[2][k]
+                    self.node.w[k] = terms[4][k]
+                self.node.era = terms[3]
+                self.node_sec, self.has_node = minute, True
+            clock_motion_1(&self.node, <double>(sec - minute) + nanosec * 1e-9, self.era_rate,
+                           m)
+        else:
+            groves_motion_1(<double>(sec - self.t0_sec)
+                            + <double>(<int64_t>nanosec - self.t0_ns) * 1e-9, self.omega, m)
+        return 0
+
+    def packed(self, int64_t sec, uint32_t nanosec):
+        """Return the motion at the stamp: C, C', C'' (row-major) and omega_ie^e, 30 numbers."""
+        cdef Motion m
+        self.at(sec, nanosec, &m)
+        out = np.empty(30)
+        cdef double[::1] view = out
+        pack_motion(&m, &view[0])
+        return out
+
+
+cdef class Stream:
+    """One configuration's decision per message: converted, or dropped with a reason code.
+
+    The one coding of every message rule, for CDR bytes (`odometry`, `imu`) and for a
+    message object's numbers (`odometry_numbers`, `imu_numbers`) alike: the frame ids
+    (an Odometry's header.frame_id is the ECEF frame id and its child_frame_id names a
+    body other than it; an Imu's frame id is the ECEF one or a sensor frame, REP 145), the
+    stamp (nanosec < 1e9), which covariances are provided (element 0 not -1), the fix's age
+    (integer nanoseconds), the motion of ECI at the stamp, and the conversion (odometry_1,
+    imu_1). On a drop the call returns the code and sets `drop_field` (the number's index in
+    the input buffer, or FRAME_ID / CHILD_FRAME_ID), `drop_value` (| |q| - 1 |, or the
+    nanosec) and `drop_text` (the refused frame id); Python only puts these into words.
 
     cfg: the core's configuration; ecef_frame_id: the inputs' frame id; frame_ids and rows:
     per output, its frame id (UTF-8, NUL-free) and its row in the core's buffers (0 ECI, 1
-    NED, 2 ENU); t0 as (sec, nanosec); max_age_ns: max_odom_age floored to nanoseconds;
-    clock: the gcrs.GcrsClock when ECI is GCRS (`node_terms`), and ERA's rate, rad/s.
+    NED, 2 ENU); max_age_ns: max_odom_age floored to nanoseconds; motion: the motion of ECI
+    at a stamp; fix: the latest Odometry's fix, written by each converted Odometry and read
+    by each Imu (shared by the streams of successive configurations).
     """
 
     cdef ConfigC c
@@ -1554,111 +1616,185 @@ cdef class Serialized:
     cdef Py_ssize_t frame_n[3]
     cdef int rows[3]
     cdef int n_out
-    cdef int64_t t0_sec, t0_ns, max_age_ns
-    cdef object clock
-    cdef bint clocked
-    cdef ClockNode node
-    cdef int64_t node_sec
-    cdef bint has_node
-    cdef double era_rate
+    cdef int64_t max_age_ns
+    cdef EciMotion motion
+    cdef readonly Fix fix
     cdef double inp[O_SIZE]
     cdef double out[3 * O_SIZE]
     cdef double no_fix[F_SIZE]
+    cdef readonly int missing
+    cdef readonly int drop_field
+    cdef readonly double drop_value
+    cdef readonly bytes drop_text
 
     def __init__(self, Config cfg not None, bytes ecef_frame_id not None,
-                 tuple frame_ids not None, tuple rows not None, int64_t t0_sec,
-                 int64_t t0_nanosec, int64_t max_age_ns, object clock, double era_rate):
+                 tuple frame_ids not None, tuple rows not None, int64_t max_age_ns,
+                 EciMotion motion not None, Fix fix not None):
         cdef int k
         if len(frame_ids) != len(rows) or not 0 < len(rows) <= 3:
-            raise ValueError('Serialized: one frame id per output row, 1 to 3 of them')
-        self.c = cfg.c
-        self.ecef = ecef_frame_id
+            raise ValueError('Stream: one frame id per output row, 1 to 3 of them')
         if not all(type(f) is bytes for f in frame_ids):
-            raise ValueError('Serialized: frame ids are bytes')
-        self.frames = frame_ids
-        self.n_out = len(rows)
+            raise ValueError('Stream: frame ids are bytes')
+        self.c = cfg.c
+        self.ecef, self.frames, self.n_out = ecef_frame_id, frame_ids, len(rows)
         for k in range(self.n_out):
             self.rows[k] = rows[k]
             if not 0 <= self.rows[k] < 3 or not cfg.c.outputs & (1 << self.rows[k]):
-                raise ValueError(f'Serialized: row {rows[k]} is not an output')
+                raise ValueError(f'Stream: row {rows[k]} is not an output')
             self.frame_p[k] = PyBytes_AS_STRING(self.frames[k])
             self.frame_n[k] = PyBytes_GET_SIZE(self.frames[k])
-        self.t0_sec, self.t0_ns, self.max_age_ns = t0_sec, t0_nanosec, max_age_ns
-        self.clocked = cfg.c.gcrs and cfg.c.outputs & B_ECI
-        if self.clocked and clock is None:
-            raise ValueError('Serialized: GCRS needs its clock')
-        self.clock, self.era_rate, self.has_node = clock, era_rate, False
+        self.max_age_ns, self.motion, self.fix = max_age_ns, motion, fix
         for k in range(F_SIZE):
             self.no_fix[k] = 0.0
+        self.missing, self.drop_field, self.drop_value, self.drop_text = 0, -1, 0.0, b''
 
-    cdef int motion(self, int32_t sec, uint32_t nanosec, Motion* m) except -1:
-        # The motion of ECI at the stamp, as converter._motion gives it to the core.
-        cdef int64_t s = sec, node      # 64-bit: the minute of sec = -2^31 is below int32
+    cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n):
+        self.drop_field = field
+        self.drop_text = PyBytes_FromStringAndSize(text, n) if text != NULL else b''
+        return code
+
+    cdef int number_refused(self, int code, int size, double detail):
+        # The failure path: the first number that is not finite names the field.
         cdef int k
-        if self.clocked:
-            node = s - ((s % 60) + 60) % 60            # the whole minute, as GcrsClock's
-            if not self.has_node or node != self.node_sec:
-                terms = self.clock.node_terms(node)
-                for k in range(9):
-                    self.node.q[k] = terms[0][k]
-                    self.node.q_dot[k] = terms[1][k]
-                    self.node.q_ddot[k] = terms[2][k]
-                    self.node.w[k] = terms[4][k]
-                self.node.era = terms[3]
-                self.node_sec, self.has_node = node, True
-            clock_motion_1(&self.node, <double>(s - node) + nanosec * 1e-9, self.era_rate, m)
-        elif self.c.gcrs:
-            for k in range(9):
-                m.c[k] = 0.0
-                m.c_dot[k] = 0.0
-                m.c_ddot[k] = 0.0
-            for k in range(3):
-                m.w[k] = 0.0
-        else:
-            groves_motion_1(<double>(s - self.t0_sec)
-                            + <double>(<int64_t>nanosec - self.t0_ns) * 1e-9, self.c.omega, m)
+        self.drop_field, self.drop_value, self.drop_text = -1, detail, b''
+        if code == C_NON_FINITE:
+            for k in range(size):
+                if not finite_all(self.inp + k, 1):
+                    self.drop_field = k
+                    break
+        return code
+
+    cdef bint is_ecef(self, const char* frame, Py_ssize_t n) noexcept:
+        return n == PyBytes_GET_SIZE(self.ecef) and memcmp(
+            frame, PyBytes_AS_STRING(self.ecef), n) == 0
+
+    cdef int stamp_refused(self, uint32_t nanosec):
+        if nanosec < _NS:
+            return C_OK
+        self.drop_field, self.drop_value, self.drop_text = -1, nanosec, b''
+        return C_BAD_STAMP
+
+    cdef int decide_odometry(self, int32_t sec, uint32_t nanosec, const char* frame,
+                             Py_ssize_t nf, const char* child, Py_ssize_t nc) except -1:
+        # self.inp holds the numbers (ODOM_* layout); on C_OK self.out the rows, self.fix
+        # the fix.
+        cdef Motion m
+        cdef double fix[F_SIZE]
+        cdef double detail = 0.0
+        cdef int code, flags = 0
+        if not self.is_ecef(frame, nf):
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, frame, nf)
+        if nc == 0 or (nc == nf and memcmp(child, frame, nc) == 0):
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_CHILD_FRAME_ID, child, nc)
+        code = self.stamp_refused(nanosec)
+        if code:
+            return code
+        self.motion.at(sec, nanosec, &m)
+        # A covariance whose element 0 is -1 marks its field as not provided (nav_msgs).
+        code = odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0,
+                          self.inp[O_TWIST] != -1.0, &m, self.out, fix, &flags, &detail)
+        if code:
+            return self.number_refused(code, O_SIZE, detail)
+        copy(fix, self.fix.buf, F_SIZE)
+        self.fix.flags, self.fix.valid = flags, True
+        self.fix.stamp_ns = <int64_t>sec * _NS + nanosec
+        return C_OK
+
+    cdef int decide_imu(self, int32_t sec, uint32_t nanosec, const char* frame,
+                        Py_ssize_t nf) except -1:
+        # self.inp holds the numbers (IMU_* layout); on C_OK self.out the rows and
+        # self.missing the outputs that need a fix and have none.
+        cdef Motion m
+        cdef double detail = 0.0
+        cdef int code, flags = 0, missing = 0
+        cdef bint has_fix
+        cdef const double* fix
+        self.missing = 0
+        if nf == 0:
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, frame, 0)
+        code = self.stamp_refused(nanosec)
+        if code:
+            return code
+        # A covariance whose element 0 is -1 marks its field as not provided (sensor_msgs).
+        if self.inp[I_Q_COV] != -1.0:
+            flags |= I_HAS_Q
+        if self.inp[I_W_COV] != -1.0:
+            flags |= I_HAS_W
+        if self.inp[I_A_COV] != -1.0:
+            flags |= I_HAS_A
+        if self.is_ecef(frame, nf):
+            flags |= I_ECEF
+        self.motion.at(sec, nanosec, &m)
+        has_fix = self.fix.fresh(<int64_t>sec * _NS + nanosec, self.max_age_ns)
+        fix = &self.fix.buf[0] if has_fix else &self.no_fix[0]
+        code = imu_1(&self.c, self.inp, flags, &m, fix, self.fix.flags if has_fix else 0,
+                     has_fix, self.out, &missing, &detail)
+        if code:
+            return self.number_refused(code, I_SIZE, detail)
+        self.missing = missing
+        return C_OK
+
+    cdef int rows_out(self, int size, double[:, ::1] out) except -1:
+        cdef int k
+        if out.shape[0] != 3 or out.shape[1] != size:
+            raise ValueError(f'Stream: the output rows are (3, {size})')
+        for k in range(3):
+            copy(self.out + k * size, &out[k, 0], size)
         return 0
 
-    cdef bint is_ecef(self, const unsigned char* p, const Header* hdr) noexcept:
-        return hdr.frame_id_len == PyBytes_GET_SIZE(self.ecef) and memcmp(
-            p + hdr.frame_id, PyBytes_AS_STRING(self.ecef), hdr.frame_id_len) == 0
+    def odometry_numbers(self, int32_t sec, uint32_t nanosec, bytes frame_id not None,
+                         bytes child_frame_id not None, const double[::1] numbers not None,
+                         double[:, ::1] out not None):
+        """Decide one Odometry given as its stamp, frame ids and numbers (ODOM_* layout).
 
-    def odometry(self, data, LatestFix latest not None):
-        """Convert one serialized Odometry: a tuple of the outputs' CDR bytes, or None.
-
-        On success `latest` holds the message's fix.
+        Returns 0 (converted: the (3, ODOM_SIZE) rows ECI, NED, ENU in `out`, the fix kept)
+        or the reason code.
         """
+        if numbers.shape[0] != O_SIZE:
+            raise ValueError(f'Stream: {O_SIZE} Odometry numbers, not {numbers.shape[0]}')
+        copy(&numbers[0], self.inp, O_SIZE)
+        code = self.decide_odometry(sec, nanosec, frame_id, len(frame_id), child_frame_id,
+                                    len(child_frame_id))
+        if code == C_OK:
+            self.rows_out(O_SIZE, out)
+        return code
+
+    def imu_numbers(self, int32_t sec, uint32_t nanosec, bytes frame_id not None,
+                    const double[::1] numbers not None, double[:, ::1] out not None):
+        """Decide one Imu given as its stamp, frame id and numbers (IMU_* layout).
+
+        Returns 0 (converted: the (3, IMU_SIZE) rows in `out`, and `missing` the mask of
+        the outputs that need a fix within max_odom_age and have none) or the reason code.
+        """
+        if numbers.shape[0] != I_SIZE:
+            raise ValueError(f'Stream: {I_SIZE} Imu numbers, not {numbers.shape[0]}')
+        copy(&numbers[0], self.inp, I_SIZE)
+        code = self.decide_imu(sec, nanosec, frame_id, len(frame_id))
+        if code == C_OK:
+            self.rows_out(I_SIZE, out)
+        return code
+
+    def odometry(self, data):
+        """Decide one serialized Odometry: a tuple of the outputs' CDR bytes, or the code."""
         cdef const unsigned char[::1] view
         cdef const unsigned char* p
         cdef Py_ssize_t size
         cdef Header hdr
-        cdef Motion m
-        cdef double fix[F_SIZE]
-        cdef double detail = 0.0
-        cdef int k, flags = 0
+        cdef int k, code
         if type(data) is bytes:
             p = <const unsigned char*>PyBytes_AS_STRING(data)
             size = PyBytes_GET_SIZE(data)
         else:
-            try:
-                view = data
-            except (TypeError, ValueError, BufferError):
-                return None
+            view = data
             size = view.shape[0]
             p = &view[0] if size else NULL
-        if read_message(KIND_ODOMETRY, p, size, self.inp, &hdr) != CDR_OK \
-                or not self.is_ecef(p, &hdr) or hdr.child_len == 0 \
-                or (hdr.child_len == hdr.frame_id_len
-                    and memcmp(p + hdr.child, p + hdr.frame_id, hdr.child_len) == 0) \
-                or hdr.nanosec >= _NS:
-            return None
-        try:
-            self.motion(hdr.sec, hdr.nanosec, &m)
-        except Exception:   # the checked path raises it again, and counts it
-            return None
-        if odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0, self.inp[O_TWIST] != -1.0,
-                      &m, self.out, fix, &flags, &detail) != C_OK:
-            return None
+        code = read_message(KIND_ODOMETRY, p, size, self.inp, &hdr)
+        if code != CDR_OK:
+            return self.refuse(code, -1, NULL, 0)
+        code = self.decide_odometry(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
+                                    hdr.frame_id_len, <const char*>p + hdr.child, hdr.child_len)
+        if code:
+            return code
         result = PyTuple_New(self.n_out)
         for k in range(self.n_out):
             item = PyBytes_FromStringAndSize(
@@ -1669,59 +1805,37 @@ cdef class Serialized:
                           self.out + self.rows[k] * O_SIZE)
             Py_INCREF(item)
             PyTuple_SET_ITEM(result, k, item)
-        copy(fix, latest.p, F_SIZE)
-        latest.flags, latest.valid = flags, True
-        latest.stamp_ns = <int64_t>hdr.sec * _NS + hdr.nanosec
         return result
 
-    def imu(self, data, LatestFix latest not None):
-        """Convert one serialized Imu: per output its CDR bytes, or None where it needs a
-        fix and `latest` is none within max_odom_age; or None for the whole message.
+    def imu(self, data):
+        """Decide one serialized Imu: per output its CDR bytes, or None where it needs a
+        fix and has none within max_odom_age; or the reason code.
         """
         cdef const unsigned char[::1] view
         cdef const unsigned char* p
         cdef const char* frame
         cdef Py_ssize_t size, frame_n
         cdef Header hdr
-        cdef Motion m
-        cdef double detail = 0.0
-        cdef int k, flags = 0, missing = 0
-        cdef bint ecef, has_fix
+        cdef int k, code
+        cdef bint ecef
         if type(data) is bytes:
             p = <const unsigned char*>PyBytes_AS_STRING(data)
             size = PyBytes_GET_SIZE(data)
         else:
-            try:
-                view = data
-            except (TypeError, ValueError, BufferError):
-                return None
+            view = data
             size = view.shape[0]
             p = &view[0] if size else NULL
-        if read_message(KIND_IMU, p, size, self.inp, &hdr) != CDR_OK \
-                or hdr.frame_id_len == 0 or hdr.nanosec >= _NS:
-            return None
-        ecef = self.is_ecef(p, &hdr)
-        # A covariance whose element 0 is -1 marks its field as not provided (sensor_msgs).
-        if self.inp[I_Q_COV] != -1.0:
-            flags |= I_HAS_Q
-        if self.inp[I_W_COV] != -1.0:
-            flags |= I_HAS_W
-        if self.inp[I_A_COV] != -1.0:
-            flags |= I_HAS_A
-        if ecef:
-            flags |= I_ECEF
-        try:
-            self.motion(hdr.sec, hdr.nanosec, &m)
-        except Exception:   # the checked path raises it again, and counts it
-            return None
-        has_fix = latest.fresh(<int64_t>hdr.sec * _NS + hdr.nanosec, self.max_age_ns)
-        if imu_1(&self.c, self.inp, flags, &m, latest.p if has_fix else self.no_fix,
-                 latest.flags if has_fix else 0, has_fix, self.out, &missing,
-                 &detail) != C_OK:
-            return None
+        code = read_message(KIND_IMU, p, size, self.inp, &hdr)
+        if code != CDR_OK:
+            return self.refuse(code, -1, NULL, 0)
+        code = self.decide_imu(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
+                               hdr.frame_id_len)
+        if code:
+            return code
+        ecef = self.is_ecef(<const char*>p + hdr.frame_id, hdr.frame_id_len)
         result = PyTuple_New(self.n_out)
         for k in range(self.n_out):
-            if missing & (1 << self.rows[k]):
+            if self.missing & (1 << self.rows[k]):
                 item = None
             else:
                 # A sensor frame (REP 145) is kept as the bytes that came.

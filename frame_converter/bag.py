@@ -1,13 +1,13 @@
-"""`convert_bag`: a recorded rosbag2 (MCAP or SQLite) converted offline by the node itself.
+"""`convert_bag`: a recorded rosbag2 (MCAP or SQLite) converted offline, exactly as the node would.
 
-The node class, with its own parameters, defaults, validation, topic names and conversion,
-is created on a private Context with discovery off and never spun: it is fed the bag's
-Odometry and Imu in log-time order through its callbacks, as the CDR bytes the bag holds
-(the node's own serialized path: no message objects), and its publishers are replaced by
-sinks that keep the CDR bytes it would publish. Every topic of the input is copied
-untouched; each converted message is written at the log time of its input. The messages are
-read in batches, exactly as rosbags' Reader yields them (bag_reader: an indexed MCAP's
-chunks directly, anything else through rosbags), and written by bag_storage's writers.
+The node is created on a private Context with discovery off and never spun: its parameters
+(defaults, parameter file, -p, validation), namespace, remaps, topic names and output QoS
+are the node's own, and so is its `pipeline.Pipeline`, which is fed the bag's Odometry and
+Imu in log-time order as the CDR bytes the bag holds. Every topic of the input is copied
+untouched; each output of a converted message is written at the log time of its input. The
+messages are read in batches, exactly as rosbags' Reader yields them (bag_reader: an
+indexed MCAP's chunks directly, anything else through rosbags), and written by
+bag_storage's writers.
 
 Run: convert_bag INPUT OUTPUT [--params-file FILE] [-p NAME:=VALUE] [-r FROM:=TO]
 [--namespace NS] [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag)
@@ -28,24 +28,21 @@ import tempfile
 import time
 from typing import Any, Final, Iterator, Literal, Sequence
 
-from nav_msgs.msg import Odometry
 import rclpy
-from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, \
     QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, StoragePlugin, WriterError
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import get_typestore, Stores
-from sensor_msgs.msg import Imu
 from tqdm import tqdm
 
 from .bag_reader import BagMessages, Batch
 from .bag_storage import BagWriter
-from .converter import REASONS
-from .node import FrameConverterNode, INTERNAL_ERROR
+from .converter import INTERNAL_ERROR, REASONS
+from .node import FrameConverterNode
 
-__all__ = ['BagError', 'Summary', 'OfflineNode', 'run', 'main']
+__all__ = ['BagError', 'Summary', 'run', 'main']
 
 ODOMETRY = 'nav_msgs/msg/Odometry'
 IMU = 'sensor_msgs/msg/Imu'
@@ -68,44 +65,6 @@ class Interrupted(BaseException):
 
 def _interrupt(signum: int, frame: Any) -> None:
     raise Interrupted(signum)
-
-
-class _Sink:
-    """Stands in for one of the node's publishers: keeps each message's CDR into `outbox`.
-
-    The node publishes bytes on its serialized path; a message object (the node's object
-    path) is serialised at once, as rclpy's publish() does.
-    """
-
-    def __init__(self, topic_name: str, outbox: list[tuple[str, bytes]]) -> None:
-        self.topic_name = topic_name
-        self._outbox = outbox
-
-    def publish(self, msg: Any) -> None:
-        self._outbox.append((self.topic_name, msg if isinstance(msg, bytes)
-                             else serialize_message(msg)))
-
-
-class OfflineNode(FrameConverterNode):
-    """The node, never spun, whose Odometry and Imu outputs are collected, not published.
-
-    Feed it with `_on_odom(msg)` / `_on_imu(msg)`; after each call `outbox` holds the
-    (resolved topic, CDR bytes) it would have published, in order.
-    """
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.outbox: list[tuple[str, bytes]] = []
-        self.output_publishers = [p for p in self.publishers if p.msg_type in (Odometry, Imu)]
-        # The node publishes through these dictionaries: sinks take the publishers' place.
-        self._odom_pubs = {o: _Sink(p.topic_name, self.outbox)
-                           for o, p in self._odom_pubs.items()}
-        self._imu_pubs = {o: _Sink(p.topic_name, self.outbox)
-                          for o, p in self._imu_pubs.items()}
-
-    def input_topic(self, msg_type: Any) -> str:
-        """Return the resolved name of the input topic of `msg_type` (after remaps)."""
-        return str(next(s.topic_name for s in self.subscriptions if s.msg_type is msg_type))
 
 
 @dataclass
@@ -261,60 +220,58 @@ def _batches(reader: Reader, path: Path) -> Iterator[Batch]:
 
 # --- the conversion ------------------------------------------------------------------------
 
-def _make_node(args: argparse.Namespace, context: rclpy.Context) -> OfflineNode:
+def _make_node(args: argparse.Namespace, context: rclpy.Context) -> FrameConverterNode:
     try:
         # No rclpy signal handlers: they would shut the context down and let the loop run
         # on; main() turns SIGINT and SIGTERM into Interrupted, which cleans up.
         rclpy.init(args=_ros_args(args), context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
-        return OfflineNode(context=context, namespace=args.namespace, enable_rosout=False,
-                           start_parameter_services=False)
+        return FrameConverterNode(context=context, namespace=args.namespace,
+                                  enable_rosout=False, start_parameter_services=False)
     except BagError:
         raise
     except Exception as exc:  # noqa: B902 (ValueError, rclpy's parameter and name errors)
         raise BagError(f'invalid parameters: {_one_line(exc)}') from None
 
 
-def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
+def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
              summary: Summary) -> None:
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    odom_topic, imu_topic = node.input_topic(Odometry), node.input_topic(Imu)
-    summary.inputs = (odom_topic, imu_topic)
-    handlers: dict[int, Any] = {}
+    pipeline = node.pipeline
+    kinds = (('odom', ODOMETRY, pipeline.odometry), ('imu', IMU, pipeline.imu))
+    summary.inputs = tuple(node.input_topic(kind) for kind, _, _ in kinds)
+    handlers: dict[int, tuple[Any, tuple[int, ...]]] = {}
     copies: dict[int, Connection] = {}
     for conn in reader.connections:
-        for topic, msgtype, callback in ((odom_topic, ODOMETRY, node._on_odom),
-                                         (imu_topic, IMU, node._on_imu)):
-            if conn.topic == topic:
-                if conn.msgtype != msgtype:
-                    raise BagError(f'input topic {topic} holds {conn.msgtype}, not {msgtype}')
-                handlers[conn.id] = callback
         same = [c for c in writer.connections if c.topic == conn.topic
                 and c.msgtype == conn.msgtype and c.ext == conn.ext]
         copies[conn.id] = same[0] if same else _copy_connection(writer, conn, typestore)
         summary.types.setdefault(conn.topic, conn.msgtype)
         summary.read[conn.topic] += 0   # listed even when it holds no message
-    if not handlers:
-        raise BagError(f'the input has neither {odom_topic} nor {imu_topic} (remap with -r); '
-                       'its topics: ' + ', '.join(sorted(summary.types)))
-    outputs: dict[str, Connection] = {}
-    for pub in node.output_publishers:
-        if pub.topic_name in summary.types:
-            raise BagError(f'output topic {pub.topic_name} is already in the input')
-        msgtype = ODOMETRY if pub.msg_type is Odometry else IMU
-        outputs[pub.topic_name] = writer.add_connection(
-            pub.topic_name, msgtype, typestore=typestore,
-            offered_qos_profiles=[_qos(pub.qos_profile)])
-        summary.types[pub.topic_name] = msgtype
+    if not any(conn.topic in summary.inputs for conn in reader.connections):
+        raise BagError(f'the input has neither {summary.inputs[0]} nor {summary.inputs[1]} '
+                       '(remap with -r); its topics: ' + ', '.join(sorted(summary.types)))
+    for (kind, msgtype, feed), topic in zip(kinds, summary.inputs):
+        outputs = []
+        for pub in node.output_publishers(kind):
+            if pub.topic_name in summary.types:
+                raise BagError(f'output topic {pub.topic_name} is already in the input')
+            outputs.append(writer.add_connection(
+                pub.topic_name, msgtype, typestore=typestore,
+                offered_qos_profiles=[_qos(pub.qos_profile)]).id)
+            summary.types[pub.topic_name] = msgtype
+        for conn in reader.connections:
+            if conn.topic == topic:
+                if conn.msgtype != msgtype:
+                    raise BagError(f'input topic {topic} holds {conn.msgtype}, not {msgtype}')
+                handlers[conn.id] = (feed, tuple(outputs))
 
-    # Per message only what must happen per message: the copy, the callback and its
-    # outputs, each one append to the storage. Messages come in batches (an MCAP chunk's);
-    # the progress bar moves per batch; counts come from the storage at the end.
+    # Per message only what must happen per message: the copy, the pipeline's decision and
+    # its outputs, each one append to the storage. Messages come in batches (an MCAP
+    # chunk's); the progress bar moves per batch; counts come from the storage at the end.
     record = writer.fast.record
     copy_ids = {cid: conn.id for cid, conn in copies.items()}
-    output_ids = {topic: conn.id for topic, conn in outputs.items()}
     converted = dict.fromkeys(handlers, 0)
-    outbox = node.outbox
     progress = tqdm(total=reader.message_count, unit='msg', file=sys.stderr,
                     disable=not sys.stderr.isatty())
     try:
@@ -324,12 +281,13 @@ def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
                 handler = handlers.get(cid)
                 if handler is None:
                     continue
-                handler(data)
-                if outbox:
-                    converted[cid] += 1
-                    for out_topic, blob in outbox:
-                        record(output_ids[out_topic], log_time, blob)
-                    outbox.clear()
+                feed, output_ids = handler
+                wrote = False
+                for out_id, blob in zip(output_ids, feed(data).outputs):
+                    if blob is not None:
+                        record(out_id, log_time, blob)
+                        wrote = True
+                converted[cid] += wrote
             progress.update(len(ids))
     finally:
         progress.close()
@@ -343,8 +301,8 @@ def _convert(reader: Reader, node: OfflineNode, writer: BagWriter,
     for conn in reader.connections:
         if converted.get(conn.id):
             summary.converted[conn.topic] += converted[conn.id]
-    summary.dropped.update(node.dropped)
-    summary.skipped.update(node.skipped)
+    summary.dropped.update(pipeline.dropped)
+    summary.skipped.update(pipeline.skipped)
 
 
 def _replace(staged: Path, output: Path, aside: Path) -> None:
@@ -374,7 +332,7 @@ def run(argv: Sequence[str] | None = None) -> Summary:
     output: Path = args.output
     reader = _open_reader(args.input)
     context = rclpy.Context()
-    node: OfflineNode | None = None
+    node: FrameConverterNode | None = None
     try:
         _check_output(output, args.input, args.overwrite)
         storage = args.storage or _storage_of(reader)

@@ -209,18 +209,6 @@ class GcrsClock:
             self._node = node
         return self._q, self._q_dot, self._q_ddot, self._era, self._w
 
-    def packed(self, sec: int, nanosec: int) -> FloatArray:
-        """Return the motion at the stamp (sec, nanosec) packed for the core, 30 numbers.
-
-        C, C', C'' (row-major) and omega_ie^e.
-        """
-        node = sec - sec % 60
-        q, q_dot, q_ddot, era, w = self.node_terms(node)
-        out = np.empty(30)
-        _core.clock_motion(q, q_dot, q_ddot, era, w, ERA_RATE,
-                           float(sec - node) + nanosec * 1e-9, out)
-        return out
-
 
 def celestial_to_terrestrial_equinox(sec: ArrayLike, nanosec: ArrayLike,
                                      eop: EarthOrientation = EarthOrientation()) -> FloatArray:

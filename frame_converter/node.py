@@ -9,11 +9,10 @@ from __future__ import annotations
 
 from collections import Counter
 import copy
-from dataclasses import dataclass, field
 import math
 import sys
 import time
-from typing import Any, Callable, Iterable, TypeVar
+from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
@@ -30,31 +29,23 @@ from sensor_msgs.msg import Imu
 from rclpy.task import Future
 from std_srvs.srv import Trigger
 
-from .conversions import Incoming, LatestFix, read_imu, read_odometry, serialized_path, \
-    write_imu, write_odometry
-from .converter import ConversionError, convert_imu_buffer, convert_odometry_buffer, \
-    ECI_MODELS, Fix, NED_MODES, OUTPUT_FRAMES, OUTPUT_BITS, OUTPUT_ROWS, REASONS, \
-    Settings, TWIST_FRAMES
-from ._core import ECEF_FRAMED, Serialized
-from .wgs84 import ecef2geodetic, WGS84
+from .converter import ALTITUDE_RANGE, ECI_MODELS, INTERNAL_ERROR, LATITUDE_RANGE, \
+    LONGITUDE_RANGE, NED_MODES, OUTPUT_FRAMES, REASONS, TWIST_FRAMES
+from .pipeline import Fed, ORIGIN_KEYS, ORIGINS, Pipeline, settings_from
+from .wgs84 import WGS84
 
-__all__ = ['FrameConverterNode', 'NodeConfig', 'spin_until_shutdown', 'main']
+__all__ = ['FrameConverterNode', 'spin_until_shutdown', 'main']
 
 # A dropped message is warned about at most this often per reason, seconds.
 WARN_PERIOD = 5.0
 DIAGNOSTICS_PERIOD = 1.0
-INTERNAL_ERROR = 'internal_error'
 # How long an executor error may precede the context's shutdown and still be one, s.
 SHUTDOWN_GRACE = 1.0
 # Queue depths. Inputs: executor stalls of a few tens of milliseconds overflow a depth of 10
 # at 400 messages/s (measured: 20-43 lost in 3,200), 100 lost none.
 OUTPUT_DEPTH = 10
 INPUT_DEPTH = 100
-ORIGINS = ('parameters', 'first_fix')
 WAITING_FOR_ORIGIN = 'waiting_for_origin'
-# The outputs whose origin first_fix mode waits for; ECI has none.
-LOCAL_OUTPUTS = ('ned', 'enu')
-_ORIGIN_KEYS = ('latitude', 'longitude', 'altitude')
 # The qos_overrides policy, and the value on this node's side, that matches a peer after an
 # incompatible-QoS event, per side (a subscription can only ask for less, a publisher offer
 # more). Other policies have no override parameter: the peer has to change.
@@ -64,7 +55,6 @@ QOS_FIXES = {
     'publisher': {QoSPolicyKind.RELIABILITY: ('reliability', 'reliable'),
                   QoSPolicyKind.DURABILITY: ('durability', 'transient_local')},
 }
-T = TypeVar('T')
 
 EventsExecutor: Callable[..., Executor] | None
 try:   # rclpy's C++ events executor: Jazzy from rclpy 7.1.4 (the backport of ros2/rclpy#1391)
@@ -120,11 +110,11 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
                'or from the first valid Odometry and after each ~/reset_origin (first_fix)',
                None, False, 'one of: ' + ', '.join(ORIGINS)),
     'latitude': (0.0, 'NED/ENU origin: geodetic latitude (WGS-84), degrees',
-                 _range(-90.0, 90.0), False, ''),
+                 _range(*LATITUDE_RANGE), False, ''),
     'longitude': (0.0, 'NED/ENU origin: longitude, degrees, positive east',
-                  _range(-180.0, 180.0), False, ''),
+                  _range(*LONGITUDE_RANGE), False, ''),
     'altitude': (0.0, 'NED/ENU origin: height above the WGS-84 ellipsoid, metres',
-                 _range(-1.0e4, 1.0e8), False, ''),
+                 _range(*ALTITUDE_RANGE), False, ''),
     't0': (0.0, 'time at which ECI and ECEF coincide, seconds, in the clock of the stamps',
            None, False, ''),
     'earth_rate': (WGS84.omega_ie, 'rotation rate of ECEF relative to ECI, rad/s',
@@ -157,53 +147,14 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
                  'a third of the CPU per message) or single_threaded (rclpy.spin)', None, True,
                  'one of: ' + ', '.join(EXECUTORS)),
 }
-_FRAME_KEYS = {'eci': 'eci_frame_id', 'ned': 'ned_frame_id', 'enu': 'enu_frame_id'}
-
-
-@dataclass(frozen=True)
-class NodeConfig:
-    """Everything one message's conversion reads, replaced whole on a parameter change."""
-
-    settings: Settings
-    ecef_frame_id: str
-    frame_ids: dict[str, str]
-    origin: str = 'parameters'
-    executor: str = 'events'
-    # The one-call conversion of CDR bytes with this configuration (None: none can be had).
-    serialized: Serialized | None = field(default=None, compare=False, repr=False)
-
-    @classmethod
-    def from_values(cls, values: dict[str, Any]) -> NodeConfig:
-        """Build from parameter values; raise ValueError with the reason if they don't fit."""
-        frame_ids = {out: str(values[key]) for out, key in _FRAME_KEYS.items()}
-        ecef = str(values['ecef_frame_id'])
-        names = [ecef, *frame_ids.values()]
-        if not all(names):
-            raise ValueError('frame ids must not be empty')
-        if len(set(names)) != len(names):
-            raise ValueError(f'frame ids must be distinct, got {names}')
-        if values['origin'] not in ORIGINS:
-            raise ValueError(f'origin must be one of {ORIGINS}, got {values["origin"]!r}')
-        if values['executor'] not in EXECUTORS:
-            raise ValueError(f'executor must be one of {EXECUTORS}, '
-                             f'got {values["executor"]!r}')
-        settings = Settings(
-            latitude=float(values['latitude']), longitude=float(values['longitude']),
-            altitude=float(values['altitude']), t0=float(values['t0']),
-            earth_rate=float(values['earth_rate']), twist_frame=str(values['twist_frame']),
-            ned_mode=str(values['ned_mode']), outputs=tuple(values['outputs']),
-            max_odom_age=float(values['max_odom_age']),
-            quaternion_tolerance=float(values['quaternion_tolerance']),
-            eci_model=str(values['eci_model']), dut1=float(values['dut1']),
-            polar_motion_x=float(values['polar_motion_x']),
-            polar_motion_y=float(values['polar_motion_y']))
-        return cls(settings=settings, ecef_frame_id=ecef, frame_ids=frame_ids,
-                   origin=str(values['origin']), executor=str(values['executor']),
-                   serialized=serialized_path(settings, ecef, frame_ids))
 
 
 class FrameConverterNode(Node):
-    """Subscribe to ecef/odom and ecef/imu; publish eci/*, ned/* and enu/* conversions."""
+    """Subscribe to ecef/odom and ecef/imu; publish eci/*, ned/* and enu/* conversions.
+
+    Parameters, topics, the ~/reset_origin service and the diagnostics timer; every message
+    goes to `pipeline` (a `pipeline.Pipeline`), and what it returns is published.
+    """
 
     def __init__(self, node_name: str = 'frame_converter', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
@@ -214,20 +165,13 @@ class FrameConverterNode(Node):
             if fp_range is not None:
                 descriptor.floating_point_range = fp_range
             self.declare_parameter(name, default, descriptor)
-        self._config = NodeConfig.from_values(self._parameter_values())
-
-        self.received: Counter[str] = Counter()
-        self.published: Counter[str] = Counter()
-        self.dropped: Counter[str] = Counter()
-        self.skipped: Counter[str] = Counter()
-        self._drops_since_report = 0
+        values = self._parameter_values()
+        _check_executor(values)
+        self.pipeline = Pipeline.from_values(values)
+        self._executor_choice = str(values['executor'])
         self._last_warning: dict[str, float] = {}
-        # The latest converted Odometry, for the Imus: written by either path.
-        self._latest = LatestFix()
-        # first_fix: NED/ENU outputs wait for a valid Odometry to become the origin.
-        self._awaiting_origin = self._config.origin == 'first_fix'
-        self._setting_origin = False
-        self.waiting_for_origin: Counter[str] = Counter()
+        self._drops_since_report = 0
+        self._mirroring_origin = False
         # Incompatible-QoS peers seen, per fully resolved topic.
         self.incompatible_qos: Counter[str] = Counter()
 
@@ -235,12 +179,9 @@ class FrameConverterNode(Node):
         overrides = QoSOverridingOptions(policy_kinds=(
             QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY,
             QoSPolicyKind.DURABILITY))
-        outputs = self._config.settings.outputs
-        # One output message per topic, refilled for each input (publish() serialises).
-        self._odom_out = {o: Odometry() for o in outputs}
-        self._imu_out = {o: Imu() for o in outputs}
-        self._odom_pubs = {o: self._output(Odometry, f'{o}/odom', overrides) for o in outputs}
-        self._imu_pubs = {o: self._output(Imu, f'{o}/imu', overrides) for o in outputs}
+        outputs = self.pipeline.outputs
+        self._odom_pubs = tuple(self._output(Odometry, f'{o}/odom', overrides) for o in outputs)
+        self._imu_pubs = tuple(self._output(Imu, f'{o}/imu', overrides) for o in outputs)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Raw: the callbacks take the CDR bytes, and publish bytes, with no message objects.
         self.create_subscription(
@@ -279,10 +220,18 @@ class FrameConverterNode(Node):
                     f'{qos_fix(side, topic, event.last_policy_kind)}')
         return handle
 
+    def input_topic(self, kind: str) -> str:
+        """Return the resolved name of the input topic of kind 'odom' or 'imu' (remaps applied)."""
+        return self.resolve_topic_name(f'ecef/{kind}')
+
+    def output_publishers(self, kind: str) -> tuple[Any, ...]:
+        """Return the publishers of kind 'odom' or 'imu', in the order of Fed.outputs."""
+        return self._odom_pubs if kind == 'odom' else self._imu_pubs
+
     @property
-    def config(self) -> NodeConfig:
-        """The configuration the next message will be converted with."""
-        return self._config
+    def executor_choice(self) -> str:
+        """What spins the node: 'events' or 'single_threaded' (read-only parameter)."""
+        return self._executor_choice
 
     # --- parameters ---------------------------------------------------------------------
 
@@ -297,92 +246,47 @@ class FrameConverterNode(Node):
         # rclpy has checked types, ranges and read-only flags; these are the checks across
         # fields and of allowed words, made on the whole would-be configuration.
         try:
-            NodeConfig.from_values(self._parameter_values(params))
+            settings_from(self._parameter_values(params))
         except (ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
-        # One assignment: a message is converted with the old configuration or the new one,
-        # never a mix (the executor runs callbacks one at a time).
-        self._config = NodeConfig.from_values(self._parameter_values())
-        if self._setting_origin:
-            return   # the node's own origin from a fix, logged by _adopt_origin
+        if self._mirroring_origin:
+            return   # the pipeline's own origin from a fix, already in use
+        values = self._parameter_values()
         names = {p.name for p in params}
-        if names & set(_ORIGIN_KEYS):
-            self._awaiting_origin = False   # set by hand: wins until the next reset
-        if 'origin' in names:
-            self._awaiting_origin = self._config.origin == 'first_fix'
+        self.pipeline.configure(settings_from(values), str(values['origin']),
+                                origin_set=bool(names & set(ORIGIN_KEYS)))
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
-    # --- the origin from a fix ----------------------------------------------------------
-
-    def _reset_origin(self, request: Trigger.Request,
-                      response: Trigger.Response) -> Trigger.Response:
-        if self._config.origin != 'first_fix':
-            response.success = False
-            response.message = (
-                "origin is 'parameters': the NED/ENU origin is latitude, longitude and "
-                'altitude; start with origin:=first_fix to take it from a fix')
-            return response
-        self._awaiting_origin = True
-        response.success = True
-        response.message = 'the next valid Odometry becomes the NED/ENU origin'
-        self.get_logger().info('origin reset: ' + response.message)
-        return response
-
-    def _origin_candidate(self, position: Any) -> NodeConfig | None:
-        """Return the configuration with the fix's geodetic position as origin, or None.
-
-        None where the position cannot be one (non-finite, near the Earth's centre); a
-        message that does not convert is refused later, by its conversion.
-        """
+    def _mirror_origin(self, fed: Fed, stamp: tuple[int, int]) -> None:
+        # The origin a fix became, written into the node's own parameters (one event).
+        settings = fed.origin
+        assert settings is not None
+        self._mirroring_origin = True
         try:
-            lat, lon, h = ecef2geodetic(position)
-            values = self._parameter_values()
-            values.update(latitude=math.degrees(float(lat)),
-                          longitude=math.degrees(float(lon)), altitude=float(h))
-            return NodeConfig.from_values(values)
-        except ValueError:
-            return None
-
-    def _adopt_origin(self, candidate: NodeConfig, stamp: tuple[int, int]) -> bool:
-        """Make `candidate`'s origin the node's, through its own parameters; True if done."""
-        settings = candidate.settings
-        self._setting_origin = True
-        try:
-            # Atomically: one parameter event, and no configuration with half an origin.
             result = self.set_parameters_atomically([
                 Parameter('latitude', value=settings.latitude),
                 Parameter('longitude', value=settings.longitude),
                 Parameter('altitude', value=settings.altitude)])
         finally:
-            self._setting_origin = False
+            self._mirroring_origin = False
         if not result.successful:
-            self._warn_throttled('origin', f'an Odometry at latitude {settings.latitude}, '
-                                 f'longitude {settings.longitude}, altitude '
-                                 f'{settings.altitude} m cannot be the origin: '
-                                 f'{result.reason}')
-            return False
-        self._config = candidate
-        self._awaiting_origin = False
+            self.get_logger().error(f'the origin from a fix is in use, but the parameters '
+                                    f'refused it: {result.reason}')
         self.get_logger().info(
             f'NED/ENU origin from the Odometry stamped {stamp[0]}.{stamp[1]:09d}: '
             f'latitude {settings.latitude} deg, longitude {settings.longitude} deg, '
             f'altitude {settings.altitude} m')
-        return True
 
-    def _hold_local(self, kind: str,
-                    messages: list[tuple[str, T]]) -> list[tuple[str, T]]:
-        # Waiting for the origin: NED/ENU outputs are not published, only counted.
-        kept = []
-        for output, out_msg in messages:
-            if output in LOCAL_OUTPUTS:
-                self.waiting_for_origin[f'{output}/{kind}'] += 1
-            else:
-                kept.append((output, out_msg))
-        return kept
+    def _reset_origin(self, request: Trigger.Request,
+                      response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self.pipeline.reset_origin()
+        if response.success:
+            self.get_logger().info('origin reset: ' + response.message)
+        return response
 
     # --- messages -----------------------------------------------------------------------
 
@@ -393,137 +297,55 @@ class FrameConverterNode(Node):
             self._last_warning[key] = now
             self.get_logger().warning(message)
 
-    def _drop(self, kind: str, reason: str, detail: str) -> None:
-        self.dropped[reason] += 1
-        self._drops_since_report += 1
-        self._warn_throttled(reason, f'dropped an {kind} message ({reason}: {detail}); '
-                             f'{self.dropped[reason]} dropped for this reason so far')
+    def _report(self, kind: str, fed: Fed) -> None:
+        # Everything but a plain conversion: a drop, outputs skipped or held, the origin.
+        pipeline = self.pipeline
+        if fed.dropped is not None:
+            reason = fed.dropped.reason
+            if reason == INTERNAL_ERROR:
+                self.get_logger().error(f'{kind} conversion failed: {fed.dropped.detail}')
+            self._drops_since_report += 1
+            self._warn_throttled(reason, f'dropped an {kind} message ({fed.dropped}); '
+                                 f'{pipeline.dropped[reason]} dropped for this reason so far')
+        for output in fed.skipped:
+            self._warn_throttled(
+                f'skipped:{output}', f'no {output}/imu output: no Odometry within '
+                f'max_odom_age of the Imu stamp ({pipeline.skipped[output]} so far)')
+        if fed.refused_origin is not None:
+            self._warn_throttled('origin', f'an Odometry cannot be the origin: '
+                                 f'{fed.refused_origin}')
 
-    def _skip(self, output: str) -> None:
-        self.skipped[output] += 1
-        self._warn_throttled(
-            f'skipped:{output}', f'no {output}/imu output: no Odometry within max_odom_age '
-            f'of the Imu stamp ({self.skipped[output]} so far)')
+    def _on_odom(self, msg: bytes) -> None:
+        fed = self.pipeline.odometry(msg)
+        for publisher, out in zip(self._odom_pubs, fed.outputs):
+            if out is not None:
+                publisher.publish(out)
+        if fed.origin is not None:
+            fix = self.pipeline.fix.stamp_ns
+            self._mirror_origin(fed, divmod(fix, 1_000_000_000))
+        elif fed.dropped is not None or fed.refused_origin is not None:
+            self._report('Odometry', fed)
 
-    def _guarded(self, kind: str, convert: Callable[[Any, NodeConfig], T],
-                 msg: Any, config: NodeConfig | None = None) -> T | None:
-        # A callback must never take the node down: every failure becomes a counted drop.
-        try:
-            return convert(msg, self._config if config is None else config)
-        except ConversionError as exc:
-            self._drop(kind, exc.reason, exc.detail)
-        except Exception as exc:  # noqa: B902
-            self.get_logger().error(f'{kind} conversion failed: {exc!r}')
-            self._drop(kind, INTERNAL_ERROR, repr(exc))
-        return None
-
-    def _publish(self, publishers: dict[str, Any], kind: str,
-                 messages: Iterable[tuple[str, Any]]) -> None:
-        for output, out_msg in messages:
-            publishers[output].publish(out_msg)
-            self.published[f'{output}/{kind}'] += 1
-
-    def _publish_present(self, outputs: tuple[bytes | None, ...]) -> None:
-        # An Imu's outputs from the compiled call: None where it needs a fix and has none.
-        messages = []
-        for output, data in zip(self._config.settings.outputs, outputs):
-            if data is None:
-                self._skip(output)
-            else:
-                messages.append((output, data))
-        self._publish(self._imu_pubs, 'imu', messages)
-
-    def _convert_odom(self, msg: Incoming,
-                      config: NodeConfig) -> tuple[list[tuple[str, Any]], Fix]:
-        if msg.frame_id != config.ecef_frame_id:
-            raise ConversionError('wrong_frame_id', f'header.frame_id '
-                                  f'{msg.frame_id!r} is not {config.ecef_frame_id!r}')
-        if not msg.child_frame_id or msg.child_frame_id == msg.frame_id:
-            raise ConversionError('wrong_frame_id',
-                                  f'child_frame_id {msg.child_frame_id!r} names no body')
-        rows, fix = convert_odometry_buffer(config.settings, _stamp(msg), msg.numbers,
-                                            bool(msg.flags & 1), bool(msg.flags & 2))
-        return [(o, write_odometry(msg, rows[OUTPUT_ROWS[o]], config.frame_ids[o],
-                                   self._odom_out[o]))
-                for o in config.settings.outputs], fix
-
-    def _on_odom(self, msg: Odometry | bytes) -> None:
-        self.received['odom'] += 1
-        fast = self._config.serialized
-        if fast is not None and not self._awaiting_origin and type(msg) is bytes:
-            outputs = _fast(fast.odometry, msg, self._latest)
-            if outputs is not None:
-                self._publish(self._odom_pubs, 'odom',
-                              zip(self._config.settings.outputs, outputs))
-                return
-        # Objects, and bytes with anything to say: read, checked and converted step by step.
-        incoming = self._guarded('Odometry', _read_odometry, msg)
-        if incoming is None:
-            return
-        # Waiting for the origin, the message is converted with its own position as the
-        # origin (NED zero); only if it converts does that origin become the node's.
-        candidate = self._origin_candidate(incoming.numbers[:3]) \
-            if self._awaiting_origin else None
-        done = self._guarded('Odometry', self._convert_odom, incoming, candidate)
-        if done is None:
-            return
-        messages, fix = done
-        self._latest.store(fix.packed[0], fix.packed[1], incoming.stamp_ns)
-        if self._awaiting_origin and (candidate is None
-                                      or not self._adopt_origin(candidate, _stamp(incoming))):
-            messages = self._hold_local('odom', messages)
-        self._publish(self._odom_pubs, 'odom', messages)
-
-    def _convert_imu(self, msg: Incoming,
-                     config: NodeConfig) -> tuple[list[tuple[str, Any]], list[str]]:
-        frame_id = msg.frame_id
-        if not frame_id:
-            raise ConversionError('wrong_frame_id', 'header.frame_id is empty')
-        ecef_framed = frame_id == config.ecef_frame_id
-        stamp = _stamp(msg)
-        latest = self._latest
-        fix = latest if latest.valid and abs(msg.stamp_ns - latest.stamp_ns) \
-            <= config.settings.max_odom_age * 1e9 else None
-        flags = msg.flags | (ECEF_FRAMED if ecef_framed else 0)
-        rows, missing = convert_imu_buffer(config.settings, stamp, msg.numbers, flags, fix)
-        return [(o, write_imu(msg, rows[OUTPUT_ROWS[o]],
-                              config.frame_ids[o] if ecef_framed else frame_id,
-                              self._imu_out[o]))
-                for o in config.settings.outputs if not missing & OUTPUT_BITS[o]], \
-            [o for o in config.settings.outputs if missing & OUTPUT_BITS[o]]
-
-    def _on_imu(self, msg: Imu | bytes) -> None:
-        self.received['imu'] += 1
-        fast = self._config.serialized
-        if fast is not None and not self._awaiting_origin and type(msg) is bytes:
-            outputs = _fast(fast.imu, msg, self._latest)
-            if outputs is not None:
-                self._publish_present(outputs)
-                return
-        incoming = self._guarded('Imu', _read_imu, msg)
-        if incoming is None:
-            return
-        done = self._guarded('Imu', self._convert_imu, incoming)
-        if done is None:
-            return
-        messages, missing = done
-        for output in missing:
-            self._skip(output)
-        if self._awaiting_origin:   # an Imu never sets the origin
-            messages = self._hold_local('imu', messages)
-        self._publish(self._imu_pubs, 'imu', messages)
+    def _on_imu(self, msg: bytes) -> None:
+        fed = self.pipeline.imu(msg)
+        for publisher, out in zip(self._imu_pubs, fed.outputs):
+            if out is not None:
+                publisher.publish(out)
+        if fed.dropped is not None or fed.skipped:
+            self._report('Imu', fed)
 
     # --- diagnostics --------------------------------------------------------------------
 
     def diagnostic_status(self) -> DiagnosticStatus:
         """Return the counters as one DiagnosticStatus, WARN while messages are dropped."""
+        pipeline = self.pipeline
         status = DiagnosticStatus()
         status.name = f'{self.get_name()}: conversion'
         status.hardware_id = self.get_fully_qualified_name()
         problems = []
         if self._drops_since_report:
             problems.append('dropping messages: ' + ', '.join(
-                f'{reason} ({count})' for reason, count in sorted(self.dropped.items())))
+                f'{reason} ({count})' for reason, count in sorted(pipeline.dropped.items())))
         if self.incompatible_qos:
             problems.append('incompatible QoS on ' + ', '.join(sorted(self.incompatible_qos)))
         if problems:
@@ -532,14 +354,15 @@ class FrameConverterNode(Node):
         else:
             status.level = DiagnosticStatus.OK
             status.message = 'converting'
-        if self._awaiting_origin:
+        if pipeline.awaiting_origin:
             status.message += '; NED/ENU waiting for the first valid Odometry (origin)'
-        values = [(f'received {k}', v) for k, v in sorted(self.received.items())]
-        values += [(f'published {k}', v) for k, v in sorted(self.published.items())]
-        values += [(f'dropped {k}', self.dropped[k]) for k in [*REASONS, INTERNAL_ERROR]]
-        values += [(f'imu without odometry {k}', v) for k, v in sorted(self.skipped.items())]
+        values = [(f'received {k}', v) for k, v in sorted(pipeline.received.items())]
+        values += [(f'published {k}', v) for k, v in sorted(pipeline.published.items())]
+        values += [(f'dropped {k}', pipeline.dropped[k]) for k in [*REASONS, INTERNAL_ERROR]]
+        values += [(f'imu without odometry {k}', v)
+                   for k, v in sorted(pipeline.skipped.items())]
         values += [(f'{WAITING_FOR_ORIGIN} {k}', v)
-                   for k, v in sorted(self.waiting_for_origin.items())]
+                   for k, v in sorted(pipeline.waiting_for_origin.items())]
         values += [(f'incompatible qos {k}', v) for k, v in sorted(self.incompatible_qos.items())]
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
         return status
@@ -552,29 +375,9 @@ class FrameConverterNode(Node):
         self._diagnostics.publish(array)
 
 
-def _fast(convert: Callable[[bytes, LatestFix], T | None], msg: bytes,
-          latest: LatestFix) -> T | None:
-    # The one compiled call; whatever it raises (a MemoryError making the outputs) sends
-    # the message down the checked path, which counts it.
-    try:
-        return convert(msg, latest)
-    except Exception:  # noqa: B902
-        return None
-
-
-def _stamp(msg: Incoming) -> tuple[int, int]:
-    """(sec, nanosec) of a message's header stamp, refusing nanosec >= 1e9."""
-    if not 0 <= msg.nanosec < 1_000_000_000:
-        raise ConversionError('bad_stamp', f'nanosec {msg.nanosec} is outside [0, 1e9)')
-    return msg.sec, msg.nanosec
-
-
-def _read_odometry(msg: Odometry | bytes, config: NodeConfig) -> Incoming:
-    return read_odometry(msg)
-
-
-def _read_imu(msg: Imu | bytes, config: NodeConfig) -> Incoming:
-    return read_imu(msg)
+def _check_executor(values: dict[str, Any]) -> None:
+    if values['executor'] not in EXECUTORS:
+        raise ValueError(f'executor must be one of {EXECUTORS}, got {values["executor"]!r}')
 
 
 def _shut_down_within(seconds: float) -> bool:
@@ -635,7 +438,7 @@ def main(args: list[str] | None = None) -> int:
     status = 0
     try:
         node = FrameConverterNode()
-        events = node.config.executor == 'events'
+        events = node.executor_choice == 'events'
         if events and EventsExecutor is None:
             node.get_logger().info('this rclpy has no EventsExecutor: spinning with rclpy.spin')
         node.get_logger().info('converting; spinning with ' + (

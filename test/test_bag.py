@@ -145,11 +145,12 @@ def through_the_node(params: Path, msgs: list[tuple[str, object]]):
         for k, (topic, msg) in enumerate(msgs):
             (h.odom_pub if topic == 'ecef/odom' else h.imu_pub).publish(msg)
             # One at a time: the Imu's ECI output depends on the Odometry before it.
-            assert h.spin_until(lambda n=k + 1: sum(node.received.values()) == n, FEED_TIMEOUT)
-        published = {f'/{k}': v for k, v in node.published.items()}
+            assert h.spin_until(lambda n=k + 1: sum(node.pipeline.received.values()) == n,
+                                FEED_TIMEOUT)
+        published = {f'/{k}': v for k, v in node.pipeline.published.items()}
         assert h.spin_until(lambda: all(len(h.inbox[t]) == published.get(t, 0)
                                         for t in OUTPUT_TOPICS), FEED_TIMEOUT)
-        return dict(h.inbox), dict(node.dropped), dict(node.skipped)
+        return dict(h.inbox), dict(node.pipeline.dropped), dict(node.pipeline.skipped)
     finally:
         h.close()
 

@@ -20,9 +20,8 @@ from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 from frame_converter import _cdr, _core
-from frame_converter.conversions import imu_from_row, imu_to_buffer, odometry_from_row, \
+from messages import imu_from_row, imu_to_buffer, make_imu, make_odom, odometry_from_row, \
     odometry_to_buffer
-from messages import make_imu, make_odom
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 LENGTHS = range(65)   # frame id lengths: every alignment of what follows, several times over
@@ -147,10 +146,10 @@ class Kind:
 
 ODOMETRY = Kind('nav_msgs/msg/Odometry', _core.ODOM_SIZE, True,
                 lambda child: make_odom([0.0] * 3, child_frame_id=child),
-                lambda m: odometry_to_buffer(m)[0], odometry_from_row,
+                odometry_to_buffer, odometry_from_row,
                 _cdr.decode_odometry, _cdr.encode_odometry, ((8, 8 * _core.ODOM_SIZE),))
 IMU = Kind('sensor_msgs/msg/Imu', _core.IMU_SIZE, False, lambda child: make_imu(),
-           lambda m: imu_to_buffer(m, True)[0], imu_from_row, _cdr.decode_imu, _cdr.encode_imu,
+           imu_to_buffer, imu_from_row, _cdr.decode_imu, _cdr.encode_imu,
            ((8, 8 * _core.IMU_SIZE),))
 # status.status int8, status.service uint16, 12 float64, position_covariance_type uint8.
 NAVSATFIX = Kind('sensor_msgs/msg/NavSatFix', NAV['NAVSATFIX_SIZE'], False,

@@ -18,7 +18,7 @@ output; nothing here re-codes a conversion. The error parametrisation (README, C
   C_e^b omega_ie; local-level NED/ENU: on the position through the axes and the transport
   rate, in child axes on the attitude through C_n^b omega_en and v^n = C_b^n v^b).
 - Imu input x = (psi, dw, da, dr_fix, dv_fix): psi as above about ECEF axes (the parent frame),
-  the angular rate and acceleration as vectors, and the EcefFix's r and v_e (ECEF), which the
+  the angular rate and acceleration as vectors, and the Fix's r and v_e (ECEF), which the
   ECI acceleration (a_ib^i = C a + 2 C' v + C'' r) and the local-level axes and transport
   rate use; Sigma = diag(q_cov, w_cov, a_cov, fix.r_cov, fix.v_cov). Sensor-framed Imus
   (ecef_framed False) convert only the orientation; their w and a pass through.
@@ -289,20 +289,21 @@ FIELD_PAIRS = [(0, 0), (1, 1), (2, 2)]
 
 
 @functools.lru_cache(maxsize=None)
-def base_fix(mode: tuple[str, str, str], state_name: str) -> cv.EcefFix:
-    """Return the EcefFix convert_odometry makes of the state (POSE_COV, TWIST_COV)."""
+def base_fix(mode: tuple[str, str, str], state_name: str) -> cv.Fix:
+    """Return the Fix convert_odometry makes of the state (POSE_COV, TWIST_COV)."""
     state = STATES[state_name]
     _, fix = cv.convert_odometry(_settings(mode), STAMP,
                                  _odometry(state, np.zeros(12), POSE_COV, TWIST_COV))
     return fix
 
 
-def _moved_fix(fix: cv.EcefFix, dr: np.ndarray, dv: np.ndarray) -> cv.EcefFix:
+def _moved_fix(fix: cv.Fix, dr: np.ndarray, dv: np.ndarray) -> cv.Fix:
     """Return the fix at r + dr, v_e + dv, its geodetic position (if any) moved too."""
     r = fix.r + dr
     geodetic = None if fix.geodetic is None \
         else tuple(float(c) for c in fc.ecef2geodetic(r))
-    return dataclasses.replace(fix, r=r, v_e=fix.v_e + dv, geodetic=geodetic)
+    return cv.Fix(r=r, v_e=fix.v_e + dv, r_cov=fix.r_cov, v_cov=fix.v_cov, rv_cov=fix.rv_cov,
+                  geodetic=geodetic, stamp_ns=fix.stamp_ns)
 
 
 def _imu(state: State, x: np.ndarray, covs: tuple[np.ndarray, ...]) -> cv.ImuState:
@@ -342,9 +343,9 @@ def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, ou
     """Return the expected 9x9 covariance of (q, w, a) of one output and the converter's."""
     own = (Q_COV, W_COV, A_COV) if source in ('all', 'imu') else (ZERO3,) * 3
     fix = base_fix(mode, state_name)
-    fix = dataclasses.replace(
-        fix, r_cov=fix.r_cov if source in ('all', 'fix_r') else ZERO3,
-        v_cov=fix.v_cov if source in ('all', 'fix_v') else ZERO3, rv_cov=None)
+    fix = cv.Fix(r=fix.r, v_e=fix.v_e, r_cov=fix.r_cov if source in ('all', 'fix_r') else ZERO3,
+                 v_cov=fix.v_cov if source in ('all', 'fix_v') else ZERO3, rv_cov=None,
+                 geodetic=fix.geodetic, stamp_ns=fix.stamp_ns)
     assert fix.r_cov is not None and fix.v_cov is not None
     outs, _ = cv.convert_imu(_settings(mode), STAMP,
                              _imu(STATES[state_name], np.zeros(9), own), ecef_framed, fix)

@@ -70,7 +70,7 @@ def test_spin_until_shutdown_converts_then_stops_when_the_context_shuts_down(eve
         def burst() -> list[int]:
             return [m.header.stamp.nanosec for m in received if m.header.stamp.sec == 100]
         assert _wait(lambda: len(burst()) >= N)
-        assert burst() == list(range(N)) and not node.dropped
+        assert burst() == list(range(N)) and not node.pipeline.dropped
     finally:
         rclpy.try_shutdown(context=context)
         spinner.join(timeout=node_module.SPIN_SLICE + 5.0)

@@ -331,8 +331,8 @@ def test_fuzz_10000_messages(harness):
             (harness.odom_pub if kind is Odometry else harness.imu_pub).publish(case.msg)
         key = 'odom' if kind is Odometry else 'imu'
         sent[key] += len(chunk)
-        harness.spin_until(lambda key=key: node.received[key] >= sent[key], timeout=10.0)
-        assert node.received[key] == sent[key], f'the node missed {key} messages'
+        harness.spin_until(lambda key=key: node.pipeline.received[key] >= sent[key], timeout=10.0)
+        assert node.pipeline.received[key] == sent[key], f'the node missed {key} messages'
         k += len(chunk)
 
     # The model, fed in the same order, says what each valid message must produce.
@@ -352,7 +352,7 @@ def test_fuzz_10000_messages(harness):
     harness.spin_until(lambda: all(len(harness.inbox[t]) >= len(expected[t])
                                    for t in expected), timeout=30.0)
     harness.spin_for(0.3)
-    assert dict(node.dropped) == dict(reasons)
+    assert dict(node.pipeline.dropped) == dict(reasons)
     for topic, wants in expected.items():
         got = harness.inbox[topic]
         assert [decode(m) for m in got] == [i for i, _ in wants], topic   # exactly, in order
@@ -375,4 +375,5 @@ def test_fuzz_10000_messages(harness):
     assert values['received odom'] == str(sent['odom'])
     assert values['received imu'] == str(sent['imu'])
     assert len(reasons) >= 6 and sum(reasons.values()) > 2000
-    assert node.skipped['eci'] > 0 and node.skipped['ned'] > 0   # the Imus before Odometry
+    # The Imus before any Odometry.
+    assert node.pipeline.skipped['eci'] > 0 and node.pipeline.skipped['ned'] > 0

@@ -19,8 +19,9 @@ import numpy as np
 import pytest
 
 import frame_converter as fc
+from frame_converter.converter import Settings
 from frame_converter.gcrs import _cip, celestial_to_terrestrial_equinox, EarthOrientation, \
-    ERA_RATE, gcrs_motion, GcrsClock, utc_julian_date
+    ERA_RATE, gcrs_motion, utc_julian_date
 from frame_converter.inertial import ecef2inertial, ecef2inertial_attitude, \
     ecef2inertial_rate, ecef2inertiala, ecef2inertialv, inertial2ecef, inertial2ecef_attitude, \
     inertial2ecef_rate, inertial2ecefa, inertial2ecefv
@@ -180,13 +181,14 @@ def test_one_stamp_motion_matches_the_series():
 
 
 def test_stream_of_stamps_from_minute_nodes_is_within_1e_12_rad():
-    # The node's per-message path: GcrsClock against gcrs_motion at each stamp, over stamps
+    # The node's per-message path (minute nodes) against gcrs_motion at each stamp, over stamps
     # that cross minute boundaries, at the start, middle and end of minutes.
-    clock = GcrsClock(EOP)
+    motion = Settings(eci_model='gcrs', outputs=('eci',), dut1=EOP.dut1,
+                      polar_motion_x=EOP.xp, polar_motion_y=EOP.yp).motion
     rng = np.random.default_rng(3)
     secs = 1_767_270_000 + np.sort(rng.integers(0, 600, 40))
     for sec, ns in zip(secs.tolist(), rng.integers(0, 10 ** 9, 40).tolist()):
-        packed = clock.packed(sec, ns)
+        packed = motion.packed(sec, ns)
         exact = gcrs_motion(sec, ns, EOP)
         np.testing.assert_allclose(packed[:9], exact.c.ravel(), rtol=0, atol=1e-12)   # rad
         # Rates to 1e-17 /s (4e-10 m/s at geostationary distance): the rounding of Q'' from

@@ -204,11 +204,11 @@ def test_ecef_imu_without_odometry_skips_eci_only(make_harness):
                      {'ned/imu': 1, 'enu/imu': 1})
     h.spin_for(0.2)
     assert got['eci/imu'] == [] and h.inbox['eci/imu'] == []
-    assert h.node.skipped['eci'] == 1
+    assert h.node.pipeline.skipped['eci'] == 1
     # An Odometry too old for the Imu does not count either (max_odom_age = 0.5 s).
     h.exchange([make_odom(R_24, t=10.0)], {})
     h.exchange([make_imu(a=[1.0, 0.0, 0.0], t=10.6)], {'ned/imu': 1})
-    assert h.node.skipped['eci'] == 2
+    assert h.node.pipeline.skipped['eci'] == 2
     got = h.exchange([make_imu(a=[1.0, 0.0, 0.0], t=10.4)], {'eci/imu': 1})
     np.testing.assert_allclose(vec(got['eci/imu'][0].linear_acceleration),
                                fc.ecef2ecia(R_24, [0, 0, 0], [1.0, 0, 0], 10.4), atol=1e-12)
@@ -289,10 +289,10 @@ def test_shipped_yaml_with_params_file(make_harness):
     assert node.get_parameter('longitude').value == 45.0
     assert node.get_parameter('ecef_frame_id').value == 'earth'
     assert list(node.get_parameter('outputs').value) == ['eci', 'ned', 'enu']
-    assert node.config.settings.outputs == ('eci', 'ned', 'enu')
+    assert node.pipeline.settings.outputs == ('eci', 'ned', 'enu')
     # Every declared parameter is in the file, so the file documents them all.
     text = CONFIG.read_text()
-    for name in node._parameters:
+    for name in node.get_parameters_by_prefix(''):
         if not name.startswith(('qos_overrides', 'use_sim_time', 'start_type_description')):
             assert f'{name}:' in text, name
 
@@ -335,11 +335,11 @@ def test_parameter_change_accepted_from_the_next_message(make_harness):
 ])
 def test_parameter_change_refused(make_harness, params, reason):
     h = make_harness({'outputs': ['ned']}, listen=[])
-    before = h.node.config
+    before = h.node.pipeline.settings
     result = h.node.set_parameters_atomically(params)
     assert not result.successful
     assert reason in result.reason.lower() or reason in result.reason
-    assert h.node.config is before
+    assert h.node.pipeline.settings is before
     assert h.node.get_parameter('latitude').value == 0.0
 
 
@@ -383,7 +383,7 @@ def test_bad_odometry_is_dropped_and_the_next_converts(make_harness, bad, reason
     for topic in ('eci/odom', 'ned/odom', 'enu/odom'):
         assert len(got[topic]) == 1
         np.testing.assert_array_equal(got[topic][0].header.stamp.sec, 7)
-    assert h.node.dropped == {reason: 1}
+    assert h.node.pipeline.dropped == {reason: 1}
     status = h.node.diagnostic_status()
     assert status.level == DiagnosticStatus.WARN and reason in status.message
 
@@ -393,7 +393,7 @@ def test_quaternion_within_tolerance_is_renormalised(make_harness):
     got = h.exchange([make_odom(R_24, q_xyzw=(0.0, 0.0, 0.0, 1.0009), t=0.0)],
                      {'eci/odom': 1})
     assert quat_wxyz(got['eci/odom'][0].pose.pose.orientation).tolist() == [1.0, 0, 0, 0]
-    assert not h.node.dropped
+    assert not h.node.pipeline.dropped
 
 
 def test_body_at_earth_centre_in_local_level_is_dropped(make_harness):
@@ -402,7 +402,7 @@ def test_body_at_earth_centre_in_local_level_is_dropped(make_harness):
     got = h.exchange([make_odom([0.0, 0.0, 0.0]), make_odom([0.0, 0.0, 6.4e6]),
                       valid_odom()], {'ned/odom': 1})
     assert len(got['ned/odom']) == 1
-    assert h.node.dropped == {'degenerate_position': 2}
+    assert h.node.pipeline.dropped == {'degenerate_position': 2}
 
 
 @pytest.mark.parametrize('bad, reason', [
@@ -418,7 +418,7 @@ def test_bad_imu_is_dropped_and_the_next_converts(make_harness, bad, reason):
     h = make_harness({'outputs': ['ned']}, listen=[('ned/imu', Imu)])
     got = h.exchange([bad(), make_imu(w=[0.0, 0.0, 0.5], t=3.0)], {'ned/imu': 1})
     assert len(got['ned/imu']) == 1 and got['ned/imu'][0].header.stamp.sec == 3
-    assert h.node.dropped == {reason: 1}
+    assert h.node.pipeline.dropped == {reason: 1}
 
 
 def test_diagnostics_topic(make_harness):
@@ -437,7 +437,7 @@ def test_diagnostics_topic(make_harness):
 def test_outputs_are_reliable_depth_10_and_inputs_depth_100(make_harness):
     h = make_harness({'outputs': ['eci']}, listen=[])
     from rclpy.qos import ReliabilityPolicy
-    for pub in [*h.node._odom_pubs.values(), *h.node._imu_pubs.values()]:
+    for pub in [*h.node.output_publishers('odom'), *h.node.output_publishers('imu')]:
         assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
         # Depth is not part of discovery: read it off the node's own publisher.
         assert pub.qos_profile.depth == 10
@@ -471,7 +471,7 @@ def test_qos_override_stays_with_its_topic_and_node(make_harness):
     first = make_harness({'outputs': ['eci'],
                           'qos_overrides./ecef/imu.subscription.reliability': 'reliable',
                           'qos_overrides./ecef/odom.subscription.depth': 50}, listen=[])
-    assert first.node._odom_pubs['eci'].qos_profile.depth == 10
+    assert first.node.output_publishers('odom')[0].qos_profile.depth == 10
     second = make_harness({'outputs': ['eci']}, listen=[], namespace='/second')
     from rclpy.qos import ReliabilityPolicy
     imu_sub = next(s for s in second.node.subscriptions if s.topic_name == '/second/ecef/imu')

@@ -91,7 +91,7 @@ def reset_origin(h: Harness) -> Trigger.Response:
 @pytest.mark.parametrize('r', FIXES, ids=lambda r: f'{np.linalg.norm(r):.0f}m')
 def test_first_fix_is_the_origin_and_the_parameters_report_it(make_harness, r):
     h = make_harness(FIRST_FIX)
-    assert h.node.config.origin == 'first_fix'
+    assert h.node.pipeline.origin == 'first_fix'
     got = h.exchange([make_odom(r, t=5.0)], {'ned/odom': 1, 'enu/odom': 1, 'eci/odom': 1})
     # The fix is converted with itself as the origin: NED zero.
     ned = vec(got['ned/odom'][0].pose.pose.position)
@@ -102,7 +102,7 @@ def test_first_fix_is_the_origin_and_the_parameters_report_it(make_harness, r):
     lat, lon, alt = (float(x) for x in fc.ecef2geodetic(r))
     reported = origin_parameters(h)
     assert reported == (math.degrees(lat), math.degrees(lon), alt)
-    assert h.node.config.settings.latitude == reported[0]
+    assert h.node.pipeline.settings.latitude == reported[0]
     # ... as a parameter event, one with all three values.
     assert h.spin_until(lambda: origin_events(h), 5.0), 'no parameter event'
     event = origin_events(h)[0]
@@ -115,7 +115,7 @@ def test_first_fix_is_the_origin_and_the_parameters_report_it(make_harness, r):
     np.testing.assert_allclose(vec(later['ned/odom'][0].pose.pose.position),
                                [30.0, -40.0, 5.0], rtol=0, atol=1e-6)   # m
     assert origin_parameters(h) == reported
-    assert not h.node.waiting_for_origin
+    assert not h.node.pipeline.waiting_for_origin
 
 
 @pytest.mark.parametrize('no_origin', NO_ORIGIN, ids=['centre', 'below'])
@@ -130,7 +130,7 @@ def test_outputs_before_the_first_fix_are_counted_and_an_imu_sets_no_origin(make
     # A converted Odometry that cannot be an origin: ECI only.
     got = h.exchange([make_odom(no_origin, t=2.0)], {'eci/odom': 1})
     assert not got['ned/odom'] and not got['enu/odom']
-    assert h.node.waiting_for_origin == waited
+    assert h.node.pipeline.waiting_for_origin == waited
     assert origin_parameters(h) == before
     status = h.node.diagnostic_status()
     values = {kv.key: kv.value for kv in status.values}
@@ -142,7 +142,7 @@ def test_outputs_before_the_first_fix_are_counted_and_an_imu_sets_no_origin(make
     h.exchange([make_odom(r, t=3.0)], {'ned/odom': 1})
     got = h.exchange([sensor_imu], {'ned/imu': 1})
     assert len(got['ned/imu']) == 1
-    assert h.node.waiting_for_origin == waited
+    assert h.node.pipeline.waiting_for_origin == waited
     assert 'waiting' not in h.node.diagnostic_status().message
 
 
@@ -163,7 +163,7 @@ def test_a_malformed_first_message_is_not_the_origin(make_harness, bad, reason):
     r_bad, r_good = FIXES[1], FIXES[0]
     before = origin_parameters(h)
     got = h.exchange([bad(r_bad), make_odom(r_good, t=2.0)], {'ned/odom': 1, 'eci/odom': 1})
-    assert h.node.dropped == {reason: 1}
+    assert h.node.pipeline.dropped == {reason: 1}
     assert len(got['ned/odom']) == 1 and got['ned/odom'][0].header.stamp.sec == 2
     assert np.linalg.norm(vec(got['ned/odom'][0].pose.pose.position)) \
         <= round_trip_tolerance(r_good)
@@ -182,7 +182,7 @@ def test_reset_makes_the_next_fix_the_origin(make_harness):
     assert answer.success, answer.message
     # Reset: the Imu that comes first does not take the origin, and waits.
     h.exchange([make_imu(t=2.0, frame_id='imu_link')], {'eci/imu': 1})
-    assert h.node.waiting_for_origin == {'ned/imu': 1, 'enu/imu': 1}
+    assert h.node.pipeline.waiting_for_origin == {'ned/imu': 1, 'enu/imu': 1}
     got = h.exchange([make_odom(r2, t=3.0)], {'ned/odom': 1})
     assert np.linalg.norm(vec(got['ned/odom'][0].pose.pose.position)) \
         <= round_trip_tolerance(r2)
@@ -233,7 +233,7 @@ def test_origin_set_by_hand_wins_until_the_next_reset(make_harness):
     # And one value set by hand afterwards replaces that part of the origin.
     assert h.node.set_parameters([Parameter('altitude', value=-50.0)])[0].successful
     assert h.node.get_parameter('altitude').value == -50.0
-    assert h.node.config.settings.altitude == -50.0
+    assert h.node.pipeline.settings.altitude == -50.0
 
 
 def test_origin_mode_changed_at_run_time(make_harness):

@@ -46,7 +46,7 @@ def test_a_burst_larger_than_10_arrives_whole(harness):
     got = h.exchange(odoms + imus, {'ned/odom': BURST, 'ned/imu': BURST})
     for topic in ('ned/odom', 'ned/imu'):
         assert [m.header.stamp.sec for m in got[topic]] == list(range(BURST))
-    assert h.node.received == {'odom': BURST, 'imu': BURST}
+    assert h.node.pipeline.received == {'odom': BURST, 'imu': BURST}
 
 
 def best_effort() -> QoSProfile:

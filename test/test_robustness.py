@@ -252,7 +252,7 @@ REFERENCE = fc.geodetic2ecef(math.radians(20.5), math.radians(30.5), 100.0)
 ])
 def test_refused_parameters_change_nothing(served, params, atomic, reason):
     h, client = served
-    before_config = h.node.config
+    before_config = h.node.pipeline.settings
     before = converted_position(h, REFERENCE)
     if atomic:
         result = call(h, client.set_parameters_atomically(params)).result
@@ -262,7 +262,7 @@ def test_refused_parameters_change_nothing(served, params, atomic, reason):
     assert not any(r.successful for r in results)
     assert all(r.reason for r in results)   # a reason is always given
     assert reason in ' '.join(r.reason.lower() for r in results)
-    assert h.node.config is before_config
+    assert h.node.pipeline.settings is before_config
     assert h.node.get_parameter('latitude').value == 20.0
     np.testing.assert_array_equal(converted_position(h, REFERENCE), before)
 
@@ -284,7 +284,7 @@ def test_origin_change_during_a_burst_is_never_half_applied(served):
     h.spin_until(lambda: all(f.done() for f in futures)
                  and len(h.inbox['ned/odom']) == 200, timeout=20.0)
     assert sum(f.done() for f in futures) == len(futures)
-    assert len(h.inbox['ned/odom']) == 200, (h.node.received, h.node.dropped)
+    assert len(h.inbox['ned/odom']) == 200, (h.node.pipeline.received, h.node.pipeline.dropped)
     assert all(f.result().result.successful for f in futures)
     seen = set()
     for msg in h.inbox['ned/odom']:

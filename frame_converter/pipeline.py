@@ -1,0 +1,228 @@
+"""The conversion of a stream of messages, with no rclpy in it: what the node and the bag run.
+
+A `Pipeline` holds what a stream needs: the settings (built from the node's validated
+parameter values), the latest fix, the origin's state (`origin: first_fix` waits for a
+converted Odometry and after each `reset_origin`) and the counters. `odometry` and `imu`
+take a message, as CDR bytes or an object, make the one compiled decision
+(`_core.Stream`) and return a `Fed`: what to publish, per output, or why the message was
+dropped, which outputs wait for the origin or lack a fix, and an origin taken from this
+message. The node publishes what it says; `convert_bag` writes it.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+import dataclasses
+import math
+from typing import Any, Mapping
+
+from .conversions import from_cdr, RAW, to_cdr
+from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
+from .wgs84 import ecef2geodetic
+
+__all__ = ['ORIGINS', 'LOCAL_OUTPUTS', 'ORIGIN_KEYS', 'Fed', 'Pipeline', 'settings_from']
+
+ORIGINS = ('parameters', 'first_fix')
+# The outputs whose origin first_fix mode waits for; ECI has none.
+LOCAL_OUTPUTS = ('ned', 'enu')
+ORIGIN_KEYS = ('latitude', 'longitude', 'altitude')
+_FLOATS = ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_age',
+           'quaternion_tolerance', 'dut1', 'polar_motion_x', 'polar_motion_y')
+_WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id',
+          'ned_frame_id', 'enu_frame_id')
+
+
+def settings_from(values: Mapping[str, Any]) -> Settings:
+    """Return the Settings of parameter values (the node's names); ValueError if they don't fit.
+
+    Also checks `origin`, the pipeline's own word.
+    """
+    if values.get('origin', ORIGINS[0]) not in ORIGINS:
+        raise ValueError(f'origin must be one of {ORIGINS}, got {values["origin"]!r}')
+    kwargs: dict[str, Any] = {k: float(values[k]) for k in _FLOATS if k in values}
+    kwargs.update((k, str(values[k])) for k in _WORDS if k in values)
+    return Settings(outputs=tuple(values['outputs']), **kwargs)
+
+
+class Fed:
+    """What one message became.
+
+    outputs: per output of `Pipeline.outputs`, the message to publish (CDR bytes, or an
+    object for an object fed) or None; dropped: why the message was refused, or None;
+    skipped: Imu outputs without a fix within max_odom_age; waiting: outputs held until the
+    origin is set; origin: the settings whose origin this Odometry became; refused_origin:
+    why this Odometry could not become the origin.
+    """
+
+    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin')
+
+    def __init__(self, outputs: tuple[Any, ...] = (), dropped: ConversionError | None = None,
+                 skipped: tuple[str, ...] = (), waiting: tuple[str, ...] = (),
+                 origin: Settings | None = None, refused_origin: str | None = None) -> None:
+        self.outputs, self.dropped, self.skipped = outputs, dropped, skipped
+        self.waiting, self.origin, self.refused_origin = waiting, origin, refused_origin
+
+
+class Pipeline:
+    """Settings, latest fix, origin and counters of one stream of Odometry and Imu messages.
+
+    settings: the conversion's; origin: 'parameters' (the settings' latitude, longitude and
+    altitude) or 'first_fix' (the first converted Odometry, and the next after each
+    reset_origin). Counters, by key: received (odom, imu), published (eci/odom, ...),
+    dropped (reason), skipped (output, an Imu without a fix), waiting_for_origin
+    (ned/odom, ...).
+    """
+
+    def __init__(self, settings: Settings, origin: str = 'parameters') -> None:
+        if origin not in ORIGINS:
+            raise ValueError(f'origin must be one of {ORIGINS}, got {origin!r}')
+        self._fix = Fix()
+        self._origin = origin
+        self._awaiting = origin == 'first_fix'
+        self._use(settings)
+        self.received: Counter[str] = Counter()
+        self.published: Counter[str] = Counter()
+        self.dropped: Counter[str] = Counter()
+        self.skipped: Counter[str] = Counter()
+        self.waiting_for_origin: Counter[str] = Counter()
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
+        """Return the pipeline of parameter values (the node's names)."""
+        return cls(settings_from(values), str(values.get('origin', ORIGINS[0])))
+
+    def _use(self, settings: Settings) -> None:
+        # One assignment of everything a message reads: it sees the old settings or the new.
+        self._settings = settings
+        self._stream = settings.stream(self._fix)
+        self._outputs = settings.outputs
+        self._keys = {kind: tuple(f'{o}/{kind}' for o in settings.outputs)
+                      for kind in ('odom', 'imu')}
+
+    @property
+    def settings(self) -> Settings:
+        """The settings the next message is converted with."""
+        return self._settings
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The output frames, in the order of Fed.outputs."""
+        return self._outputs
+
+    @property
+    def origin(self) -> str:
+        """'parameters' or 'first_fix'."""
+        return self._origin
+
+    @property
+    def awaiting_origin(self) -> bool:
+        """True while the NED/ENU outputs wait for a converted Odometry to be the origin."""
+        return self._awaiting
+
+    @property
+    def fix(self) -> Fix:
+        """The latest converted Odometry's fix (valid once there is one)."""
+        return self._fix
+
+    def configure(self, settings: Settings, origin: str | None = None,
+                  origin_set: bool = False) -> None:
+        """Convert the next messages with `settings`.
+
+        origin: a new origin mode (first_fix waits for the next Odometry); origin_set: the
+        origin was set by hand, which ends a wait until the next reset.
+        """
+        if origin is not None and origin not in ORIGINS:
+            raise ValueError(f'origin must be one of {ORIGINS}, got {origin!r}')
+        self._use(settings)
+        if origin_set:
+            self._awaiting = False
+        if origin is not None and origin != self._origin:
+            self._origin = origin
+            self._awaiting = origin == 'first_fix'
+
+    def reset_origin(self) -> tuple[bool, str]:
+        """Make the next converted Odometry the origin; (done, what happens or why not)."""
+        if self._origin != 'first_fix':
+            return False, ("origin is 'parameters': the NED/ENU origin is latitude, "
+                           'longitude and altitude; start with origin:=first_fix to take it '
+                           'from a fix')
+        self._awaiting = True
+        return True, 'the next valid Odometry becomes the NED/ENU origin'
+
+    # --- messages -----------------------------------------------------------------------
+
+    def _refused(self, exc: ConversionError) -> Fed:
+        self.dropped[exc.reason] += 1
+        return Fed(dropped=exc)
+
+    def _failed(self, exc: Exception) -> Fed:
+        # A conversion must never raise out of a callback: an exception is a counted drop.
+        return self._refused(ConversionError(INTERNAL_ERROR, repr(exc)))
+
+    def _published(self, kind: str, outputs: tuple[Any, ...], obj: bool) -> tuple[Any, ...]:
+        for key, out in zip(self._keys[kind], outputs):
+            if out is not None:
+                self.published[key] += 1
+        return tuple(from_cdr(kind, o) for o in outputs) if obj else outputs
+
+    def _hold(self, kind: str, outputs: tuple[Any, ...]) -> tuple[tuple[Any, ...],
+                                                               tuple[str, ...]]:
+        # Waiting for the origin: NED/ENU outputs are not published, only counted.
+        held = tuple(o for o, out in zip(self._outputs, outputs)
+                     if o in LOCAL_OUTPUTS and out is not None)
+        for o in held:
+            self.waiting_for_origin[f'{o}/{kind}'] += 1
+        return tuple(None if o in held else out
+                     for o, out in zip(self._outputs, outputs)), held
+
+    def odometry(self, msg: Any) -> Fed:
+        """Decide one ECEF Odometry (CDR bytes or nav_msgs/Odometry)."""
+        self.received['odom'] += 1
+        obj = not isinstance(msg, RAW)
+        try:
+            data = to_cdr(msg)
+            result = self._stream.odometry(data)
+            if isinstance(result, int):
+                return self._refused(refusal(result, self._stream, self._settings, True))
+            if self._awaiting:
+                return self._first_fix(data, result, obj)
+        except Exception as exc:  # noqa: B902
+            return self._failed(exc)
+        return Fed(self._published('odom', result, obj))
+
+    def _first_fix(self, data: Any, result: tuple[bytes, ...], obj: bool) -> Fed:
+        # The converted Odometry's position becomes the origin, in the degrees the node's
+        # parameters hold, and the message is converted again with it (NED zero).
+        try:
+            lat, lon, h = (float(c) for c in ecef2geodetic(self._fix.r))
+            candidate = dataclasses.replace(self._settings, latitude=math.degrees(lat),
+                                            longitude=math.degrees(lon), altitude=h)
+        except ValueError as exc:   # near the Earth's centre, or out of the origin's range
+            outputs, held = self._hold('odom', result)
+            return Fed(self._published('odom', outputs, obj), waiting=held,
+                       refused_origin=str(exc))
+        self._use(candidate)
+        self._awaiting = False
+        again = self._stream.odometry(data)
+        assert not isinstance(again, int)   # it converted with the origin it gave
+        return Fed(self._published('odom', again, obj), origin=candidate)
+
+    def imu(self, msg: Any) -> Fed:
+        """Decide one Imu (CDR bytes or sensor_msgs/Imu), ECEF-framed or REP 145."""
+        self.received['imu'] += 1
+        obj = not isinstance(msg, RAW)
+        try:
+            result = self._stream.imu(to_cdr(msg))
+            if isinstance(result, int):
+                return self._refused(refusal(result, self._stream, self._settings, False))
+        except Exception as exc:  # noqa: B902
+            return self._failed(exc)
+        skipped: tuple[str, ...] = ()
+        if None in result:
+            skipped = tuple(o for o, out in zip(self._outputs, result) if out is None)
+            for o in skipped:
+                self.skipped[o] += 1
+        held: tuple[str, ...] = ()
+        if self._awaiting:   # an Imu never sets the origin
+            result, held = self._hold('imu', result)
+        return Fed(self._published('imu', result, obj), skipped=skipped, waiting=held)
