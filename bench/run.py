@@ -572,7 +572,6 @@ def gcrs(plan: Plan) -> dict[str, Any]:
     from test_gcrs import astropy_itrs_to_gcrs, EOP
 
     from frame_converter.gcrs import gcrs_motion
-    from frame_converter.inertial import ecef2inertial, ecef2inertialv
     rng = np.random.default_rng(2)
     n = plan.core_states
     sec = 1_765_000_000 + np.sort(rng.integers(0, 86400, n))
@@ -583,7 +582,7 @@ def gcrs(plan: Plan) -> dict[str, Any]:
 
     def ours(k: int) -> Any:
         m = gcrs_motion(sec[:k], ns[:k], EOP)
-        return ecef2inertial(m, r[:k]), ecef2inertialv(m, r[:k], v[:k])
+        return fc.ecef2eci(r[:k], m), fc.ecef2eciv(r[:k], v[:k], m)
 
     times, res = interleaved({'ours': lambda: ours(n)}, plan.gcrs_repeats)
     p_ours, v_ours = res['ours']

@@ -25,7 +25,7 @@ from . import _core
 from ._arrays import FloatArray
 from .frames import elapsed_seconds, split_seconds
 from .gcrs import EarthOrientation, GcrsClock
-from .wgs84 import WGS84
+from .wgs84 import MIN_GEOCENTRIC_RADIUS, NEAR_CENTRE, WGS84
 
 __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'REASONS',
            'ConversionError', 'Settings', 'OdometryState', 'ImuState', 'EcefFix',
@@ -129,7 +129,7 @@ class Settings:
             self.eci_model == 'gcrs', sum(OUTPUT_BITS[o] for o in self.outputs),
             self.quaternion_tolerance, self.earth_rate, WGS84.R0, WGS84.e2, self.lat0,
             self.lon0, self.altitude)
-        if math.hypot(*core.origin_ecef) < 100e3:
+        if math.hypot(*core.origin_ecef) < MIN_GEOCENTRIC_RADIUS:
             raise ValueError('altitude puts the origin at the Earth centre')
         object.__setattr__(self, 'core', core)
         object.__setattr__(self, 't0_split', split_seconds(self.t0))
@@ -281,7 +281,7 @@ def _error(code: int, detail: float, fields: dict[str, slice], buf: FloatArray,
     elif code == _core.BAD_QUATERNION:
         text = f'quaternion norm {detail:.3g} away from 1 exceeds the tolerance {tolerance:g}'
     elif code == _core.DEGENERATE_CENTRE:
-        text = 'r_eb_e is within 100 km of the Earth centre: latitude is undefined'
+        text = NEAR_CENTRE
     elif code == _core.DEGENERATE_POLE:
         text = 'on the polar axis the NED axes are undefined'
     else:

@@ -33,6 +33,7 @@ from sensor_msgs.msg import Imu
 import yaml
 
 from . import frames, rotations, wgs84
+from .demo_tracking import tracking_dcm_enu
 from .conversions import quaternion_from_msg, quaternion_to_msg, vector_from_msg, \
     vector_to_msg
 from .processes import build_workspace, installed_config, isolate_ros, run_installed, \
@@ -81,7 +82,7 @@ def tracking_track(t: np.ndarray) -> Track:
     phi, theta = (75.0 - 1.5 * t) * DEG, (80.0 + 0.75 * t) * DEG
     dphi, dtheta = -1.5 * DEG, 0.75 * DEG     # rad/s
     d, dd = (8000.0 + 10.0 * t) * 1e3, 10.0e3  # m, m/s
-    c_b_enu = frames.tracking_dcm_enu(phi, theta)
+    c_b_enu = tracking_dcm_enu(phi, theta)
     u = c_b_enu[..., :, 0]
     sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
     du_dphi = np.stack([-ct * cp, st * cp, -sp], axis=-1)

@@ -1,36 +1,37 @@
 """Groves' frame transformations: ECEF <-> ECI (eqs 2.145-2.149), ECEF <-> NED (2.150-2.153).
 
 Notation follows Groves: r_eb^e is the position of body b relative to the Earth frame e,
-resolved in e axes; v, a, omega likewise. Frames: e = ECEF (REP 105 `earth`), i = ECI (a frame
-that coincided with ECEF at t0 and does not rotate), n = local navigation frame, NED. Units:
-metres, seconds, radians. Every function takes one state, vectors of shape (3,), or a batch,
-shape (N, 3) with times, latitudes and longitudes of shape (N,), broadcasting scalars.
-Each checks its arguments, then makes one call into the compiled core (`_core`), where the
-equations are coded once, per state.
+resolved in e axes; v, a, omega likewise. Frames: e = ECEF (REP 105 `earth`), i = ECI (Groves':
+a frame that coincided with ECEF at t0 and does not rotate, or, given its `FrameMotion`, any
+inertial frame, GCRS among them), n = local navigation frame, NED. Units: metres, seconds,
+radians. Every function takes one state, vectors of shape (3,), or a batch, shape (N, 3)
+with times, latitudes and longitudes of shape (N,), broadcasting scalars. Each checks its
+arguments, then makes one call into the compiled core (`_core`), where the equations are
+coded once, per state.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
+from typing import TypeAlias
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _core
-from ._arrays import as_matrices, as_scalars, as_vectors, batch, check_batch, FloatArray, \
-    refuse_non_finite, unbatch
-from .rotations import compose_rotations, matmul
+from ._arrays import all_finite, as_matrices, as_scalars, as_vectors, batch, check_batch, \
+    FloatArray, refuse_non_finite, unbatch
 from .wgs84 import Ellipsoid, geodetic2ecef, WGS84
 
 __all__ = [
     'elapsed_seconds', 'split_seconds',
-    'eci_dcm', 'ecef2eci_kinematics', 'ecef2eci', 'ecef2eciv', 'ecef2ecia', 'ecef2eci_rate',
-    'ecef2eci_attitude',
+    'FrameMotion', 'EciTime', 'groves_motion', 'eci_dcm', 'ecef2eci_kinematics',
+    'ecef2eci', 'ecef2eciv', 'ecef2ecia', 'ecef2eci_rate', 'ecef2eci_attitude',
     'eci2ecef', 'eci2ecefv', 'eci2ecefa', 'eci2ecef_rate', 'eci2ecef_attitude',
     'ned_dcm', 'ecef2ned', 'ned_displacement', 'ned2ecef', 'ecef2nedv', 'ned2ecefv',
     'transport_rate',
     'ecef2ned_rate', 'ned2ecef_rate', 'ecef2ned_attitude', 'C_NED_ENU', 'ned2enu', 'enu2ned',
-    'tracking_dcm_enu', 'tracking2enu',
 ]
 
 _NS = 1_000_000_000
@@ -71,30 +72,105 @@ def elapsed_seconds(sec: ArrayLike, nanosec: ArrayLike,
 
 
 # --- ECEF <-> ECI ---------------------------------------------------------------------------
+# Each conversion takes the inertial frame as `dt`, t - t0 in seconds for Groves' ECI turning
+# at `omega_ie` (eq. 2.145), or as a FrameMotion: C_e^i, its derivatives and omega_ie^e, of
+# Groves' ECI (`groves_motion`) or of GCRS (`frame_converter.gcrs.gcrs_motion`). Either way
+# the same kernels run: eqs 2.146-2.149 in the form r^i = C r^e, v^i = C v^e + C' r^e,
+# a^i = C a^e + 2 C' v^e + C'' r^e, omega_ib^i = C (omega_eb^e + omega_ie^e), C_b^i = C C_b^e,
+# which for Groves' C' = C Omega_ie and C'' = C Omega_ie Omega_ie are Groves' own.
 
-def eci_dcm(dt: ArrayLike, omega_ie: float = WGS84.omega_ie) -> FloatArray:
-    """C_e^i at t - t0 = `dt` seconds (Groves eq. 2.145); its transpose is C_i^e."""
+@dataclass(frozen=True)
+class FrameMotion:
+    """C_e^i and its first and second time derivatives (1/s, 1/s^2), and omega_ie^e (rad/s).
+
+    Shapes (3, 3) and (3,) for one instant, (N, 3, 3) and (N, 3) for a batch; each field
+    broadcasts on its own. Checked on construction: float64, those shapes, finite.
+    """
+
+    c: FloatArray
+    c_dot: FloatArray
+    c_ddot: FloatArray
+    w_ie_e: FloatArray
+
+    def __post_init__(self) -> None:
+        """Check the fields once, so each conversion that takes the motion need not."""
+        for name in ('c', 'c_dot', 'c_ddot'):
+            object.__setattr__(self, name, as_matrices(getattr(self, name), name))
+        object.__setattr__(self, 'w_ie_e', as_vectors(self.w_ie_e, 'w_ie_e'))
+        check_batch(*self.items())
+
+    def items(self) -> list[tuple[FloatArray, int]]:
+        """Return the fields as (array, core_ndim), as `_arrays.batch` takes them."""
+        return [(self.c, 2), (self.c_dot, 2), (self.c_ddot, 2), (self.w_ie_e, 1)]
+
+    @classmethod
+    def from_rows(cls, c: FloatArray, c_dot: FloatArray, c_ddot: FloatArray,
+                  w_ie_e: FloatArray, batched: bool) -> FrameMotion:
+        """Return the motion a core loop wrote: (N, 9) row-major matrices and (N, 3)."""
+        n = c.shape[0]
+        return cls(c=unbatch(c.reshape(n, 3, 3), batched),
+                   c_dot=unbatch(c_dot.reshape(n, 3, 3), batched),
+                   c_ddot=unbatch(c_ddot.reshape(n, 3, 3), batched),
+                   w_ie_e=unbatch(w_ie_e, batched))
+
+    def omega(self) -> FloatArray:
+        """Return C_i^e C_e^i', the Earth-rate cross-product matrix [omega_ie^e x] it implies."""
+        out: FloatArray = self.c.mT @ self.c_dot
+        return out
+
+
+# t - t0 in seconds (Groves' ECI), or the motion of any inertial frame.
+EciTime: TypeAlias = ArrayLike | FrameMotion
+
+
+def groves_motion(dt: ArrayLike, omega_ie: float = WGS84.omega_ie) -> FrameMotion:
+    """Return the motion of Groves' ECI at t - t0 = dt (s): eq. 2.145 and its derivatives."""
     n, batched, (dt_,) = batch((as_scalars(dt, 'dt'), 0))
     c, c_dot, c_ddot, w = np.empty((n, 9)), np.empty((n, 9)), np.empty((n, 9)), np.empty((n, 3))
     _core.groves_motion(dt_, omega_ie, c, c_dot, c_ddot, w)
-    return unbatch(c.reshape(n, 3, 3), batched)
+    return FrameMotion.from_rows(c, c_dot, c_ddot, w, batched)
 
 
-def _groves(kind: int, inverse: bool, dt: ArrayLike, omega_ie: float,
-            *args: tuple[str, FloatArray, int]) -> FloatArray:
+def eci_dcm(dt: ArrayLike, omega_ie: float = WGS84.omega_ie) -> FloatArray:
+    """C_e^i at t - t0 = `dt` seconds (Groves eq. 2.145); its transpose is C_i^e."""
+    return groves_motion(dt, omega_ie).c
+
+
+def _eci(kind: int, inverse: bool, dt: EciTime, omega_ie: float | None,
+         *args: tuple[str, FloatArray, int]) -> FloatArray:
     """One call of the core's ECEF <-> ECI loop on (name, array, core_ndim) arguments.
 
-    The arrays' shapes are checked here, their finiteness by the loop as it reads them.
+    The arrays' shapes are checked here; their finiteness by the loop as it reads them when
+    it builds eq. 2.145 from a dt, or here before a motion (itself checked on construction).
     """
-    dt_ = as_scalars(dt, 'dt', check=False)
-    n, batched, (dt_b, *xs) = batch((dt_, 0), *((x, core) for _, x, core in args))
-    flat = [x.reshape(x.shape[0], -1) for x in xs]
-    flat += [flat[0]] * (3 - len(flat))
+    named = [(name, x) for name, x, _ in args]
+    items = [(x, core) for _, x, core in args]
     width = 9 if kind == _core.ATTITUDE else 3
-    out = np.empty((n, width))
-    bad = _core.groves(kind, inverse, dt_b, omega_ie, flat[0], flat[1], flat[2], out)
-    refuse_non_finite(bad, ('dt', dt_), *((name, x) for name, x, _ in args))
+    if isinstance(dt, FrameMotion):
+        if omega_ie is not None:
+            raise ValueError('omega_ie is the rate of a dt: a FrameMotion carries its own')
+        if not all_finite(*(x for _, x in named)):
+            refuse_non_finite(0, *named)
+        n, batched, (c, c_dot, c_ddot, w, *xs) = batch(*dt.items(), *items)
+        x0, x1, x2 = _operands(xs)
+        out = np.empty((n, width))
+        _core.inertial(kind, inverse, c.reshape(-1, 9), c_dot.reshape(-1, 9),
+                       c_ddot.reshape(-1, 9), w, x0, x1, x2, out)
+    else:
+        dt_ = as_scalars(dt, 'dt', check=False)
+        n, batched, (dt_b, *xs) = batch((dt_, 0), *items)
+        x0, x1, x2 = _operands(xs)
+        out = np.empty((n, width))
+        rate = WGS84.omega_ie if omega_ie is None else omega_ie
+        bad = _core.groves(kind, inverse, dt_b, rate, x0, x1, x2, out)
+        refuse_non_finite(bad, ('dt', dt_), *named)
     return unbatch(out.reshape(n, 3, 3) if width == 9 else out, batched)
+
+
+def _operands(xs: list[FloatArray]) -> list[FloatArray]:
+    """Return the core loop's three operands (r or omega or C_b, v, a), rows flat, r reused."""
+    flat = [x.reshape(x.shape[0], -1) for x in xs]
+    return flat + [flat[0]] * (3 - len(flat))
 
 
 def _vec(value: ArrayLike, name: str) -> tuple[str, FloatArray, int]:
@@ -106,87 +182,92 @@ def _mat(value: ArrayLike, name: str) -> tuple[str, FloatArray, int]:
 
 
 def ecef2eci_kinematics(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike,
-                        omega_eb_e: ArrayLike, c_b_e: ArrayLike, dt: ArrayLike,
-                        omega_ie: float = WGS84.omega_ie) -> tuple[FloatArray, ...]:
-    """Return a whole state in Groves' ECI: (r_ib^i, v_ib^i, a_ib^i, omega_ib^i, C_b^i).
+                        omega_eb_e: ArrayLike, c_b_e: ArrayLike, dt: EciTime,
+                        omega_ie: float | None = None) -> tuple[FloatArray, ...]:
+    """Return a whole state in the ECI frame: (r_ib^i, v_ib^i, a_ib^i, omega_ib^i, C_b^i).
 
     The same as ecef2eci, ecef2eciv, ecef2ecia, ecef2eci_rate and ecef2eci_attitude (eqs
-    2.145-2.149), in one pass over the batch with C_e^i built once per state.
+    2.145-2.149) with the same `dt` (or FrameMotion) and `omega_ie`; for a dt in one pass
+    over the batch with C_e^i built once per state.
     """
     args = [_vec(r_eb_e, 'r_eb_e'), _vec(v_eb_e, 'v_eb_e'), _vec(a_eb_e, 'a_eb_e'),
             _vec(omega_eb_e, 'omega_eb_e'), _mat(c_b_e, 'c_b_e')]
+    if isinstance(dt, FrameMotion):
+        # The core has no one-pass loop over a given motion: five passes, the same kernels.
+        check_batch(*dt.items(), *((x, core) for _, x, core in args))
+        r, v, a, w, c = (x for _, x, _ in args)
+        return (ecef2eci(r, dt, omega_ie), ecef2eciv(r, v, dt, omega_ie),
+                ecef2ecia(r, v, a, dt, omega_ie), ecef2eci_rate(w, dt, omega_ie),
+                ecef2eci_attitude(c, dt, omega_ie))
     dt_ = as_scalars(dt, 'dt', check=False)
     n, batched, (dt_b, r, v, a, w, c) = batch((dt_, 0), *((x, core) for _, x, core in args))
     outs = [np.empty((n, 3)) for _ in range(4)]
     c_i = np.empty((n, 9))
-    bad = _core.groves_kinematics(dt_b, omega_ie, r, v, a, w, c.reshape(c.shape[0], 9),
+    rate = WGS84.omega_ie if omega_ie is None else omega_ie
+    bad = _core.groves_kinematics(dt_b, rate, r, v, a, w, c.reshape(c.shape[0], 9),
                                   outs[0], outs[1], outs[2], outs[3], c_i)
     refuse_non_finite(bad, ('dt', dt_), *((name, x) for name, x, _ in args))
     return (*(unbatch(o, batched) for o in outs), unbatch(c_i.reshape(n, 3, 3), batched))
 
 
-def ecef2eci(r_eb_e: ArrayLike, dt: ArrayLike,
-             omega_ie: float = WGS84.omega_ie) -> FloatArray:
+def ecef2eci(r_eb_e: ArrayLike, dt: EciTime, omega_ie: float | None = None) -> FloatArray:
     """r_ib^i = C_e^i r_eb^e (Groves eq. 2.146), metres."""
-    return _groves(_core.R, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'))
+    return _eci(_core.R, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'))
 
 
-def ecef2eciv(r_eb_e: ArrayLike, v_eb_e: ArrayLike, dt: ArrayLike,
-              omega_ie: float = WGS84.omega_ie) -> FloatArray:
-    """v_ib^i = C_e^i (v_eb^e + Omega_ie^e r_eb^e) (Groves eq. 2.147), m/s."""
-    return _groves(_core.V, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'),
-                   _vec(v_eb_e, 'v_eb_e'))
+def ecef2eciv(r_eb_e: ArrayLike, v_eb_e: ArrayLike, dt: EciTime,
+              omega_ie: float | None = None) -> FloatArray:
+    """v_ib^i = C_e^i v_eb^e + C_e^i' r_eb^e (Groves eq. 2.147: C_e^i' = C_e^i Omega_ie), m/s."""
+    return _eci(_core.V, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'), _vec(v_eb_e, 'v_eb_e'))
 
 
-def ecef2ecia(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike, dt: ArrayLike,
-              omega_ie: float = WGS84.omega_ie) -> FloatArray:
-    """a_ib^i = C_e^i (a_eb^e + 2 Omega_ie v_eb^e + Omega_ie Omega_ie r_eb^e) (eq. 2.148)."""
-    return _groves(_core.A, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'),
-                   _vec(v_eb_e, 'v_eb_e'), _vec(a_eb_e, 'a_eb_e'))
+def ecef2ecia(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike, dt: EciTime,
+              omega_ie: float | None = None) -> FloatArray:
+    """a_ib^i = C_e^i a_eb^e + 2 C_e^i' v_eb^e + C_e^i'' r_eb^e (Groves eq. 2.148), m/s^2."""
+    return _eci(_core.A, False, dt, omega_ie, _vec(r_eb_e, 'r_eb_e'), _vec(v_eb_e, 'v_eb_e'),
+                _vec(a_eb_e, 'a_eb_e'))
 
 
-def ecef2eci_rate(omega_eb_e: ArrayLike, dt: ArrayLike,
-                  omega_ie: float = WGS84.omega_ie) -> FloatArray:
-    """omega_ib^i = C_e^i (omega_eb^e + (0, 0, omega_ie)) (Groves eq. 2.149), rad/s."""
-    return _groves(_core.RATE, False, dt, omega_ie, _vec(omega_eb_e, 'omega_eb_e'))
+def ecef2eci_rate(omega_eb_e: ArrayLike, dt: EciTime,
+                  omega_ie: float | None = None) -> FloatArray:
+    """omega_ib^i = C_e^i (omega_eb^e + omega_ie^e) (Groves eq. 2.149), rad/s."""
+    return _eci(_core.RATE, False, dt, omega_ie, _vec(omega_eb_e, 'omega_eb_e'))
 
 
-def ecef2eci_attitude(c_b_e: ArrayLike, dt: ArrayLike,
-                      omega_ie: float = WGS84.omega_ie) -> FloatArray:
+def ecef2eci_attitude(c_b_e: ArrayLike, dt: EciTime,
+                      omega_ie: float | None = None) -> FloatArray:
     """C_b^i = C_e^i C_b^e (Groves section 2.5.1)."""
-    return _groves(_core.ATTITUDE, False, dt, omega_ie, _mat(c_b_e, 'c_b_e'))
+    return _eci(_core.ATTITUDE, False, dt, omega_ie, _mat(c_b_e, 'c_b_e'))
 
 
-def eci2ecef(r_ib_i: ArrayLike, dt: ArrayLike,
-             omega_ie: float = WGS84.omega_ie) -> FloatArray:
+def eci2ecef(r_ib_i: ArrayLike, dt: EciTime, omega_ie: float | None = None) -> FloatArray:
     """r_eb^e = C_i^e r_ib^i (Groves eq. 2.146), metres."""
-    return _groves(_core.R, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'))
+    return _eci(_core.R, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'))
 
 
-def eci2ecefv(r_ib_i: ArrayLike, v_ib_i: ArrayLike, dt: ArrayLike,
-              omega_ie: float = WGS84.omega_ie) -> FloatArray:
-    """v_eb^e = C_i^e (v_ib^i - Omega_ie^i r_ib^i) (Groves eq. 2.147), m/s."""
-    return _groves(_core.V, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'),
-                   _vec(v_ib_i, 'v_ib_i'))
+def eci2ecefv(r_ib_i: ArrayLike, v_ib_i: ArrayLike, dt: EciTime,
+              omega_ie: float | None = None) -> FloatArray:
+    """v_eb^e = C_i^e (v_ib^i - C_e^i' r_eb^e) (Groves eq. 2.147), m/s."""
+    return _eci(_core.V, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'), _vec(v_ib_i, 'v_ib_i'))
 
 
-def eci2ecefa(r_ib_i: ArrayLike, v_ib_i: ArrayLike, a_ib_i: ArrayLike, dt: ArrayLike,
-              omega_ie: float = WGS84.omega_ie) -> FloatArray:
-    """a_eb^e = C_i^e (a_ib^i - 2 Omega_ie v_ib^i + Omega_ie Omega_ie r_ib^i) (eq. 2.148)."""
-    return _groves(_core.A, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'),
-                   _vec(v_ib_i, 'v_ib_i'), _vec(a_ib_i, 'a_ib_i'))
+def eci2ecefa(r_ib_i: ArrayLike, v_ib_i: ArrayLike, a_ib_i: ArrayLike, dt: EciTime,
+              omega_ie: float | None = None) -> FloatArray:
+    """a_eb^e = C_i^e (a_ib^i - 2 C_e^i' v_eb^e - C_e^i'' r_eb^e) (Groves eq. 2.148), m/s^2."""
+    return _eci(_core.A, True, dt, omega_ie, _vec(r_ib_i, 'r_ib_i'), _vec(v_ib_i, 'v_ib_i'),
+                _vec(a_ib_i, 'a_ib_i'))
 
 
-def eci2ecef_rate(omega_ib_i: ArrayLike, dt: ArrayLike,
-                  omega_ie: float = WGS84.omega_ie) -> FloatArray:
-    """omega_eb^e = C_i^e (omega_ib^i - (0, 0, omega_ie)) (Groves eq. 2.149), rad/s."""
-    return _groves(_core.RATE, True, dt, omega_ie, _vec(omega_ib_i, 'omega_ib_i'))
+def eci2ecef_rate(omega_ib_i: ArrayLike, dt: EciTime,
+                  omega_ie: float | None = None) -> FloatArray:
+    """omega_eb^e = C_i^e omega_ib^i - omega_ie^e (Groves eq. 2.149), rad/s."""
+    return _eci(_core.RATE, True, dt, omega_ie, _vec(omega_ib_i, 'omega_ib_i'))
 
 
-def eci2ecef_attitude(c_b_i: ArrayLike, dt: ArrayLike,
-                      omega_ie: float = WGS84.omega_ie) -> FloatArray:
+def eci2ecef_attitude(c_b_i: ArrayLike, dt: EciTime,
+                      omega_ie: float | None = None) -> FloatArray:
     """C_b^e = C_i^e C_b^i (Groves section 2.5.1)."""
-    return _groves(_core.ATTITUDE, True, dt, omega_ie, _mat(c_b_i, 'c_b_i'))
+    return _eci(_core.ATTITUDE, True, dt, omega_ie, _mat(c_b_i, 'c_b_i'))
 
 
 # --- ECEF <-> NED ---------------------------------------------------------------------------
@@ -340,39 +421,3 @@ def ned2enu(v_ned: ArrayLike) -> FloatArray:
 def enu2ned(v_enu: ArrayLike) -> FloatArray:
     """Reorder ENU components (E, N, U) of vectors (3,) or (N, 3) as NED (N, E, D)."""
     return ned2enu(v_enu)
-
-
-# --- tracking frame -------------------------------------------------------------------------
-
-# Axes of the frame reached by a rotation of 180 degrees about (0, 1, 1)/sqrt(2): it carries
-# the axes (x, y, z) of the seed's intermediate frame to (-E, U, N), so the tracking frame's
-# second rotation is a plain rotation about axis 2 followed by this relabelling.
-_RELABEL = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
-
-
-def tracking_dcm_enu(phi: ArrayLike, theta: ArrayLike) -> FloatArray:
-    """C_b^enu of a tracking frame whose axis b1 points along the line of sight.
-
-    `phi` is the line of sight's angle from the local vertical (zenith angle) and `theta`
-    its horizontal angle measured from West towards North, both radians; so azimuth (from
-    North through East) is theta - pi/2 and elevation is pi/2 - phi. Built, as in seed 002
-    Problem 1, from successive elementary rotations: b -> c is a turn about b3 by
-    phi - pi/2, c -> ENU a turn about c2 by theta and an axis relabelling.
-    """
-    phi_ = as_scalars(phi, 'phi')
-    theta_ = as_scalars(theta, 'theta')
-    check_batch((phi_, 0), (theta_, 0))
-    c_b_c = compose_rotations([(3, phi_ - math.pi / 2)])
-    c_c_enu = matmul(_RELABEL, compose_rotations([(2, theta_)]))
-    return matmul(c_c_enu, c_b_c)
-
-
-def tracking2enu(d: ArrayLike, phi: ArrayLike, theta: ArrayLike) -> FloatArray:
-    """ENU components of a vector of length `d` along the tracking frame's axis b1.
-
-    See `tracking_dcm_enu` for the angles; the result has the unit of `d`.
-    """
-    d_ = as_scalars(d, 'd')
-    dcm = tracking_dcm_enu(phi, theta)
-    check_batch((d_, 0), (dcm, 2))
-    return dcm[..., :, 0] * d_[..., None]

@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _core
-from ._arrays import batch, FloatArray, unbatch
-from .inertial import FrameMotion
+from ._arrays import batch, FloatArray
+from .frames import FrameMotion
 
 __all__ = ['EarthOrientation', 'ERA_RATE', 'utc_julian_date', 'gcrs_motion', 'GcrsClock',
            'celestial_to_terrestrial_equinox']
@@ -158,20 +158,17 @@ def _assemble(q: ArrayLike, q_dot: ArrayLike, era: ArrayLike, w: ArrayLike) -> F
                               np.empty((n, 3)))
     _core.gcrs_motion(q_.reshape(-1, 9), qd_.reshape(-1, 9), era_, w_.reshape(-1, 9),
                       ERA_RATE, c, c_dot, c_ddot, w_ie)
-    return FrameMotion(c=unbatch(c.reshape(n, 3, 3), batched),
-                       c_dot=unbatch(c_dot.reshape(n, 3, 3), batched),
-                       c_ddot=unbatch(c_ddot.reshape(n, 3, 3), batched),
-                       w_ie_e=unbatch(w_ie, batched))
+    return FrameMotion.from_rows(c, c_dot, c_ddot, w_ie, batched)
 
 
 def gcrs_motion(sec: ArrayLike, nanosec: ArrayLike,
                 eop: EarthOrientation = EarthOrientation(), exact: bool = False) -> FrameMotion:
     """Return C_ITRS^GCRS at UTC stamps (sec, nanosec), with its time derivatives.
 
-    For one stamp or a batch (shapes () or (N,)). The result plugs into the
-    `frame_converter.inertial` conversions; omega_ie^e is the Earth's angular velocity
-    relative to GCRS, resolved in ITRS. The CIP's X, Y, s come from the hourly grid (within
-    1e-14 rad), or with `exact` from the full series at every stamp.
+    For one stamp or a batch (shapes () or (N,)). The result takes the place of `dt` in the
+    ECEF <-> ECI conversions (`frame_converter.ecef2eci` and the rest); omega_ie^e is the
+    Earth's angular velocity relative to GCRS, resolved in ITRS. The CIP's X, Y, s come from
+    the hourly grid (within 1e-14 rad), or with `exact` from the full series at every stamp.
     """
     q, q_dot, _, era, w = _orientation(sec, nanosec, eop, exact)
     return _assemble(q, q_dot, era, w)

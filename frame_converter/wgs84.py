@@ -15,7 +15,8 @@ from numpy.typing import ArrayLike
 from . import _core
 from ._arrays import as_scalars, as_vectors, batch, FloatArray, refuse_non_finite, unbatch
 
-__all__ = ['Ellipsoid', 'WGS84', 'radii_of_curvature', 'geodetic2ecef', 'ecef2geodetic']
+__all__ = ['Ellipsoid', 'WGS84', 'MIN_GEOCENTRIC_RADIUS', 'NEAR_CENTRE', 'radii_of_curvature',
+           'geodetic2ecef', 'ecef2geodetic']
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,9 @@ WGS84 = Ellipsoid(R0=6378137.0, e=0.0818191908425, omega_ie=7.292115e-5)
 # Below this geocentric radius the geodetic latitude is not unique (the ellipsoid's evolute
 # reaches about 43 km from the centre); we refuse such points rather than guess.
 MIN_GEOCENTRIC_RADIUS: float = _core.MIN_GEOCENTRIC_RADIUS
+# The reason given wherever such a point is refused.
+NEAR_CENTRE = (f'r_eb_e is within {MIN_GEOCENTRIC_RADIUS / 1e3:g} km of the Earth centre: '
+               'latitude is undefined')
 
 
 def radii_of_curvature(lat: ArrayLike,
@@ -89,8 +93,8 @@ def ecef2geodetic(r_eb_e: ArrayLike, ellipsoid: Ellipsoid = WGS84,
     40,000 km, poles included. The height uses p cos L + z sin L - R0 sqrt(1 - e^2 sin^2 L),
     which stays accurate at the poles where p / cos L does not.
 
-    Raises ValueError for points within 100 km of the Earth's centre, where the geodetic
-    latitude is not unique.
+    Raises ValueError for points within MIN_GEOCENTRIC_RADIUS (100 km) of the Earth's centre,
+    where the geodetic latitude is not unique.
     """
     r_ = as_vectors(r_eb_e, 'r_eb_e', check=False)
     n, batched, (r,) = batch((r_, 1))
@@ -98,5 +102,5 @@ def ecef2geodetic(r_eb_e: ArrayLike, ellipsoid: Ellipsoid = WGS84,
     bad, centre = _core.ecef2geodetic(r, ellipsoid.R0, ellipsoid.e2, iterations, lat, lon, h)
     refuse_non_finite(bad, ('r_eb_e', r_))
     if centre >= 0:
-        raise ValueError('r_eb_e is within 100 km of the Earth centre: latitude is undefined')
+        raise ValueError(NEAR_CENTRE)
     return unbatch(lat, batched), unbatch(lon, batched), unbatch(h, batched)

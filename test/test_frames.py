@@ -10,6 +10,7 @@ import pymap3d
 import pytest
 
 import frame_converter as fc
+from frame_converter.demo_tracking import tracking2enu, tracking_dcm_enu
 
 N = 20_000
 
@@ -75,7 +76,7 @@ def test_eci_coincides_at_t0_and_turns_at_earth_rate():
 
 def test_dcms_are_proper_orthonormal(states):
     for c in (fc.eci_dcm(states['dt']), fc.ned_dcm(states['lat'], states['lon']),
-              fc.tracking_dcm_enu(states['lat'], states['lon'])):
+              tracking_dcm_enu(states['lat'], states['lon'])):
         np.testing.assert_allclose(c @ np.swapaxes(c, -1, -2),
                                    np.broadcast_to(np.eye(3), c.shape), atol=1e-14)
         np.testing.assert_allclose(np.linalg.det(c), 1.0, atol=1e-14)
@@ -142,7 +143,7 @@ def test_enu_is_ned_reordered():
 def test_tracking_frame_is_a_proper_rotation_pointing_b1_along_the_line_of_sight():
     phi = math.radians(30.0)    # zenith angle
     theta = math.radians(90.0)  # from West towards North: due North
-    c = fc.tracking_dcm_enu(phi, theta)
+    c = tracking_dcm_enu(phi, theta)
     np.testing.assert_allclose(c[:, 0], [0.0, math.sin(phi), math.cos(phi)], atol=1e-15)
 
 
@@ -192,7 +193,7 @@ def test_elapsed_seconds_refuses_floats():
     (lambda: fc.transport_rate([1.0, 1.0, 0.0], math.pi / 2, 0.0), 'poles'),
     (lambda: fc.ecef2ned_attitude(np.eye(3)[None].repeat(2, 0), np.zeros(3), np.zeros(3)),
      'disagree'),
-    (lambda: fc.tracking2enu(np.ones(3), np.ones(2), np.ones(2)), 'disagree'),
+    (lambda: tracking2enu(np.ones(3), np.ones(2), np.ones(2)), 'disagree'),
     (lambda: fc.split_seconds(float('nan')), 'finite'),
 ])
 def test_frames_refuse(call, message):
@@ -246,16 +247,54 @@ def test_a_non_finite_state_in_a_batch_is_refused_by_name(bad):
 def test_motion_fields_broadcast_each_on_its_own():
     # A batched C with a single omega_ie^e, and the reverse: each field's leading axis is
     # its own (a shared one read past the single field's end).
-    from frame_converter.inertial import ecef2inertial_rate, FrameMotion
     c = fc.eci_dcm(np.array([0.0, 10.0, 20.0, 30.0]))
     w = np.array([0.0, 0.0, 7.292115e-5])
-    one = FrameMotion(c=c, c_dot=np.zeros((4, 3, 3)), c_ddot=np.zeros((4, 3, 3)), w_ie_e=w)
-    got = ecef2inertial_rate(one, np.zeros(3))
+    one = fc.FrameMotion(c=c, c_dot=np.zeros((4, 3, 3)), c_ddot=np.zeros((4, 3, 3)), w_ie_e=w)
+    got = fc.ecef2eci_rate(np.zeros(3), one)
     np.testing.assert_allclose(got, np.einsum('nij,j->ni', c, w), rtol=0, atol=1e-20)
-    many = FrameMotion(c=np.eye(3), c_dot=np.zeros((3, 3)), c_ddot=np.zeros((3, 3)),
-                       w_ie_e=np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]))
-    np.testing.assert_array_equal(ecef2inertial_rate(many, np.zeros(3)),
+    many = fc.FrameMotion(c=np.eye(3), c_dot=np.zeros((3, 3)), c_ddot=np.zeros((3, 3)),
+                          w_ie_e=np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]))
+    np.testing.assert_array_equal(fc.ecef2eci_rate(np.zeros(3), many),
                                   [[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
+
+
+def test_a_dt_and_its_groves_motion_are_the_same_frame(states):
+    # Either way the core runs the same kernels on the same C_e^i, C', C'': the same bits.
+    r, v, a, w, c, dt = (states[k][:500] for k in ('r', 'v', 'a', 'w', 'c', 'dt'))
+    m = fc.groves_motion(dt)
+    np.testing.assert_array_equal(m.c, fc.eci_dcm(dt))
+    om = fc.skew([0.0, 0.0, fc.WGS84.omega_ie])
+    np.testing.assert_allclose(m.omega(), np.broadcast_to(om, (500, 3, 3)), rtol=0,
+                               atol=1e-19)   # rad/s, a few ulp of omega_ie
+
+    def there_and_back(t):
+        r_i, v_i, a_i, w_i, c_i = fc.ecef2eci_kinematics(r, v, a, w, c, t)
+        return (r_i, v_i, a_i, w_i, c_i, fc.eci2ecef(r_i, t), fc.eci2ecefv(r_i, v_i, t),
+                fc.eci2ecefa(r_i, v_i, a_i, t), fc.eci2ecef_rate(w_i, t),
+                fc.eci2ecef_attitude(c_i, t))
+
+    for got, want in zip(there_and_back(m), there_and_back(dt)):
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(fc.ecef2eci(r, 5.0, 1e-4),
+                                  fc.ecef2eci(r, fc.groves_motion(5.0, 1e-4)))
+
+
+@pytest.mark.parametrize('call, message', [
+    (lambda m: fc.ecef2eci(np.zeros(3), m, fc.WGS84.omega_ie), 'omega_ie'),
+    (lambda m: fc.ecef2eci_kinematics(*np.zeros((4, 3)), np.eye(3), m, 1e-4), 'omega_ie'),
+    (lambda m: fc.ecef2eciv([7e6, 0, 0], [np.inf, 0, 0], m), 'v_eb_e must be finite'),
+    (lambda m: fc.eci2ecef_attitude(np.full((3, 3), np.nan), m), 'c_b_i must be finite'),
+    (lambda m: fc.ecef2eci(np.zeros((3, 3)), fc.groves_motion(np.zeros(2))), 'disagree'),
+    (lambda m: fc.ecef2eci_kinematics(*np.zeros((4, 2, 3)), np.eye(3)[None].repeat(3, 0), m),
+     'disagree'),
+    (lambda m: fc.FrameMotion(m.c[:2], m.c_dot, m.c_ddot, m.w_ie_e), 'shape'),
+    (lambda m: fc.FrameMotion(m.c, m.c_dot, m.c_ddot, np.full(3, np.nan)), 'w_ie_e must be'),
+    (lambda m: fc.FrameMotion(m.c[None].repeat(2, 0), m.c_dot, m.c_ddot,
+                              np.zeros((3, 3))), 'disagree'),
+])
+def test_a_frame_motion_is_refused_with_what_it_does_not_fit(call, message):
+    with pytest.raises(ValueError, match=message):
+        call(fc.groves_motion(10.0))
 
 
 def test_ned_displacement_refuses_an_origin_of_the_wrong_shape():

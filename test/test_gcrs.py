@@ -21,9 +21,6 @@ import pytest
 import frame_converter as fc
 from frame_converter.gcrs import _cip, celestial_to_terrestrial_equinox, EarthOrientation, \
     ERA_RATE, gcrs_motion, GcrsClock, utc_julian_date
-from frame_converter.inertial import ecef2inertial, ecef2inertial_attitude, \
-    ecef2inertial_rate, ecef2inertiala, ecef2inertialv, inertial2ecef, inertial2ecef_attitude, \
-    inertial2ecef_rate, inertial2ecefa, inertial2ecefv
 
 iers.conf.auto_download = False
 UNIX_1980, UNIX_2050 = 315532800, 2524608000
@@ -74,8 +71,8 @@ def test_against_astropy(seed, eop, r_min, r_max, v_tol):
     sec, ns, r, v = random_states(rng, 300, r_min, r_max)
     pos, vel = astropy_itrs_to_gcrs(sec, ns, r, v, eop)
     motion = gcrs_motion(sec, ns, eop)
-    assert np.abs(ecef2inertial(motion, r) - pos).max() < 1e-3        # m
-    assert np.abs(ecef2inertialv(motion, r, v) - vel).max() < v_tol   # m/s
+    assert np.abs(fc.ecef2eci(r, motion) - pos).max() < 1e-3         # m
+    assert np.abs(fc.ecef2eciv(r, v, motion) - vel).max() < v_tol   # m/s
 
 
 def test_cio_and_equinox_routes_agree():
@@ -84,7 +81,7 @@ def test_cio_and_equinox_routes_agree():
     motion = gcrs_motion(sec, ns, EOP)
     c2t = celestial_to_terrestrial_equinox(sec, ns, EOP)
     r_equinox = np.einsum('nji,nj->ni', c2t, r)   # C^T r
-    assert np.abs(ecef2inertial(motion, r) - r_equinox).max() < 1e-3   # m
+    assert np.abs(fc.ecef2eci(r, motion) - r_equinox).max() < 1e-3   # m
 
 
 def test_round_trips():
@@ -95,12 +92,12 @@ def test_round_trips():
     q = rng.normal(size=(400, 4))
     c = fc.quat2dcm(q / np.linalg.norm(q, axis=1, keepdims=True))
     m = gcrs_motion(sec, ns, EOP)
-    r_i, v_i = ecef2inertial(m, r), ecef2inertialv(m, r, v)
-    assert rel(inertial2ecef(m, r_i), r) < 1e-15
-    assert np.abs(inertial2ecefv(m, r_i, v_i) - v).max() < 1e-9   # m/s
-    assert np.abs(inertial2ecefa(m, r_i, v_i, ecef2inertiala(m, r, v, a)) - a).max() < 1e-9
-    assert np.abs(inertial2ecef_rate(m, ecef2inertial_rate(m, w)) - w).max() < 1e-15
-    np.testing.assert_allclose(inertial2ecef_attitude(m, ecef2inertial_attitude(m, c)), c,
+    r_i, v_i = fc.ecef2eci(r, m), fc.ecef2eciv(r, v, m)
+    assert rel(fc.eci2ecef(r_i, m), r) < 1e-15
+    assert np.abs(fc.eci2ecefv(r_i, v_i, m) - v).max() < 1e-9   # m/s
+    assert np.abs(fc.eci2ecefa(r_i, v_i, fc.ecef2ecia(r, v, a, m), m) - a).max() < 1e-9
+    assert np.abs(fc.eci2ecef_rate(fc.ecef2eci_rate(w, m), m) - w).max() < 1e-15
+    np.testing.assert_allclose(fc.eci2ecef_attitude(fc.ecef2eci_attitude(c, m), m), c,
                                atol=1e-14)
 
 
@@ -115,8 +112,8 @@ def test_round_trip_gcrs_itrs_gcrs(r_min, r_max):
     rng = np.random.default_rng(11)
     sec, ns, r, _ = random_states(rng, 400, r_min, r_max)
     m = gcrs_motion(sec, ns, EOP)
-    r_i = ecef2inertial(m, r)
-    assert rel(ecef2inertial(m, inertial2ecef(m, r_i)), r_i) < 1e-15
+    r_i = fc.ecef2eci(r, m)
+    assert rel(fc.ecef2eci(fc.eci2ecef(r_i, m), m), r_i) < 1e-15
 
 
 def test_matrices_are_rotations_and_the_earth_turns_at_the_era_rate():
@@ -139,8 +136,8 @@ def test_stationary_point_accelerates_centripetally():
     sec, ns = np.array([1_700_000_000]), np.array([0])
     r = fc.geodetic2ecef(0.3, 1.0, 0.0)[None]
     m = gcrs_motion(sec, ns, EOP)
-    a = ecef2inertiala(m, r, np.zeros_like(r), np.zeros_like(r))
-    expected = ecef2inertial(m, np.cross(m.w_ie_e, np.cross(m.w_ie_e, r)))
+    a = fc.ecef2ecia(r, np.zeros_like(r), np.zeros_like(r), m)
+    expected = fc.ecef2eci(np.cross(m.w_ie_e, np.cross(m.w_ie_e, r)), m)
     # Beyond the centripetal term only the precession-nutation rate enters, as
     # 2 omega Q' r, about 1e-8 m/s^2 at the surface.
     np.testing.assert_allclose(a, expected, rtol=0, atol=2e-8)   # m/s^2

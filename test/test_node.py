@@ -483,7 +483,6 @@ def test_qos_override_stays_with_its_topic_and_node(make_harness):
 
 def test_gcrs_model_through_the_node(make_harness):
     from frame_converter.gcrs import EarthOrientation, gcrs_motion
-    from frame_converter.inertial import ecef2inertial, ecef2inertiala, ecef2inertialv
     h = make_harness({'outputs': ['eci'], 'eci_model': 'gcrs', 'twist_frame': 'parent',
                       'dut1': -0.2, 'polar_motion_x': 0.1, 'polar_motion_y': 0.3},
                      listen=[('eci/odom', Odometry), ('eci/imu', Imu)])
@@ -493,10 +492,10 @@ def test_gcrs_model_through_the_node(make_harness):
                      {'eci/odom': 1, 'eci/imu': 1})
     motion = gcrs_motion(stamp[0], stamp[1], EarthOrientation(-0.2, 0.1, 0.3))
     out = odom_arrays(got['eci/odom'][0])
-    np.testing.assert_allclose(out['r'], ecef2inertial(motion, R_24), atol=1e-6)     # m
-    np.testing.assert_allclose(out['v'], ecef2inertialv(motion, R_24, v), atol=1e-9)  # m/s
+    np.testing.assert_allclose(out['r'], fc.ecef2eci(R_24, motion), atol=1e-6)      # m
+    np.testing.assert_allclose(out['v'], fc.ecef2eciv(R_24, v, motion), atol=1e-9)  # m/s
     np.testing.assert_allclose(vec(got['eci/imu'][0].linear_acceleration),
-                               ecef2inertiala(motion, R_24, v, [1.0, 2.0, 3.0]), atol=1e-12)
+                               fc.ecef2ecia(R_24, v, [1.0, 2.0, 3.0], motion), atol=1e-12)
     # It is not Groves' frame: the Earth has turned since J2000, not since t0 = 0.
     assert np.abs(out['r'] - fc.ecef2eci(R_24, float(stamp[0]))).max() > 1e3
     # dUT1 changes at run time; a value beyond the leap-second bound is refused.

@@ -15,6 +15,7 @@ import numpy as np
 
 import frame_converter as fc
 from frame_converter.converter import convert_odometry, OdometryState, Settings
+from frame_converter.demo_tracking import tracking2enu
 from helpers import geodetic_error_m
 
 DEG = math.pi / 180.0
@@ -153,7 +154,7 @@ def test_batch_equals_one_at_a_time(points):
 
 @given(st.floats(0.0, 1e5), st.floats(0.0, 180.0), st.floats(0.0, 360.0))
 def test_tracking_vector_keeps_its_length(d, phi_deg, theta_deg):
-    enu = fc.tracking2enu(d, phi_deg * DEG, theta_deg * DEG)
+    enu = tracking2enu(d, phi_deg * DEG, theta_deg * DEG)
     assert abs(np.linalg.norm(enu) - d) <= 1e-12 * max(d, 1.0)
     assert abs(enu[2] - d * math.cos(phi_deg * DEG)) <= 1e-12 * max(d, 1.0)
 

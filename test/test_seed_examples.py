@@ -15,6 +15,7 @@ from printed import assert_printed
 import pytest
 
 import frame_converter as fc
+from frame_converter.demo_tracking import tracking2enu, tracking_dcm_enu
 
 OMEGA_IE = fc.WGS84.omega_ie
 DT = 10000.0 - 0.0  # t - t0, seconds
@@ -237,9 +238,9 @@ def test_seed002_problem1_enu(t):
     phi = math.radians(75.0 - 1.5 * t)
     theta = math.radians(80.0 + 0.75 * t)
     d = 8000.0 + 10.0 * t   # km
-    np.testing.assert_allclose(fc.tracking_dcm_enu(phi, theta), seed_b_to_enu(t),
+    np.testing.assert_allclose(tracking_dcm_enu(phi, theta), seed_b_to_enu(t),
                                rtol=0, atol=1e-15)
-    enu = fc.tracking2enu(d, phi, theta)
+    enu = tracking2enu(d, phi, theta)
     np.testing.assert_allclose(enu, seed_b_to_enu(t) @ [d, 0.0, 0.0], rtol=0, atol=1e-9)  # km
     # The same line of sight from its azimuth and elevation, the usual radar angles.
     az, el = theta - math.pi / 2, math.pi / 2 - phi
@@ -250,13 +251,13 @@ def test_seed002_problem1_enu(t):
 
 def test_seed002_problem1_values_at_t0():
     # Worked by hand: E = -8000 cos 80 sin 75, N = 8000 sin 80 sin 75, U = 8000 cos 75 (km).
-    enu = fc.tracking2enu(8000.0, math.radians(75.0), math.radians(80.0))
+    enu = tracking2enu(8000.0, math.radians(75.0), math.radians(80.0))
     assert_printed(enu, ['-1341.850', '7610.010', '2070.552'])
 
 
 def test_seed002_problem1_batch_over_the_track():
     t = np.arange(0.0, 60.0 + 1e-9, 0.01)
-    enu = fc.tracking2enu(8000.0 + 10.0 * t, np.radians(75.0 - 1.5 * t),
-                          np.radians(80.0 + 0.75 * t))
+    enu = tracking2enu(8000.0 + 10.0 * t, np.radians(75.0 - 1.5 * t),
+                       np.radians(80.0 + 0.75 * t))
     expected = np.array([seed_b_to_enu(ti)[:, 0] * (8000.0 + 10.0 * ti) for ti in t[::500]])
     np.testing.assert_allclose(enu[::500], expected, rtol=0, atol=1e-9)   # km
