@@ -97,9 +97,9 @@ class FrameMotion:
         for name in ('c', 'c_dot', 'c_ddot'):
             object.__setattr__(self, name, as_matrices(getattr(self, name), name))
         object.__setattr__(self, 'w_ie_e', as_vectors(self.w_ie_e, 'w_ie_e'))
-        check_batch(*self.items())
+        check_batch(*self.batch_items())
 
-    def items(self) -> list[tuple[FloatArray, int]]:
+    def batch_items(self) -> list[tuple[FloatArray, int]]:
         """Return the fields as (array, core_ndim), as `_arrays.batch` takes them."""
         return [(self.c, 2), (self.c_dot, 2), (self.c_ddot, 2), (self.w_ie_e, 1)]
 
@@ -151,7 +151,7 @@ def _eci(kind: int, inverse: bool, dt: EciTime, omega_ie: float | None,
             raise ValueError('omega_ie is the rate of a dt: a FrameMotion carries its own')
         if not all_finite(*(x for _, x in named)):
             refuse_non_finite(0, *named)
-        n, batched, (c, c_dot, c_ddot, w, *xs) = batch(*dt.items(), *items)
+        n, batched, (c, c_dot, c_ddot, w, *xs) = batch(*dt.batch_items(), *items)
         x0, x1, x2 = _operands(xs)
         out = np.empty((n, width))
         _core.inertial(kind, inverse, c.reshape(-1, 9), c_dot.reshape(-1, 9),
@@ -194,7 +194,7 @@ def ecef2eci_kinematics(r_eb_e: ArrayLike, v_eb_e: ArrayLike, a_eb_e: ArrayLike,
             _vec(omega_eb_e, 'omega_eb_e'), _mat(c_b_e, 'c_b_e')]
     if isinstance(dt, FrameMotion):
         # The core has no one-pass loop over a given motion: five passes, the same kernels.
-        check_batch(*dt.items(), *((x, core) for _, x, core in args))
+        check_batch(*dt.batch_items(), *((x, core) for _, x, core in args))
         r, v, a, w, c = (x for _, x, _ in args)
         return (ecef2eci(r, dt, omega_ie), ecef2eciv(r, v, dt, omega_ie),
                 ecef2ecia(r, v, a, dt, omega_ie), ecef2eci_rate(w, dt, omega_ie),
