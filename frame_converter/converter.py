@@ -25,7 +25,7 @@ from ._arrays import FloatArray
 from ._core import Fix
 from .frames import split_seconds
 from .gcrs import EarthOrientation, ERA_RATE, GcrsClock
-from .wgs84 import WGS84
+from .wgs84 import MIN_GEOCENTRIC_RADIUS, NEAR_CENTRE, WGS84
 
 __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'OUTPUT_BITS',
            'OUTPUT_ROWS', 'LATITUDE_RANGE', 'LONGITUDE_RANGE', 'ALTITUDE_RANGE', 'REASONS',
@@ -150,7 +150,7 @@ class Settings:
             self.eci_model == 'gcrs', sum(OUTPUT_BITS[o] for o in self.outputs),
             self.quaternion_tolerance, self.earth_rate, WGS84.R0, WGS84.e2, self.lat0,
             self.lon0, self.altitude)
-        if math.hypot(*core.origin_ecef) < _core.MIN_GEOCENTRIC_RADIUS:
+        if math.hypot(*core.origin_ecef) < MIN_GEOCENTRIC_RADIUS:
             raise ValueError('altitude puts the origin at the Earth centre')
         object.__setattr__(self, 'core', core)
         t0_sec, t0_nanosec = split_seconds(self.t0)
@@ -281,7 +281,7 @@ def refusal(code: int, stream: _core.Stream, settings: Settings,
         text = f'quaternion norm {stream.drop_value:.3g} away from 1 exceeds the tolerance ' \
             f'{settings.quaternion_tolerance:g}'
     elif code == _core.DEGENERATE_CENTRE:
-        text = 'r_eb_e is within 100 km of the Earth centre: latitude is undefined'
+        text = NEAR_CENTRE
     elif code == _core.DEGENERATE_POLE:
         text = 'on the polar axis the NED axes are undefined'
     elif code == _core.NON_FINITE_RESULT:
