@@ -24,7 +24,8 @@ $(STAMP): requirements.txt constraints.txt
 	touch $@
 
 $(CORE) &: $(STAMP) setup.py frame_converter/_core.pyx frame_converter/_linalg.pxd \
-		frame_converter/_cdr.pyx frame_converter/_cdr.pxd frame_converter/_layout.pxd
+		frame_converter/_cdr.pyx frame_converter/_cdr.pxd frame_converter/_layout.pxd \
+		frame_converter/_gravity.pxd
 	$(PY) setup.py --quiet build_ext --inplace
 
 lint: $(STAMP) $(CORE)

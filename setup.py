@@ -47,7 +47,8 @@ setup(
     ext_modules=extensions,
     cmdclass={'build_ext': BuildCore},
     package_data={package_name: ['_core.pyx', '_linalg.pxd', '_core.pyi', '_cdr.pyx',
-                                 '_cdr.pxd', '_cdr.pyi', '_layout.pxd']},
+                                 '_cdr.pxd', '_cdr.pyi', '_layout.pxd',
+                                 '_gravity.pxd']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

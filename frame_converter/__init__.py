@@ -1,7 +1,8 @@
 """frame_converter: Earth-frame conversions (ECEF, ECI, NED, ENU) for ROS 2 navigation.
 
-The math modules (`wgs84`, `rotations`, `frames`, `covariance`) use numpy only; the ROS node
-lives in `frame_converter.node` and the message boundary in `frame_converter.conversions`.
+The math modules (`wgs84`, `rotations`, `frames`, `covariance`, `gravity`) use numpy only;
+the ROS node lives in `frame_converter.node` and the message boundary in
+`frame_converter.conversions`.
 """
 
 from .covariance import propagate_covariance, rotate_covariance, rotate_covariance6
@@ -35,6 +36,7 @@ from .frames import (
     tracking_dcm_enu,
     transport_rate,
 )
+from .gravity import gravity_ecef, gravity_ned, normal_gravity
 from .rotations import (
     compose_rotations,
     dcm2euler,
@@ -57,8 +59,9 @@ __all__ = [
     'ecef2eci_rate', 'ecef2ecia', 'ecef2eciv', 'ecef2geodetic', 'ecef2ned', 'ecef2ned_attitude',
     'ecef2ned_rate', 'ecef2nedv', 'eci2ecef', 'eci2ecef_attitude', 'eci2ecef_rate', 'eci2ecefa',
     'eci2ecefv', 'eci_dcm', 'elapsed_seconds', 'Ellipsoid', 'enu2ned', 'euler2dcm',
-    'geodetic2ecef', 'ned2ecef', 'ned2ecef_rate', 'ned2ecefv', 'ned2enu', 'ned_dcm',
-    'normalize_quaternion', 'orthonormalize', 'propagate_covariance', 'quat2dcm',
+    'geodetic2ecef', 'gravity_ecef', 'gravity_ned', 'ned2ecef', 'ned2ecef_rate', 'ned2ecefv',
+    'ned2enu', 'ned_dcm', 'normal_gravity', 'normalize_quaternion', 'orthonormalize',
+    'propagate_covariance', 'quat2dcm',
     'radii_of_curvature', 'rot1', 'rot2', 'rot3', 'rotate_covariance', 'rotate_covariance6',
     'skew', 'split_seconds', 'tracking2enu', 'tracking_dcm_enu', 'transport_rate', 'unskew',
     'WGS84',

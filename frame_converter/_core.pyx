@@ -930,6 +930,54 @@ def all_finite(const double[::1] a):
     return ok
 
 
+# --- gravity (issue 19): batch loops over _gravity.pxd --------------------------------------
+# The one gravity model (Somigliana with its height and north terms, Groves eqs 2.134, 2.139,
+# 2.140), each constant of the ellipsoid given as a double as the loops above take R0 and e2.
+
+from ._gravity cimport Gravity, gravity_ecef_1, gravity_model_1, gravity_ned_1
+
+
+def gravity_ned(const double[::1] lat, const double[::1] h, double R0, double e2,
+                double omega, double mu, double gamma_e, double k, double[:, ::1] out):
+    """g_b^n (m/s^2, NED axes) at geodetic latitude (N or 1,) and height (N or 1,)."""
+    cdef Py_ssize_t i, n = out.shape[0], sa = lat.shape[0] > 1, sh = h.shape[0] > 1
+    cdef Gravity g
+    gravity_model_1(R0, e2, omega, mu, gamma_e, k, &g)
+    with nogil:
+        for i in range(n):
+            gravity_ned_1(&g, lat[i * sa], h[i * sh], &out[i, 0])
+
+
+def gravity_ecef(const double[:, ::1] r, double R0, double e2, double omega, double mu,
+                 double gamma_e, double k, int iterations, double[:, ::1] out):
+    """g_b^e (m/s^2, ECEF axes) at r_eb^e (N, 3), its latitude and height by Bowring.
+
+    Returns the indices of the first non-finite point and of the first within 100 km of the
+    centre, each -1 if none.
+    """
+    cdef Py_ssize_t i, n = out.shape[0], bad = -1, centre = -1
+    cdef double lat, lon, h
+    cdef double c[9]
+    cdef double acc = 0.0
+    cdef Gravity g
+    gravity_model_1(R0, e2, omega, mu, gamma_e, k, &g)
+    with nogil:
+        for i in range(n):
+            acc = acc + nan_sum(&r[i, 0], 3)
+            if not ecef2geodetic_1(&r[i, 0], R0, e2, iterations, &lat, &lon, &h):
+                if centre < 0:
+                    centre = i
+                lat = 0.0
+                lon = 0.0
+                h = 0.0
+            ned_dcm_1(lat, lon, c)
+            gravity_ecef_1(&g, c, lat, h, &out[i, 0])
+        if acc != 0.0:
+            bad = first_bad(&r[0, 0], n, 3, 3)
+    return bad, centre
+# --- end of gravity -------------------------------------------------------------------------
+
+
 # --- one message ----------------------------------------------------------------------------
 # Layout of the flat buffers the node's boundary fills (conversions.py) and reads back.
 cdef enum:

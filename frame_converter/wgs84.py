@@ -20,14 +20,23 @@ __all__ = ['Ellipsoid', 'WGS84', 'radii_of_curvature', 'geodetic2ecef', 'ecef2ge
 
 @dataclass(frozen=True)
 class Ellipsoid:
-    """A reference ellipsoid with its rotation rate (Groves section 2.4.3, table 2.1).
+    """A reference ellipsoid with its rotation rate and gravity (Groves sections 2.4.3, 2.4.7).
 
-    R0: equatorial radius, metres. e: eccentricity. omega_ie: Earth rotation rate, rad/s.
+    R0: equatorial radius, metres. e: eccentricity. omega_ie: Earth rotation rate, rad/s
+    (table 2.1). mu: the Earth's gravitational constant GM, m^3/s^2 (the atmosphere's mass
+    included). J2: the second gravitational zonal harmonic, dimensionless (eq. 2.142).
+    gamma_e: normal gravity on the equator, m/s^2, and somigliana_k: Somigliana's constant
+    (R_P gamma_p) / (R0 gamma_e) - 1, dimensionless, gamma_p the normal gravity at the
+    poles (eq. 2.134).
     """
 
     R0: float
     e: float
     omega_ie: float
+    mu: float
+    J2: float
+    gamma_e: float
+    somigliana_k: float
 
     @property
     def e2(self) -> float:
@@ -45,7 +54,11 @@ class Ellipsoid:
         return 1.0 - self.R_P / self.R0
 
 
-WGS84 = Ellipsoid(R0=6378137.0, e=0.0818191908425, omega_ie=7.292115e-5)
+# The WGS-84 values as Groves gives them (table 2.1, eqs 2.134 and 2.142), but Somigliana's k
+# to NIMA TR8350.2's (2000, table 3.4) 14 digits: Groves' 0.001931853 is 3.5e-9 m/s^2 off
+# the published normal gravity at the poles.
+WGS84 = Ellipsoid(R0=6378137.0, e=0.0818191908425, omega_ie=7.292115e-5, mu=3.986004418e14,
+                  J2=1.082627e-3, gamma_e=9.7803253359, somigliana_k=0.00193185265241)
 
 # Below this geocentric radius the geodetic latitude is not unique (the ellipsoid's evolute
 # reaches about 43 km from the centre); we refuse such points rather than guess.
