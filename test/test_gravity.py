@@ -133,15 +133,14 @@ def test_reference_gives_the_published_values(lat_deg, published):
 
 
 def test_exact_normal_gravity_is_along_the_normal_on_the_ellipsoid_only():
-    lat, lon, h = grid(181, 2)
-    g_n = to_ned(lat, lon, exact_gravity_ecef(fc.geodetic2ecef(lat, lon, h)))
-    on = h == -1e3
+    lat, lon, _ = grid(181, 1)
     # On the ellipsoid (an equipotential of the normal field) the horizontal components are
-    # rounding (1e-12 m/s^2); 1 km below it they are not (8e-9 h sin 2L, eq. 2.140).
-    surface = fc.geodetic2ecef(lat, lon, 0.0 * h)
-    assert np.abs(to_ned(lat, lon, exact_gravity_ecef(surface))[:, :2]).max() < 1e-12
-    assert np.abs(g_n[on, 0]).max() > 5e-6     # m/s^2
-    np.testing.assert_allclose(g_n[:, 1], 0.0, atol=1e-12)   # m/s^2: no east component
+    # rounding (1e-12 m/s^2); 1 km below it the north one is not (8e-9 h sin 2L, eq. 2.140).
+    surface = to_ned(lat, lon, exact_gravity_ecef(fc.geodetic2ecef(lat, lon, 0.0 * lat)))
+    below = to_ned(lat, lon, exact_gravity_ecef(fc.geodetic2ecef(lat, lon, 0.0 * lat - 1e3)))
+    assert np.abs(surface[:, :2]).max() < 1e-12     # m/s^2
+    assert np.abs(below[:, 0]).max() > 5e-6         # m/s^2
+    assert np.abs(below[:, 1]).max() < 1e-12        # m/s^2: never an east component
 
 
 # --- the model ---------------------------------------------------------------------------------
