@@ -19,8 +19,8 @@ from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 
-from frame_converter.node import imu_input_qos, INPUT_DEPTH, reliable_qos, \
-    spin_until_shutdown
+from frame_converter.qos import imu_input_qos, INPUT_DEPTH, reliable_qos
+from frame_converter.spinning import spin_until_shutdown
 
 
 class Relay(Node):

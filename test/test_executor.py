@@ -16,9 +16,10 @@ import pytest
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from frame_converter import node as node_module
-from frame_converter.node import EXECUTORS, FrameConverterNode, NodeConfig, PARAMETERS, \
-    spin_until_shutdown
+from frame_converter import spinning
+from frame_converter.node import FrameConverterNode, NodeConfig
+from frame_converter.parameters import PARAMETERS
+from frame_converter.spinning import EXECUTORS, spin_until_shutdown
 from frame_converter.processes import SpinningNode
 from messages import make_odom
 
@@ -33,7 +34,7 @@ R = [4000000.0, 2900000.0, 4000000.0]
 def test_this_rclpy_has_the_events_executor():
     # The pinned Jazzy rclpy (7.1.5) has it: the fallback to rclpy.spin must not be what
     # every other test silently runs.
-    assert node_module.EventsExecutor is not None
+    assert spinning.EventsExecutor is not None
     assert PARAMETERS['executor'][0] == 'events' and EXECUTORS == ('events', 'single_threaded')
 
 
@@ -73,7 +74,7 @@ def test_spin_until_shutdown_converts_then_stops_when_the_context_shuts_down(eve
         assert burst() == list(range(N)) and not node.dropped
     finally:
         rclpy.try_shutdown(context=context)
-        spinner.join(timeout=node_module.SPIN_SLICE + 5.0)
+        spinner.join(timeout=spinning.SPIN_SLICE + 5.0)
         probe.close()
         node.destroy_node()
     assert not spinner.is_alive(), 'spin_until_shutdown did not return after the shutdown'

@@ -8,7 +8,7 @@ import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
-from frame_converter.node import INPUT_DEPTH, OUTPUT_DEPTH
+from frame_converter.qos import INPUT_DEPTH, OUTPUT_DEPTH
 from messages import make_imu, make_odom
 from node_harness import Harness
 

@@ -23,7 +23,8 @@ from sensor_msgs.msg import Imu
 
 import frame_converter as fc
 from frame_converter.processes import processes_using, SpinningNode, start_node, stop_node
-from frame_converter.node import EXECUTORS, FrameConverterNode
+from frame_converter.node import FrameConverterNode
+from frame_converter.spinning import EXECUTORS
 from messages import all_finite, make_imu, make_odom, vec
 from node_harness import Harness
 

@@ -1,0 +1,150 @@
+"""What spins a node, and how an executable starts and stops as a user types it.
+
+`run(make_node)` is an executable's main loop: rclpy.init, the node, the spin on the
+executor its `executor` parameter names (rclpy's EventsExecutor, or rclpy.spin), and a
+clean stop on SIGINT or SIGTERM. The first such signal ends the spin (rclpy's handler
+shuts the context down); any further one is ignored until the process has exited, so a
+second SIGINT (a launch's process group gets one from the terminal or supervisor and
+another forwarded by `ros2 launch`, 10-50 ms apart) cannot turn the clean stop into a
+KeyboardInterrupt out of destroy_node() or an exit by signal.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from types import FrameType
+from typing import Callable
+
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.task import Future
+
+__all__ = ['EventsExecutor', 'EXECUTORS', 'SPIN_SLICE', 'SHUTDOWN_GRACE', 'STOP_SIGNALS',
+           'spin_until_shutdown', 'run']
+
+EventsExecutor: Callable[..., Executor] | None
+try:   # rclpy's C++ events executor: Jazzy from rclpy 7.1.4 (the backport of ros2/rclpy#1391)
+    from rclpy.experimental.events_executor import EventsExecutor
+except ImportError:   # older Jazzy
+    EventsExecutor = None
+EXECUTORS = ('events', 'single_threaded')
+# How long one EventsExecutor call may wait for work, s. It must be finite: without a
+# timeout, Jazzy's EventsExecutor (rclpy 7.1.5) runs no callback, spins a core and holds a
+# lock that rclpy.shutdown() waits on, so no signal stops it.
+SPIN_SLICE = 1.0
+# How long an executor error may precede the context's shutdown and still be one, s.
+SHUTDOWN_GRACE = 1.0
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _shut_down_within(seconds: float) -> bool:
+    deadline = time.monotonic() + seconds
+    while rclpy.ok():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
+
+
+def _spin(node: Node, events: bool) -> None:
+    if not events or EventsExecutor is None:
+        single = SingleThreadedExecutor(context=node.context)
+        try:
+            rclpy.spin(node, single)
+        finally:
+            single.shutdown()
+        return
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    never: Future = Future()
+    try:
+        # Never spin() or spin_once() without a timeout (see SPIN_SLICE).
+        while node.context.ok():
+            executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=SHUTDOWN_GRACE)
+
+
+def spin_until_shutdown(node: Node, events: bool = False) -> None:
+    """Spin `node` until SIGINT or SIGTERM shuts rclpy down; a clean stop returns.
+
+    With `events`, on rclpy's EventsExecutor where this rclpy has one (it dispatches each
+    message from the middleware's event without rebuilding a wait set over every entity);
+    otherwise with rclpy.spin.
+    """
+    try:
+        _spin(node, events)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (_rclpy.RCLError, RuntimeError):
+        # A signal shuts the context down from rclpy's signal handler. If that lands while
+        # the executor builds its wait set, rclpy raises RCLError (ros2/rclpy#398,
+        # ros2/ros2cli#854); while it takes or publishes a message, an RCLError or a
+        # RuntimeError from pybind11 (seen in our SIGINT-mid-burst test), sometimes a
+        # moment before the context reports the shutdown. Once the context is down either
+        # is a clean stop; otherwise it is a real error.
+        if not _shut_down_within(SHUTDOWN_GRACE):
+            raise
+
+
+class _StopSignals:
+    """The Python-level handler of SIGINT and SIGTERM while run() runs: it records them.
+
+    Installed before rclpy.init(), so that rclpy's own handlers, which shut the context
+    down, chain to it (rclpy calls the handler it replaced). In place of Python's default
+    SIGINT handler, it raises no KeyboardInterrupt: the shutdown ends the spin, and a
+    second signal finds nothing to interrupt.
+    """
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.received.append(signum)
+
+
+def _executor_of(node: Node) -> str:
+    return str(node.get_parameter('executor').value) if node.has_parameter('executor') \
+        else EXECUTORS[0]
+
+
+def run(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
+    """Run the node `make_node()` makes until SIGINT or SIGTERM, then destroy it cleanly.
+
+    args: the command line (rclpy.init's). The node's `executor` parameter, where it has
+    one, chooses what spins it (EXECUTORS; events without one). An exception out of
+    make_node() (an invalid configuration, say) is raised after the cleanup, unless a
+    stop signal came first. On return SIGINT and SIGTERM are left ignored: the process is
+    stopping, and a signal during the interpreter's exit would still kill it (Python
+    resets its own handlers to the default ones there).
+    """
+    stops = _StopSignals()
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, stops)
+    rclpy.init(args=args)
+    node: Node | None = None
+    try:
+        node = make_node()
+        events = _executor_of(node) == 'events'
+        if events and EventsExecutor is None:
+            node.get_logger().info('this rclpy has no EventsExecutor: spinning with rclpy.spin')
+        node.get_logger().info('converting; spinning with ' + (
+            'the EventsExecutor' if events and EventsExecutor is not None else 'rclpy.spin'))
+        spin_until_shutdown(node, events)
+    except Exception:  # noqa: B902
+        # After a stop signal, whatever the shut-down context makes rclpy raise (a node
+        # made on it, say) is part of the stop.
+        if not stops.received:
+            raise
+    finally:
+        try:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            for sig in STOP_SIGNALS:
+                signal.signal(sig, signal.SIG_IGN)
