@@ -50,8 +50,12 @@ def _shut_down_within(seconds: float) -> bool:
 
 
 def _spin(node: Node, events: bool) -> None:
+    # The executor is made, and said, before the spin: a signal that comes once the node
+    # says it spins finds no executor half made (rclpy's Executor.__del__ fails on one
+    # whose __init__ met a shut-down context, and says so on stderr).
     if not events or EventsExecutor is None:
         single = SingleThreadedExecutor(context=node.context)
+        node.get_logger().info('spinning with rclpy.spin')
         try:
             rclpy.spin(node, single)
         finally:
@@ -59,6 +63,7 @@ def _spin(node: Node, events: bool) -> None:
         return
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
+    node.get_logger().info('spinning with the EventsExecutor')
     never: Future = Future()
     try:
         # Never spin() or spin_once() without a timeout (see SPIN_SLICE).
@@ -74,8 +79,10 @@ def spin_until_shutdown(node: Node, events: bool = False) -> None:
 
     With `events`, on rclpy's EventsExecutor where this rclpy has one (it dispatches each
     message from the middleware's event without rebuilding a wait set over every entity);
-    otherwise with rclpy.spin.
+    otherwise with rclpy.spin. Logs which, on the node's logger, once it spins.
     """
+    if events and EventsExecutor is None:
+        node.get_logger().info('this rclpy has no EventsExecutor')
     try:
         _spin(node, events)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -129,12 +136,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
     node: Node | None = None
     try:
         node = make_node()
-        events = _executor_of(node) == 'events'
-        if events and EventsExecutor is None:
-            node.get_logger().info('this rclpy has no EventsExecutor: spinning with rclpy.spin')
-        node.get_logger().info('converting; spinning with ' + (
-            'the EventsExecutor' if events and EventsExecutor is not None else 'rclpy.spin'))
-        spin_until_shutdown(node, events)
+        spin_until_shutdown(node, _executor_of(node) == 'events')
     except Exception:  # noqa: B902
         # After a stop signal, whatever the shut-down context makes rclpy raise (a node
         # made on it, say) is part of the stop.

@@ -1,0 +1,255 @@
+"""Start and stop as a user types them: bad and unknown parameters, a second stop signal.
+
+A value rclpy refuses at start-up is one line and status 1, an override the node does not
+declare one warning naming the closest parameter; a second SIGINT or SIGTERM while the
+node stops (a launch's process group gets one, `ros2 launch` forwards another) changes
+nothing: status 0, no traceback. In-process (spinning.run in a Python of its own, which
+signals itself at chosen moments) and with the installed executable.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import select
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+import yaml
+
+from frame_converter.node import FrameConverterNode
+from frame_converter.parameters import ParameterError, warn_unknown_overrides
+from frame_converter.processes import die_with_parent, run_installed, start_node, stop_node
+from frame_converter.spinning import EXECUTORS
+
+ROOT = Path(__file__).resolve().parents[1]
+START_TIMEOUT = 30.0   # s, to 'spinning with' in the node's log
+STOP_TIMEOUT = 15.0    # s, from the first signal to the exit
+
+
+def node_on(context_args: list[str] | None = None,
+            overrides: dict[str, object] | None = None) -> tuple[rclpy.Context, object]:
+    """Make the node on a Context of its own; return both (the node or the exception)."""
+    context = rclpy.Context()
+    rclpy.init(context=context, args=context_args)
+    try:
+        return context, FrameConverterNode(context=context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in (overrides or {}).items()])
+    except Exception as exc:  # noqa: B902
+        return context, exc
+
+
+def close(context: rclpy.Context, node: object) -> None:
+    if isinstance(node, FrameConverterNode):
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+# --- values rclpy refuses: one line ----------------------------------------------------------
+
+# (override, value, what the line must say beyond 'name:=value')
+REFUSED = {
+    'integer for a double': ('latitude', 52, ['is an integer', 'floating-point number',
+                                              '-90.0 to 90.0', 'write 52.0']),
+    'out of range': ('latitude', 100.0, ['floating-point number from -90.0 to 90.0']),
+    'far out of range': ('altitude', 1e9, ['from -10000.0 to 100000000.0']),
+    'integer for a string': ('ecef_frame_id', 5, ['is an integer', 'takes a string',
+                                                  "quote it, '5'"]),
+    'string for a list': ('outputs', 'eci', ['is a string', 'list of strings', 'write [eci]']),
+    'string for a double': ('max_odom_age', 'soon', ['is a string', 'floating-point number']),
+}
+SHOWN = {52: '52', 100.0: '100.0', 1e9: '1000000000.0', 5: '5', 'eci': "'eci'",
+         'soon': "'soon'"}
+
+
+@pytest.mark.parametrize('name, value, words', REFUSED.values(), ids=REFUSED.keys())
+def test_a_refused_value_is_one_line_naming_it(name, value, words):
+    context, node = node_on(overrides={name: value})
+    close(context, node)
+    assert isinstance(node, ParameterError), node
+    line = str(node)
+    assert '\n' not in line and line.startswith(f'{name}:={SHOWN[value]}'), line
+    for word in words:
+        assert word in line, line
+
+
+def test_an_accepted_value_is_no_error():
+    context, node = node_on(overrides={'latitude': 52.0, 'altitude': -1.0e4})
+    try:
+        assert isinstance(node, FrameConverterNode), node
+        assert node.get_parameter('latitude').value == 52.0
+    finally:
+        close(context, node)
+
+
+@pytest.mark.parametrize('how', ['-p', '--params-file'])
+@pytest.mark.parametrize('name, value, words', [REFUSED['integer for a double'],
+                                                REFUSED['out of range'],
+                                                REFUSED['far out of range'],
+                                                REFUSED['integer for a string']])
+def test_the_executable_says_it_in_one_line_with_status_1(install, tmp_path, how, name, value,
+                                                           words):
+    if how == '-p':
+        args = ['-p', f'{name}:={value}']
+    else:
+        path = tmp_path / 'params.yaml'
+        path.write_text(yaml.safe_dump({'/**': {'ros__parameters': {name: value}}}))
+        args = ['--params-file', str(path)]
+    result = run_installed(install, 'frame_converter', '--ros-args', *args, timeout=60.0)
+    assert result.returncode == 1, result.stderr
+    assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr, result.stderr
+    line = result.stderr
+    assert line.startswith(f'frame_converter: invalid parameters: {name}:={SHOWN[value]}')
+    for word in words:
+        assert word in line, line
+
+
+# --- overrides the node does not declare: one warning each ------------------------------------
+
+def test_an_unknown_override_names_the_closest_parameter():
+    context, node = node_on(['--ros-args', '-p', 'lattitude:=45.0', '-p',
+                             'qos_overrides./ecef/odm.subscription.depth:=5', '-p',
+                             'qos_overrides./ecef/odom.subscription.depth:=5', '-p',
+                             'zzz:=1'], overrides={'ned_mde': 'local_level'})
+    try:
+        assert isinstance(node, FrameConverterNode), node
+        warnings = warn_unknown_overrides(node)
+        assert node.get_parameter('latitude').value == 0.0   # the default origin
+    finally:
+        close(context, node)
+    assert len(warnings) == 4, warnings
+    found = {w.split(':=')[0]: w for w in warnings}
+    assert 'did you mean latitude?' in found['ignoring lattitude']
+    assert 'did you mean ned_mode?' in found['ignoring ned_mde']
+    assert 'did you mean qos_overrides./ecef/odom.subscription.depth?' in \
+        found['ignoring qos_overrides./ecef/odm.subscription.depth']
+    assert 'did you mean' not in found['ignoring zzz']
+
+
+def test_a_parameter_file_key_for_this_node_is_checked_too(tmp_path):
+    path = tmp_path / 'params.yaml'
+    path.write_text(yaml.safe_dump({
+        'frame_converter': {'ros__parameters': {'longitude': 10.0, 'longtitude': 11.0}},
+        'other_node': {'ros__parameters': {'anything': 1.0}}}))
+    context, node = node_on(['--ros-args', '--params-file', str(path)])
+    try:
+        assert isinstance(node, FrameConverterNode), node
+        warnings = warn_unknown_overrides(node)
+        assert node.get_parameter('longitude').value == 10.0
+    finally:
+        close(context, node)
+    assert len(warnings) == 1 and warnings[0].startswith('ignoring longtitude:=11.0') \
+        and warnings[0].endswith('did you mean longitude?'), warnings
+
+
+def test_known_overrides_are_not_warned_about():
+    context, node = node_on(['--ros-args', '-p', 'use_sim_time:=false', '-p',
+                             'qos_overrides./eci/imu.publisher.depth:=20'],
+                            overrides={'latitude': 1.0})
+    try:
+        assert isinstance(node, FrameConverterNode), node
+        assert warn_unknown_overrides(node) == []
+    finally:
+        close(context, node)
+
+
+def wait_for_line(proc: subprocess.Popen, text: str, timeout: float = START_TIMEOUT) -> str:
+    """Read the node's output until a line holding `text`; return what was read."""
+    seen = ''
+    deadline = time.monotonic() + timeout
+    assert proc.stdout is not None
+    while text not in seen and time.monotonic() < deadline and proc.poll() is None:
+        if select.select([proc.stdout], [], [], 0.1)[0]:
+            seen += proc.stdout.readline()
+    assert text in seen, seen
+    return seen
+
+
+def test_the_executable_warns_once_per_unknown_override_and_runs(install):
+    proc = start_node(install, '-p', 'lattitude:=45.0', '-p', 'outputs:=[ned]')
+    try:
+        seen = wait_for_line(proc, 'spinning with')
+    finally:
+        code, out = stop_node(proc, STOP_TIMEOUT)
+    out = seen + out
+    assert code == 0, out
+    warnings = [line for line in out.splitlines() if 'lattitude' in line]
+    assert len(warnings) == 1 and '[WARN]' in warnings[0] \
+        and 'did you mean latitude?' in warnings[0], out
+
+
+# --- a second stop signal ----------------------------------------------------------------------
+
+# The node stops itself: SIGINT from a timer once it spins, then the second signal at WHEN.
+SELF_STOPPING = """
+import os, signal, sys, time
+from frame_converter.node import FrameConverterNode
+from frame_converter.spinning import run
+
+SECOND, WHEN, EXECUTOR = getattr(signal, sys.argv[1]), sys.argv[2], sys.argv[3]
+
+
+class SelfStopping(FrameConverterNode):
+    def __init__(self):
+        super().__init__()
+        self.timer = self.create_timer(0.2, self.stop)
+
+    def stop(self):
+        self.timer.cancel()
+        os.kill(os.getpid(), signal.SIGINT)
+        if WHEN == 'spinning':
+            os.kill(os.getpid(), SECOND)
+
+    def destroy_node(self):
+        if WHEN == 'destroying':
+            os.kill(os.getpid(), SECOND)
+            time.sleep(0.05)   # the signal is handled in here
+        super().destroy_node()
+
+
+run(SelfStopping, [sys.argv[0], '--ros-args', '-p', f'executor:={EXECUTOR}'])
+if WHEN == 'returned':
+    os.kill(os.getpid(), SECOND)
+    time.sleep(0.05)
+print('stopped', flush=True)
+"""
+
+
+@pytest.mark.parametrize('executor', EXECUTORS)
+@pytest.mark.parametrize('when', ['spinning', 'destroying', 'returned'])
+@pytest.mark.parametrize('second', ['SIGINT', 'SIGTERM'])
+def test_run_stops_cleanly_through_a_second_signal(executor, when, second):
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join([str(ROOT), os.environ.get(
+        'PYTHONPATH', '')])}
+    result = subprocess.run([sys.executable, '-c', SELF_STOPPING, second, when, executor],
+                            capture_output=True, text=True, env=env, timeout=60.0,
+                            preexec_fn=die_with_parent)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == 'stopped\n' and 'Traceback' not in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize('executor', EXECUTORS)
+@pytest.mark.parametrize('second, gap', [(signal.SIGINT, 0.01), (signal.SIGINT, 0.05),
+                                         (signal.SIGTERM, 0.01), (signal.SIGTERM, 0.05)])
+def test_the_executable_exits_0_after_two_signals(install, executor, second, gap):
+    # As from a launch: SIGINT to the node's process group, then one more `gap` s later.
+    proc = start_node(install, '-p', f'executor:={executor}', new_session=True)
+    try:
+        seen = wait_for_line(proc, 'spinning with')
+        os.killpg(proc.pid, signal.SIGINT)
+        time.sleep(gap)
+        if proc.poll() is None:
+            proc.send_signal(second)
+        out, _ = proc.communicate(timeout=STOP_TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    out = seen + out
+    assert proc.returncode == 0, out
+    assert 'Traceback' not in out, out
