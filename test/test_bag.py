@@ -498,13 +498,42 @@ def test_a_failure_while_writing_leaves_no_output(tmp_path, capsys, monkeypatch,
 
 @pytest.mark.parametrize('param, words', [
     ('outputs:=[eci, ecef]', 'outputs'),
-    ('latitude:=95.0', 'latitude'),
+    ('latitude:=95.0', 'latitude:=95.0; latitude takes a floating-point number from -90.0 '
+     'to 90.0'),
+    ('latitude:=52', 'latitude:=52 is an integer; latitude takes a floating-point number '
+     'from -90.0 to 90.0: write 52.0'),
+    ('altitude:=1e9', 'altitude:=1000000000.0; altitude takes a floating-point number from '
+     '-10000.0 to 100000000.0'),
+    ('ecef_frame_id:=5', 'ecef_frame_id:=5 is an integer; ecef_frame_id takes a string'),
     ('ned_mode:=tilted', 'ned_mode'),
 ])
 def test_invalid_parameters_are_refused(tmp_path, capsys, param, words):
     source = small_bag(tmp_path / 'in', 'mcap')
     assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out'), '-p', param],
                    words)
+
+
+def test_a_parameter_file_out_of_range_is_refused(tmp_path, capsys):
+    source = small_bag(tmp_path / 'in', 'mcap')
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'latitude': 100.0}}}))
+    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out'), '--params-file',
+                                      str(params)],
+                   'invalid parameters: latitude:=100.0; latitude takes a floating-point '
+                   'number from -90.0 to 90.0')
+
+
+def test_an_unknown_parameter_is_warned_about_and_the_bag_converted(tmp_path, capfd):
+    source = small_bag(tmp_path / 'in', 'mcap')
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'longtitude': 10.0}}}))
+    assert bag.main([str(source), str(tmp_path / 'out'), '-p', 'lattitude:=45.0',
+                     '--params-file', str(params)]) == 0
+    err = capfd.readouterr().err
+    warnings = sorted(line.split(']: ', 1)[1] for line in err.splitlines() if 'ignoring' in line)
+    assert [w.split(':', 1)[0] for w in warnings] == ['ignoring lattitude',
+                                                     'ignoring longtitude'], err
+    assert [w.rsplit(' ', 1)[1] for w in warnings] == ['latitude?', 'longitude?'], err
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
