@@ -24,7 +24,10 @@ $(STAMP): requirements.txt constraints.txt
 	touch $@
 
 $(CORE) &: $(STAMP) setup.py frame_converter/_core.pyx frame_converter/_linalg.pxd \
-		frame_converter/_cdr.pyx frame_converter/_cdr.pxd frame_converter/_layout.pxd
+		frame_converter/_ellipsoid.pxd frame_converter/_rotation.pxd \
+		frame_converter/_inertial.pxd frame_converter/_local_level.pxd \
+		frame_converter/_message.pxd frame_converter/_cdr.pyx frame_converter/_cdr.pxd \
+		frame_converter/_layout.pxd
 	$(PY) setup.py --quiet build_ext --inplace
 
 lint: $(STAMP) $(CORE)

@@ -46,8 +46,10 @@ setup(
     packages=find_packages(exclude=['test']),
     ext_modules=extensions,
     cmdclass={'build_ext': BuildCore},
-    package_data={package_name: ['_core.pyx', '_linalg.pxd', '_core.pyi', '_cdr.pyx',
-                                 '_cdr.pxd', '_cdr.pyi', '_layout.pxd']},
+    package_data={package_name: ['_core.pyx', '_core.pyi', '_linalg.pxd', '_ellipsoid.pxd',
+                                 '_rotation.pxd', '_inertial.pxd', '_local_level.pxd',
+                                 '_message.pxd', '_layout.pxd', '_cdr.pyx', '_cdr.pxd',
+                                 '_cdr.pyi']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -55,7 +55,7 @@ cdef enum:
     # count them): a few are tolerated, more is a wrong message.
     MAX_PADDING = 7
 
-    # What a reader returns. Distinct from the core's reasons (_core C_*, 0-5), so that a
+    # What a reader returns. Distinct from the core's reasons (_layout C_*, 0-5), so that a
     # fused call can return either.
     CDR_OK = 0
     CDR_TRUNCATED = 16           # a field would end past the buffer

@@ -1,8 +1,11 @@
 # cython: language_level=3
-"""The flat buffers of one message, shared by the core (_core.pyx) and the codec (_cdr.pxd).
+"""The flat buffers of one message, shared by the core (_core.pyx, _message.pxd) and the
+codec (_cdr.pxd), with the flags and codes that go with them.
 
 The message boundary reads a message into these and writes outputs from them; quaternions
-are (w, x, y, z) here, (x, y, z, w) in the message.
+are (w, x, y, z) here, (x, y, z, w) in the message. Python reads each constant under the
+name _core.pyx exports it by (ODOM_*, IMU_*, FIX_*, HAS_*, ECI, NED, ENU, OK and the
+reasons), a line there per group.
 """
 
 cdef enum:
@@ -23,3 +26,32 @@ cdef enum:
     I_W_COV = 19
     I_A_COV = 28
     I_SIZE = 37
+    # The Odometry kept for the Imu: r, v_eb^e, their covariances and cross-covariance
+    # (ECEF axes, 3x3 each, zero where not provided), lat, lon, h.
+    F_R = 0
+    F_V = 3
+    F_R_COV = 6
+    F_V_COV = 15
+    F_RV_COV = 24
+    F_GEO = 33
+    F_SIZE = 36
+    # Flags of a fix (which parts it holds) and of an Imu (which fields are provided,
+    # i.e. their covariance is not marked -1, and whether it is ECEF-framed).
+    F_HAS_R_COV = 1
+    F_HAS_V_COV = 2
+    F_HAS_GEO = 4
+    I_HAS_Q = 1
+    I_HAS_W = 2
+    I_HAS_A = 4
+    I_ECEF = 8
+    # Outputs, as bits of a mask, in the order of the output rows.
+    B_ECI = 1
+    B_NED = 2
+    B_ENU = 4
+    # Why a message is dropped.
+    C_OK = 0
+    C_NON_FINITE = 1
+    C_BAD_QUATERNION = 2
+    C_DEGENERATE_CENTRE = 3
+    C_DEGENERATE_POLE = 4
+    C_NON_FINITE_RESULT = 5

@@ -1,4 +1,4 @@
-# cython: language_level=3
+# cython: language_level=3, cdivision=True
 """Small dense linear algebra for the compiled core: 3-vectors, 3x3 and k x k matrices.
 
 Matrices are row-major C arrays (m[3 * i + j] is row i, column j), as numpy's C order, so a
@@ -151,12 +151,26 @@ cdef inline void set_block(double* m6, int row, int col, const double* b) noexce
             m6[6 * (row + i) + col + j] = b[3 * i + j]
 
 
-cdef inline bint finite_all(const double* a, Py_ssize_t n) noexcept nogil:
-    # x - x is 0 for a finite x and NaN for NaN or +-inf; summing the differences keeps
-    # the loop free of branches, and any NaN term makes the sum NaN.
+cdef inline double nan_sum(const double* a, Py_ssize_t n) noexcept nogil:
+    # sum of (x - x): 0 for finite x, NaN once any x is NaN or infinite. No branch, so a
+    # batch loop accumulates it over the whole batch in the same pass as its kernel.
     cdef Py_ssize_t i
     cdef double s = 0.0
     for i in range(n):
         s = s + (a[i] - a[i])
-    return s == 0.0
+    return s
 
+
+cdef inline bint finite_all(const double* a, Py_ssize_t n) noexcept nogil:
+    return nan_sum(a, n) == 0.0
+
+
+cdef inline Py_ssize_t first_bad(const double* a, Py_ssize_t n, Py_ssize_t width,
+                                 Py_ssize_t stride) noexcept nogil:
+    # The failure path of a batch whose nan_sum is not 0: the first state (of n, `width`
+    # numbers every `stride`) not finite, or -1.
+    cdef Py_ssize_t i
+    for i in range(n):
+        if not finite_all(a + i * stride, width):
+            return i
+    return -1
