@@ -71,7 +71,7 @@ cdef enum:
     WIRE_U8 = 2
     WIRE_U16 = 3
 
-    # What a reader returns. Distinct from the core's reasons (_core C_*, 0-5), so that a
+    # What a reader returns. Distinct from the core's reasons (_layout C_*, 0-5; _core adds 6-7), so that a
     # fused call can return either.
     CDR_OK = 0
     CDR_TRUNCATED = 16           # a field would end past the buffer
