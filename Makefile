@@ -9,7 +9,8 @@ STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt | cksum
 # The compiled core and the CDR codec, built in place for the checkout's tests (colcon
 # builds its own); one setup.py run builds both.
 EXT_SUFFIX := $(shell $(PYTHON) -c "import sysconfig; print(sysconfig.get_config_var('EXT_SUFFIX'))")
-CORE := frame_converter/_core$(EXT_SUFFIX) frame_converter/_cdr$(EXT_SUFFIX)
+CORE := frame_converter/_core$(EXT_SUFFIX) frame_converter/_pipeline$(EXT_SUFFIX) \
+	frame_converter/_cdr$(EXT_SUFFIX)
 
 .PHONY: venv core test lint typecheck pytest demo bench clean
 
@@ -23,7 +24,8 @@ $(STAMP): requirements.txt constraints.txt
 	rm -f $(VENV)/.installed-*
 	touch $@
 
-$(CORE) &: $(STAMP) setup.py frame_converter/_core.pyx frame_converter/_linalg.pxd \
+$(CORE) &: $(STAMP) setup.py frame_converter/_core.pyx frame_converter/_pipeline.pyx \
+		frame_converter/_linalg.pxd \
 		frame_converter/_ellipsoid.pxd frame_converter/_rotation.pxd \
 		frame_converter/_inertial.pxd frame_converter/_local_level.pxd \
 		frame_converter/_message.pxd frame_converter/_cdr.pyx frame_converter/_cdr.pxd \
@@ -48,4 +50,4 @@ bench: $(STAMP) $(CORE)
 	$(PY) bench/run.py --output bench_output $(BENCH_ARGS)
 
 clean:
-	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so frame_converter/_cdr.c frame_converter/_cdr.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so frame_converter/_pipeline.c frame_converter/_pipeline.*.so frame_converter/_cdr.c frame_converter/_cdr.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache

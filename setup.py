@@ -24,20 +24,17 @@ class BuildCore(build_ext):
             super().run()
         except Exception as exc:   # distutils' CompileError, LinkError, or no compiler
             sys.exit(f'frame_converter: compiling the core (frame_converter/_core.pyx, '
-                     f'_cdr.pyx) failed: {exc}. It needs a C compiler (gcc or clang: apt '
-                     f'install build-essential) and the Python headers (python3-dev).')
+                     f'_pipeline.pyx, _cdr.pyx) failed: {exc}. It needs a C compiler (gcc or '
+                     f'clang: apt install build-essential) and the Python headers '
+                     f'(python3-dev).')
 
 
-# -ffp-contract=off: no fused multiply-add (GCC's default on aarch64, or with -mfma), which
-# rounds a * b + c once where Python rounds twice: the one-call path must give the checked
-# path's numbers bit for bit (e.g. t - t0 = s + ns * 1e-9).
-COMPILE_ARGS = ['-O3', '-fno-math-errno', '-ffp-contract=off']
+# -fno-math-errno: errno is never read, so sqrt and friends compile to one instruction.
+COMPILE_ARGS = ['-O3', '-fno-math-errno']
 
 extensions = cythonize(
-    [Extension(f'{package_name}._core', [f'{package_name}/_core.pyx'],
-               extra_compile_args=COMPILE_ARGS),
-     Extension(f'{package_name}._cdr', [f'{package_name}/_cdr.pyx'],
-               extra_compile_args=COMPILE_ARGS)],
+    [Extension(f'{package_name}.{name}', [f'{package_name}/{name}.pyx'],
+               extra_compile_args=COMPILE_ARGS) for name in ('_core', '_pipeline', '_cdr')],
     compiler_directives={'language_level': 3}, quiet=True)
 
 setup(
@@ -46,7 +43,8 @@ setup(
     packages=find_packages(exclude=['test']),
     ext_modules=extensions,
     cmdclass={'build_ext': BuildCore},
-    package_data={package_name: ['_core.pyx', '_core.pyi', '_linalg.pxd', '_ellipsoid.pxd',
+    package_data={package_name: ['_core.pyx', '_core.pyi', '_pipeline.pyx', '_pipeline.pyi',
+                                 '_linalg.pxd', '_ellipsoid.pxd',
                                  '_rotation.pxd', '_inertial.pxd', '_local_level.pxd',
                                  '_message.pxd', '_layout.pxd', '_gravity.pxd', '_cdr.pyx',
                                  '_cdr.pxd', '_cdr.pyi']},

@@ -10,51 +10,6 @@ V: int
 A: int
 RATE: int
 ATTITUDE: int
-ODOM_R: int
-ODOM_Q: int
-ODOM_V: int
-ODOM_W: int
-ODOM_POSE_COV: int
-ODOM_TWIST_COV: int
-ODOM_SIZE: int
-IMU_Q: int
-IMU_W: int
-IMU_A: int
-IMU_Q_COV: int
-IMU_W_COV: int
-IMU_A_COV: int
-IMU_SIZE: int
-FIX_R: int
-FIX_V: int
-FIX_R_COV: int
-FIX_V_COV: int
-FIX_RV_COV: int
-FIX_GEODETIC: int
-FIX_SIZE: int
-HAS_R_COV: int
-HAS_V_COV: int
-HAS_GEODETIC: int
-HAS_Q: int
-HAS_W: int
-HAS_A: int
-ECEF_FRAMED: int
-ECI: int
-NED: int
-ENU: int
-OK: int
-NON_FINITE: int
-BAD_QUATERNION: int
-DEGENERATE_CENTRE: int
-DEGENERATE_POLE: int
-NON_FINITE_RESULT: int
-
-
-class Config:
-    def __init__(self, child: bool, local: bool, gcrs: bool, outputs: int, tolerance: float,
-                 omega: float, R0: float, e2: float, lat0: float, lon0: float,
-                 h0: float) -> None: ...
-    @property
-    def origin_ecef(self) -> list[float]: ...
 
 
 def radii_of_curvature(lat: _F, R0: float, e2: float, r_n: _F, r_e: _F) -> None: ...
@@ -92,54 +47,3 @@ def propagate(j: _F, c: _F, m: int, k: int, out: _F) -> None: ...
 def all_finite(a: _F) -> bool: ...
 def gcrs_motion(q: _F, q_dot: _F, era: _F, w: _F, era_rate: float, c: _F, c_dot: _F,
                 c_ddot: _F, w_ie: _F) -> None: ...
-def clock_motion(q: _F, q_dot: _F, q_ddot: _F, era: float, w: _F, era_rate: float,
-                 dt: float, out: _F) -> None: ...
-
-WRONG_FRAME_ID: int
-BAD_STAMP: int
-FRAME_ID: int
-CHILD_FRAME_ID: int
-
-
-class Fix:
-    flags: int
-    valid: bool
-    stamp_ns: int
-    def __init__(self, r: object = None, v_e: object = None, r_cov: object = None,
-                 v_cov: object = None, rv_cov: object = None, geodetic: object = None,
-                 stamp_ns: int = 0) -> None: ...
-    @property
-    def r(self) -> _F: ...
-    @property
-    def v_e(self) -> _F: ...
-    @property
-    def r_cov(self) -> _F | None: ...
-    @property
-    def v_cov(self) -> _F | None: ...
-    @property
-    def rv_cov(self) -> _F | None: ...
-    @property
-    def geodetic(self) -> tuple[float, float, float] | None: ...
-
-
-class EciMotion:
-    def __init__(self, gcrs: bool, omega: float, t0_sec: int, t0_nanosec: int,
-                 clock: object, era_rate: float) -> None: ...
-    def packed(self, sec: int, nanosec: int) -> _F: ...
-
-
-class Stream:
-    fix: Fix
-    missing: int
-    drop_field: int
-    drop_value: float
-    drop_text: bytes
-    def __init__(self, cfg: Config, ecef_frame_id: bytes, frame_ids: tuple[bytes, ...],
-                 rows: tuple[int, ...], max_age_ns: int, motion: EciMotion,
-                 fix: Fix) -> None: ...
-    def odometry_numbers(self, sec: int, nanosec: int, frame_id: bytes,
-                         child_frame_id: bytes, numbers: _F, out: _F) -> int: ...
-    def imu_numbers(self, sec: int, nanosec: int, frame_id: bytes, numbers: _F,
-                    out: _F) -> int: ...
-    def odometry(self, data: object) -> tuple[bytes, ...] | int: ...
-    def imu(self, data: object) -> tuple[bytes | None, ...] | int: ...

@@ -1,10 +1,10 @@
 # cython: language_level=3
-"""The flat buffers of one message, shared by the core (_core.pyx, _message.pxd) and the
+"""The flat buffers of one message, shared by the core (_pipeline.pyx, _message.pxd) and the
 codec (_cdr.pxd), with the flags and codes that go with them.
 
 The message boundary reads a message into these and writes outputs from them; quaternions
 are (w, x, y, z) here, (x, y, z, w) in the message. Python reads each constant under the
-name _core.pyx exports it by (ODOM_*, IMU_*, FIX_*, HAS_*, ECI, NED, ENU, OK and the
+name _pipeline.pyx exports it by (ODOM_*, IMU_*, FIX_*, HAS_*, ECI, NED, ENU, OK and the
 reasons), a line there per group.
 """
 
@@ -70,3 +70,9 @@ cdef enum:
     C_DEGENERATE_CENTRE = 3
     C_DEGENERATE_POLE = 4
     C_NON_FINITE_RESULT = 5
+    # ... and, by the pipeline's own rules (the kernels return 0-5, the codec CDR_* 16-19).
+    C_WRONG_FRAME_ID = 6
+    C_BAD_STAMP = 7
+    # The field a wrong_frame_id concerns.
+    FIELD_FRAME_ID = 0
+    FIELD_CHILD_FRAME_ID = 1

@@ -1,7 +1,7 @@
 """One vehicle state, converted from ECEF to the ECI, NED and ENU outputs, covariances included.
 
 The conversion's settings and its words, on plain arrays (no rclpy, no message types).
-Every message is decided by one compiled call (`_core.Stream`, built by
+Every message is decided by one compiled call (`_pipeline.Stream`, built by
 `Settings.stream`): converted, or dropped with a reason code, which `refusal` puts into
 words. `pipeline.Pipeline` feeds it messages; `convert_odometry` and `convert_imu` feed it
 the dataclasses below, for library users and tests.
@@ -20,9 +20,9 @@ import math
 
 import numpy as np
 
-from . import _cdr, _core
+from . import _cdr, _pipeline
 from ._arrays import FloatArray
-from ._core import Fix
+from ._pipeline import Fix
 from .frames import split_seconds
 from .gcrs import EarthOrientation, ERA_RATE, GcrsClock
 from .wgs84 import MIN_GEOCENTRIC_RADIUS, NEAR_CENTRE, WGS84
@@ -38,7 +38,7 @@ ECI_MODELS = ('groves', 'gcrs')
 NED_MODES = ('fixed', 'local_level')
 OUTPUT_FRAMES = ('eci', 'ned', 'enu')
 # Each output's bit in the core's mask and its row in the core's output buffers.
-OUTPUT_BITS = {'eci': _core.ECI, 'ned': _core.NED, 'enu': _core.ENU}
+OUTPUT_BITS = {'eci': _pipeline.ECI, 'ned': _pipeline.NED, 'enu': _pipeline.ENU}
 OUTPUT_ROWS = {'eci': 0, 'ned': 1, 'enu': 2}
 # The ranges of the origin's latitude, longitude (degrees) and altitude (metres above the
 # ellipsoid), which the node's parameters declare.
@@ -115,9 +115,9 @@ class Settings:
     eci_frame_id: str = 'eci'
     ned_frame_id: str = 'ned'
     enu_frame_id: str = 'enu'
-    core: _core.Config = field(init=False, repr=False, compare=False)
+    core: _pipeline.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
-    motion: _core.EciMotion = field(init=False, repr=False, compare=False)
+    motion: _pipeline.EciMotion = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_age',
@@ -145,7 +145,7 @@ class Settings:
             raise ValueError('max_odom_age must not be negative')
         if not 0.0 <= self.quaternion_tolerance < 1.0:
             raise ValueError('quaternion_tolerance must be within [0, 1)')
-        core = _core.Config(
+        core = _pipeline.Config(
             self.twist_frame == 'child', self.ned_mode == 'local_level',
             self.eci_model == 'gcrs', sum(OUTPUT_BITS[o] for o in self.outputs),
             self.quaternion_tolerance, self.earth_rate, WGS84.R0, WGS84.e2, self.lat0,
@@ -157,7 +157,7 @@ class Settings:
         if abs(t0_sec) > T0_LIMIT:
             raise ValueError(f't0 {self.t0} s is beyond +-2^62 s')
         # Per-message GCRS motion from minute nodes, kept with the settings it belongs to.
-        object.__setattr__(self, 'motion', _core.EciMotion(
+        object.__setattr__(self, 'motion', _pipeline.EciMotion(
             self.eci_model == 'gcrs' and 'eci' in self.outputs, self.earth_rate, t0_sec,
             t0_nanosec, GcrsClock(self.eop), ERA_RATE))
         names = [self.ecef_frame_id, *self.frame_ids.values()]
@@ -171,10 +171,10 @@ class Settings:
         """The frame id of each output frame (eci, ned, enu)."""
         return {'eci': self.eci_frame_id, 'ned': self.ned_frame_id, 'enu': self.enu_frame_id}
 
-    def stream(self, fix: Fix) -> _core.Stream:
+    def stream(self, fix: Fix) -> _pipeline.Stream:
         """Return the compiled decision per message for these settings, sharing `fix`."""
         frame_ids = self.frame_ids
-        return _core.Stream(
+        return _pipeline.Stream(
             self.core, self.ecef_frame_id.encode(),
             tuple(frame_ids[o].encode() for o in self.outputs),
             tuple(OUTPUT_ROWS[o] for o in self.outputs), math.floor(self.max_odom_age * 1e9),
@@ -227,15 +227,16 @@ def _span(start: int, size: int) -> slice:
 
 
 ODOM_FIELDS = {
-    'r': _span(_core.ODOM_R, 3), 'q': _span(_core.ODOM_Q, 4), 'v': _span(_core.ODOM_V, 3),
-    'w': _span(_core.ODOM_W, 3), 'pose covariance': _span(_core.ODOM_POSE_COV, 36),
-    'twist covariance': _span(_core.ODOM_TWIST_COV, 36)}
+    'r': _span(_pipeline.ODOM_R, 3), 'q': _span(_pipeline.ODOM_Q, 4),
+    'v': _span(_pipeline.ODOM_V, 3), 'w': _span(_pipeline.ODOM_W, 3),
+    'pose covariance': _span(_pipeline.ODOM_POSE_COV, 36),
+    'twist covariance': _span(_pipeline.ODOM_TWIST_COV, 36)}
 IMU_FIELDS = {
-    'orientation': _span(_core.IMU_Q, 4), 'angular velocity': _span(_core.IMU_W, 3),
-    'linear acceleration': _span(_core.IMU_A, 3),
-    'orientation covariance': _span(_core.IMU_Q_COV, 9),
-    'angular velocity covariance': _span(_core.IMU_W_COV, 9),
-    'linear acceleration covariance': _span(_core.IMU_A_COV, 9)}
+    'orientation': _span(_pipeline.IMU_Q, 4), 'angular velocity': _span(_pipeline.IMU_W, 3),
+    'linear acceleration': _span(_pipeline.IMU_A, 3),
+    'orientation covariance': _span(_pipeline.IMU_Q_COV, 9),
+    'angular velocity covariance': _span(_pipeline.IMU_W_COV, 9),
+    'linear acceleration covariance': _span(_pipeline.IMU_A_COV, 9)}
 # Why CDR bytes are no message, for the 'malformed' drop's detail.
 _CDR_ERRORS = {
     _cdr.TRUNCATED: 'the bytes end inside the message (truncated)',
@@ -244,14 +245,14 @@ _CDR_ERRORS = {
     _cdr.OVERSIZED: 'bytes follow the message beyond its alignment padding',
 }
 _REASON_OF = {
-    _core.NON_FINITE: 'non_finite', _core.BAD_QUATERNION: 'bad_quaternion',
-    _core.DEGENERATE_CENTRE: 'degenerate_position', _core.DEGENERATE_POLE:
-    'degenerate_position', _core.NON_FINITE_RESULT: 'non_finite_result',
-    _core.WRONG_FRAME_ID: 'wrong_frame_id', _core.BAD_STAMP: 'bad_stamp',
+    _pipeline.NON_FINITE: 'non_finite', _pipeline.BAD_QUATERNION: 'bad_quaternion',
+    _pipeline.DEGENERATE_CENTRE: 'degenerate_position', _pipeline.DEGENERATE_POLE:
+    'degenerate_position', _pipeline.NON_FINITE_RESULT: 'non_finite_result',
+    _pipeline.WRONG_FRAME_ID: 'wrong_frame_id', _pipeline.BAD_STAMP: 'bad_stamp',
     **dict.fromkeys(_CDR_ERRORS, 'malformed')}
 
 
-def refusal(code: int, stream: _core.Stream, settings: Settings,
+def refusal(code: int, stream: _pipeline.Stream, settings: Settings,
             odometry: bool) -> ConversionError:
     """Return the ConversionError of a reason code of `stream`'s last message, in words.
 
@@ -262,29 +263,29 @@ def refusal(code: int, stream: _core.Stream, settings: Settings,
     field_ = stream.drop_field
     if code in _CDR_ERRORS:
         text = _CDR_ERRORS[code]
-    elif code == _core.WRONG_FRAME_ID:
+    elif code == _pipeline.WRONG_FRAME_ID:
         got = stream.drop_text.decode('utf-8', 'replace')
-        if field_ == _core.CHILD_FRAME_ID:
+        if field_ == _pipeline.CHILD_FRAME_ID:
             text = f'child_frame_id {got!r} names no body'
         elif odometry:
             text = f'header.frame_id {got!r} is not {settings.ecef_frame_id!r}'
         else:
             text = 'header.frame_id is empty'
-    elif code == _core.BAD_STAMP:
+    elif code == _pipeline.BAD_STAMP:
         text = f'nanosec {int(stream.drop_value)} is outside [0, 1e9)'
-    elif code == _core.NON_FINITE:
+    elif code == _pipeline.NON_FINITE:
         fields = ODOM_FIELDS if odometry else IMU_FIELDS
         name = next((n for n, part in fields.items()
                      if part.start <= field_ < part.stop), 'a number')
         text = f'{name} is not finite'
-    elif code == _core.BAD_QUATERNION:
+    elif code == _pipeline.BAD_QUATERNION:
         text = f'quaternion norm {stream.drop_value:.3g} away from 1 exceeds the tolerance ' \
             f'{settings.quaternion_tolerance:g}'
-    elif code == _core.DEGENERATE_CENTRE:
+    elif code == _pipeline.DEGENERATE_CENTRE:
         text = NEAR_CENTRE
-    elif code == _core.DEGENERATE_POLE:
+    elif code == _pipeline.DEGENERATE_POLE:
         text = 'on the polar axis the NED axes are undefined'
-    elif code == _core.NON_FINITE_RESULT:
+    elif code == _pipeline.NON_FINITE_RESULT:
         text = 'the conversion overflows'
     else:
         text = f'reason code {code}'
@@ -301,8 +302,8 @@ def _odometry_state(row: FloatArray, source: OdometryState) -> OdometryState:
         return None if original is None else row[start:start + 36].reshape(6, 6)
     return OdometryState(
         r=row[ODOM_FIELDS['r']], q=row[ODOM_FIELDS['q']], v=row[ODOM_FIELDS['v']],
-        w=row[ODOM_FIELDS['w']], pose_cov=cov(_core.ODOM_POSE_COV, source.pose_cov),
-        twist_cov=cov(_core.ODOM_TWIST_COV, source.twist_cov))
+        w=row[ODOM_FIELDS['w']], pose_cov=cov(_pipeline.ODOM_POSE_COV, source.pose_cov),
+        twist_cov=cov(_pipeline.ODOM_TWIST_COV, source.twist_cov))
 
 
 # A body frame id the library API gives its states (the decision asks for one).
@@ -319,7 +320,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
     transport rate, giving omega_nb). Returns the outputs and the ECEF fix for the Imu.
     Raises ConversionError. The message's decision, as the node makes it.
     """
-    inp = np.zeros(_core.ODOM_SIZE)
+    inp = np.zeros(_pipeline.ODOM_SIZE)
     for name, value in (('r', odom.r), ('q', odom.q), ('v', odom.v), ('w', odom.w),
                         ('pose covariance', odom.pose_cov),
                         ('twist covariance', odom.twist_cov)):
@@ -328,7 +329,7 @@ def convert_odometry(settings: Settings, stamp: tuple[int, int],
         else:
             inp[ODOM_FIELDS[name]] = np.ravel(value)
     stream = settings.stream(Fix())
-    out = np.empty((3, _core.ODOM_SIZE))
+    out = np.empty((3, _pipeline.ODOM_SIZE))
     ecef = settings.ecef_frame_id.encode()
     code = stream.odometry_numbers(*_stamp_of(stamp), ecef, ecef + _BODY, inp, out)
     if code:
@@ -348,7 +349,7 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
     needs its r and v, and the local-level NED axes its position; outputs that need it and
     lack it are listed. Fields that are None stay None. Raises ConversionError.
     """
-    inp = np.zeros(_core.IMU_SIZE)
+    inp = np.zeros(_pipeline.IMU_SIZE)
     parts = (('orientation', imu.q, 'orientation covariance', imu.q_cov),
              ('angular velocity', imu.w, 'angular velocity covariance', imu.w_cov),
              ('linear acceleration', imu.a, 'linear acceleration covariance', imu.a_cov))
@@ -360,7 +361,7 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
         elif cov is not None:
             inp[IMU_FIELDS[cov_name]] = np.ravel(cov)
     stream = settings.stream(Fix() if fix is None else fix)
-    out = np.empty((3, _core.IMU_SIZE))
+    out = np.empty((3, _pipeline.IMU_SIZE))
     frame = settings.ecef_frame_id.encode() if ecef_framed else b'imu'
     code = stream.imu_numbers(*_stamp_of(stamp), frame, inp, out)
     if code:

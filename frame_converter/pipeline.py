@@ -4,7 +4,7 @@ A `Pipeline` holds what a stream needs: the settings (built from the node's vali
 parameter values), the latest fix, the origin's state (`origin: first_fix` waits for a
 converted Odometry and after each `reset_origin`) and the counters. `odometry` and `imu`
 take a message, as CDR bytes or an object, make the one compiled decision
-(`_core.Stream`) and return a `Fed`: what to publish, per output, or why the message was
+(`_pipeline.Stream`) and return a `Fed`: what to publish, per output, or why the message was
 dropped, which outputs wait for the origin or lack a fix, and an origin taken from this
 message. The node publishes what it says; `convert_bag` writes it.
 """

@@ -8,6 +8,8 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import Imu
 
+from frame_converter import _pipeline
+
 IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
 
 
@@ -95,18 +97,16 @@ def all_finite(msg: Any) -> bool:
 # The core's flat buffers (ODOM_*, IMU_* layouts) read from a message and written back,
 # independently of the codec: the reference the codec is checked against.
 def odometry_to_buffer(msg: Odometry) -> np.ndarray:
-    from frame_converter import _core
     p, t = msg.pose, msg.twist
-    buf = np.empty(_core.ODOM_SIZE)
-    buf[:_core.ODOM_POSE_COV] = (*vec(p.pose.position), *quat_wxyz(p.pose.orientation),
+    buf = np.empty(_pipeline.ODOM_SIZE)
+    buf[:_pipeline.ODOM_POSE_COV] = (*vec(p.pose.position), *quat_wxyz(p.pose.orientation),
                                  *vec(t.twist.linear), *vec(t.twist.angular))
-    buf[_core.ODOM_POSE_COV:_core.ODOM_TWIST_COV] = p.covariance
-    buf[_core.ODOM_TWIST_COV:] = t.covariance
+    buf[_pipeline.ODOM_POSE_COV:_pipeline.ODOM_TWIST_COV] = p.covariance
+    buf[_pipeline.ODOM_TWIST_COV:] = t.covariance
     return buf
 
 
 def odometry_from_row(source: Odometry, row: np.ndarray, frame_id: str) -> Odometry:
-    from frame_converter import _core
     out = Odometry()
     out.header.stamp = source.header.stamp
     out.header.frame_id, out.child_frame_id = frame_id, source.child_frame_id
@@ -115,24 +115,22 @@ def odometry_from_row(source: Odometry, row: np.ndarray, frame_id: str) -> Odome
     p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z = row[3:7].tolist()
     t.linear.x, t.linear.y, t.linear.z = row[7:10].tolist()
     t.angular.x, t.angular.y, t.angular.z = row[10:13].tolist()
-    out.pose.covariance = row[_core.ODOM_POSE_COV:_core.ODOM_TWIST_COV]
-    out.twist.covariance = row[_core.ODOM_TWIST_COV:]
+    out.pose.covariance = row[_pipeline.ODOM_POSE_COV:_pipeline.ODOM_TWIST_COV]
+    out.twist.covariance = row[_pipeline.ODOM_TWIST_COV:]
     return out
 
 
 def imu_to_buffer(msg: Imu) -> np.ndarray:
-    from frame_converter import _core
-    buf = np.empty(_core.IMU_SIZE)
-    buf[:_core.IMU_Q_COV] = (*quat_wxyz(msg.orientation), *vec(msg.angular_velocity),
+    buf = np.empty(_pipeline.IMU_SIZE)
+    buf[:_pipeline.IMU_Q_COV] = (*quat_wxyz(msg.orientation), *vec(msg.angular_velocity),
                              *vec(msg.linear_acceleration))
-    buf[_core.IMU_Q_COV:_core.IMU_W_COV] = msg.orientation_covariance
-    buf[_core.IMU_W_COV:_core.IMU_A_COV] = msg.angular_velocity_covariance
-    buf[_core.IMU_A_COV:] = msg.linear_acceleration_covariance
+    buf[_pipeline.IMU_Q_COV:_pipeline.IMU_W_COV] = msg.orientation_covariance
+    buf[_pipeline.IMU_W_COV:_pipeline.IMU_A_COV] = msg.angular_velocity_covariance
+    buf[_pipeline.IMU_A_COV:] = msg.linear_acceleration_covariance
     return buf
 
 
 def imu_from_row(source: Imu, row: np.ndarray, frame_id: str) -> Imu:
-    from frame_converter import _core
     out = Imu()
     out.header.stamp = source.header.stamp
     out.header.frame_id = frame_id
@@ -141,7 +139,7 @@ def imu_from_row(source: Imu, row: np.ndarray, frame_id: str) -> Imu:
     v, a = out.angular_velocity, out.linear_acceleration
     v.x, v.y, v.z = row[4:7].tolist()
     a.x, a.y, a.z = row[7:10].tolist()
-    out.orientation_covariance = row[_core.IMU_Q_COV:_core.IMU_W_COV]
-    out.angular_velocity_covariance = row[_core.IMU_W_COV:_core.IMU_A_COV]
-    out.linear_acceleration_covariance = row[_core.IMU_A_COV:]
+    out.orientation_covariance = row[_pipeline.IMU_Q_COV:_pipeline.IMU_W_COV]
+    out.angular_velocity_covariance = row[_pipeline.IMU_W_COV:_pipeline.IMU_A_COV]
+    out.linear_acceleration_covariance = row[_pipeline.IMU_A_COV:]
     return out

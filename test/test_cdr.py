@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from frame_converter import _cdr, _core
+from frame_converter import _cdr, _pipeline
 from messages import imu_from_row, imu_to_buffer, make_imu, make_odom, odometry_from_row, \
     odometry_to_buffer
 
@@ -144,13 +144,13 @@ class Kind:
         return pads
 
 
-ODOMETRY = Kind('nav_msgs/msg/Odometry', _core.ODOM_SIZE, True,
+ODOMETRY = Kind('nav_msgs/msg/Odometry', _pipeline.ODOM_SIZE, True,
                 lambda child: make_odom([0.0] * 3, child_frame_id=child),
                 odometry_to_buffer, odometry_from_row,
-                _cdr.decode_odometry, _cdr.encode_odometry, ((8, 8 * _core.ODOM_SIZE),))
-IMU = Kind('sensor_msgs/msg/Imu', _core.IMU_SIZE, False, lambda child: make_imu(),
+                _cdr.decode_odometry, _cdr.encode_odometry, ((8, 8 * _pipeline.ODOM_SIZE),))
+IMU = Kind('sensor_msgs/msg/Imu', _pipeline.IMU_SIZE, False, lambda child: make_imu(),
            imu_to_buffer, imu_from_row, _cdr.decode_imu, _cdr.encode_imu,
-           ((8, 8 * _core.IMU_SIZE),))
+           ((8, 8 * _pipeline.IMU_SIZE),))
 # status.status int8, status.service uint16, 12 float64, position_covariance_type uint8.
 NAVSATFIX = Kind('sensor_msgs/msg/NavSatFix', NAV['NAVSATFIX_SIZE'], False,
                  lambda child: NavSatFix(), navsatfix_to_buffer, navsatfix_from_row,
@@ -175,7 +175,7 @@ def check_decoded(kind: Kind, data: bytes, msg: Any) -> None:
 
 
 def test_the_codec_and_the_core_share_one_buffer_layout():
-    assert _cdr.LAYOUT == {key: getattr(_core, key) for key in _cdr.LAYOUT}
+    assert _cdr.LAYOUT == {key: getattr(_pipeline, key) for key in _cdr.LAYOUT}
     assert len(_cdr.LAYOUT) == 14
 
 
@@ -184,7 +184,7 @@ def test_quaternion_order_is_swapped_both_ways(kind):
     # ROS's (x, y, z, w) in the bytes, the core's (w, x, y, z) in the buffer.
     q = (0.125, 0.25, 0.5, 0.75)
     msg = make_odom([1.0, 2.0, 3.0], q_xyzw=q) if kind.child else make_imu(q_xyzw=q)
-    offset = _core.ODOM_Q if kind.child else _core.IMU_Q
+    offset = _pipeline.ODOM_Q if kind.child else _pipeline.IMU_Q
     row = kind.decoded(serialize_message(msg))[5]
     assert row[offset:offset + 4].tolist() == [0.75, 0.125, 0.25, 0.5]
     out = deserialize_message(kind.encoded(msg), rclpy_type(kind))

@@ -19,7 +19,7 @@ from rclpy.serialization import serialize_message
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu
 
-from frame_converter import _cdr, _core
+from frame_converter import _cdr, _pipeline
 from frame_converter.converter import Fix, Settings
 from frame_converter.pipeline import Pipeline
 from messages import make_imu, make_odom
@@ -267,12 +267,12 @@ def test_the_decision_refuses_a_wrong_construction():
     settings = Settings(outputs=('eci', 'ned'))
     cfg, motion = settings.core, settings.motion
     with pytest.raises(ValueError, match='one frame id per output'):
-        _core.Stream(cfg, b'earth', (b'eci',), (0, 1), 0, motion, Fix())
+        _pipeline.Stream(cfg, b'earth', (b'eci',), (0, 1), 0, motion, Fix())
     with pytest.raises(ValueError, match='frame ids are bytes'):
-        _core.Stream(cfg, b'earth', (b'eci', 3), (0, 1), 0, motion, Fix())
+        _pipeline.Stream(cfg, b'earth', (b'eci', 3), (0, 1), 0, motion, Fix())
     with pytest.raises(ValueError, match='not an output'):
-        _core.Stream(cfg, b'earth', (b'eci', b'enu'), (0, 2), 0, motion, Fix())
+        _pipeline.Stream(cfg, b'earth', (b'eci', b'enu'), (0, 2), 0, motion, Fix())
     with pytest.raises(ValueError, match='needs its clock'):
-        _core.EciMotion(True, 0.0, 0, 0, None, 0.0)
+        _pipeline.EciMotion(True, 0.0, 0, 0, None, 0.0)
     with pytest.raises(ValueError, match='9 numbers where 8'):
         Fix(r=np.zeros(3), v_e=np.zeros(3), r_cov=np.zeros(8))

@@ -1,0 +1,485 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False
+# cython: cdivision=True
+"""The compiled pipeline: one decision per message, from its CDR bytes or its numbers.
+
+`Stream` decides each Odometry and Imu: the frame ids, the stamp, which covariances are
+provided, the fix's age, the motion of ECI at the stamp (`EciMotion`), and the conversion
+(_message.pxd's odometry_1, imu_1), then writes every output's CDR bytes (_cdr.pxd).
+`Config` holds a configuration's constants, `Fix` the latest Odometry's state for the
+Imus. Python (converter.py, pipeline.py) only builds these and puts reason codes into words.
+"""
+
+from cpython.bytes cimport PyBytes_AS_STRING, PyBytes_FromStringAndSize, PyBytes_GET_SIZE
+from cpython.ref cimport Py_INCREF
+from cpython.tuple cimport PyTuple_New, PyTuple_SET_ITEM
+from libc.stdint cimport int32_t, int64_t, uint32_t
+from libc.string cimport memcmp
+
+from ._cdr cimport CDR_OK, Header, KIND_IMU, KIND_ODOMETRY, message_size, read_message, \
+    write_message
+from ._ellipsoid cimport geodetic2ecef_1
+from ._inertial cimport ClockNode, Motion, clock_motion_1, groves_motion_1, pack_motion
+from ._layout cimport *
+from ._linalg cimport block_diag, copy, finite_all
+from ._local_level cimport ned_dcm_1, ned_enu_dcm
+from ._message cimport ConfigC, imu_1, odometry_1
+
+import numpy as np
+
+
+# --- the layout, as Python reads it ----------------------------------------------------------------------------
+# The names Python reads the layout of _layout.pxd by.
+ODOM_R, ODOM_Q, ODOM_V, ODOM_W, ODOM_POSE_COV, ODOM_TWIST_COV, ODOM_SIZE = \
+    O_R, O_Q, O_V, O_W, O_POSE, O_TWIST, O_SIZE
+IMU_Q, IMU_W, IMU_A, IMU_Q_COV, IMU_W_COV, IMU_A_COV, IMU_SIZE = \
+    I_Q, I_W, I_A, I_Q_COV, I_W_COV, I_A_COV, I_SIZE
+FIX_R, FIX_V, FIX_R_COV, FIX_V_COV, FIX_RV_COV, FIX_GEODETIC, FIX_SIZE = \
+    F_R, F_V, F_R_COV, F_V_COV, F_RV_COV, F_GEO, F_SIZE
+HAS_R_COV, HAS_V_COV, HAS_GEODETIC = F_HAS_R_COV, F_HAS_V_COV, F_HAS_GEO
+HAS_Q, HAS_W, HAS_A, ECEF_FRAMED = I_HAS_Q, I_HAS_W, I_HAS_A, I_ECEF
+ECI, NED, ENU = B_ECI, B_NED, B_ENU
+OK, NON_FINITE, BAD_QUATERNION, DEGENERATE_CENTRE, DEGENERATE_POLE, NON_FINITE_RESULT = \
+    C_OK, C_NON_FINITE, C_BAD_QUATERNION, C_DEGENERATE_CENTRE, C_DEGENERATE_POLE, \
+    C_NON_FINITE_RESULT
+
+
+cdef class Config:
+    """The per-configuration constants of the message conversion, precomputed once.
+
+    child: twist in child axes; local: local-level NED; gcrs: the motion of ECI is given
+    per message, not built from dt; outputs: mask of ECI, NED, ENU; tolerance: of |q|;
+    omega: earth rate, rad/s; R0, e2: the ellipsoid; the origin's geodetic latitude,
+    longitude (rad) and height (m).
+    """
+
+    cdef ConfigC c
+
+    def __init__(self, bint child, bint local, bint gcrs, int outputs, double tolerance,
+                 double omega, double R0, double e2, double lat0, double lon0, double h0):
+        self.c.child, self.c.local, self.c.gcrs, self.c.outputs = child, local, gcrs, outputs
+        self.c.tolerance, self.c.omega, self.c.R0, self.c.e2 = tolerance, omega, R0, e2
+        self.c.lat0, self.c.lon0, self.c.h0 = lat0, lon0, h0
+        geodetic2ecef_1(lat0, lon0, h0, R0, e2, self.c.origin)
+        ned_dcm_1(lat0, lon0, self.c.c_e_n0)
+        # diag(C_e^n0, C_e^n0) turns a (linear, angular) 6x6 covariance into the fixed
+        # frame, diag(C, C) of C_NED_ENU into ENU.
+        cdef double c_ned_enu[9]
+        ned_enu_dcm(c_ned_enu)
+        block_diag(self.c.c_e_n0, self.c.c_e_n0, self.c.t_e_n0)
+        block_diag(c_ned_enu, c_ned_enu, self.c.t_enu)
+
+    @property
+    def origin_ecef(self):
+        """r_e0^e of the origin, m."""
+        return [self.c.origin[0], self.c.origin[1], self.c.origin[2]]
+
+
+
+cdef int64_t _NS = 1000000000
+
+WRONG_FRAME_ID, BAD_STAMP = C_WRONG_FRAME_ID, C_BAD_STAMP
+FRAME_ID, CHILD_FRAME_ID = FIELD_FRAME_ID, FIELD_CHILD_FRAME_ID
+
+
+cdef class Fix:
+    """The latest converted Odometry, kept for the Imus: r_eb^e, v_eb^e and their covariances.
+
+    The FIX_* buffer: r (m) and v_eb^e (m/s, ECEF axes); their 3x3 covariances and
+    cross-covariance (ECEF axes; zero where not provided); with a local-level NED the body's
+    geodetic latitude, longitude (rad) and height (m). In child twist axes v_eb^e = C_b^e v^b
+    carries the attitude's error too, so the velocity's covariance holds the pose's share.
+    Written by `Stream` on each converted Odometry; `valid` is False until the first.
+    """
+
+    cdef double buf[F_SIZE]
+    cdef readonly int flags
+    cdef readonly bint valid
+    cdef readonly int64_t stamp_ns
+
+    def __init__(self, r=None, v_e=None, r_cov=None, v_cov=None, rv_cov=None, geodetic=None,
+                 int64_t stamp_ns=0):
+        """An empty fix, or one of its parts (m, m/s, ECEF axes; geodetic rad, rad, m)."""
+        cdef int k
+        for k in range(F_SIZE):
+            self.buf[k] = 0.0
+        self.flags, self.valid, self.stamp_ns = 0, False, stamp_ns
+        if r is None:
+            return
+        parts = ((F_R, r, 3, 0), (F_V, v_e, 3, 0), (F_R_COV, r_cov, 9, F_HAS_R_COV),
+                 (F_V_COV, v_cov, 9, F_HAS_V_COV), (F_RV_COV, rv_cov, 9, 0),
+                 (F_GEO, geodetic, 3, F_HAS_GEO))
+        for start, value, size, bit in parts:
+            if value is None:
+                continue
+            flat = np.ascontiguousarray(value, dtype=float).reshape(-1)
+            if flat.shape[0] != size:
+                raise ValueError(f'Fix: {size} numbers where {flat.shape[0]} were given')
+            for k in range(size):
+                self.buf[start + k] = flat[k]
+            self.flags |= bit
+        self.valid = True
+
+    cdef object _part(self, int start, int size, int bit):
+        if bit and not self.flags & bit:
+            return None
+        out = np.empty(size)
+        cdef double[::1] view = out
+        copy(self.buf + start, &view[0], size)
+        return out if size == 3 else out.reshape(3, 3)
+
+    @property
+    def r(self):
+        """r_eb^e, m."""
+        return self._part(F_R, 3, 0)
+
+    @property
+    def v_e(self):
+        """v_eb^e, m/s, ECEF axes."""
+        return self._part(F_V, 3, 0)
+
+    @property
+    def r_cov(self):
+        """The position's covariance (3, 3), m^2, ECEF axes; None if not provided."""
+        return self._part(F_R_COV, 9, F_HAS_R_COV)
+
+    @property
+    def v_cov(self):
+        """The velocity's covariance (3, 3), (m/s)^2, ECEF axes; None if not provided."""
+        return self._part(F_V_COV, 9, F_HAS_V_COV)
+
+    @property
+    def rv_cov(self):
+        """The position-velocity cross-covariance (3, 3); None unless both are provided."""
+        if not (self.flags & F_HAS_R_COV and self.flags & F_HAS_V_COV):
+            return None
+        return self._part(F_RV_COV, 9, 0)
+
+    @property
+    def geodetic(self):
+        """(latitude, longitude, height) of r (rad, rad, m), kept for a local-level NED."""
+        if not self.flags & F_HAS_GEO:
+            return None
+        return (self.buf[F_GEO], self.buf[F_GEO + 1], self.buf[F_GEO + 2])
+
+    cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept:
+        # Within max_age_ns of the stamp, in integer nanoseconds (max_age_ns: the limit
+        # floored), so that no float of the stamps rounds the comparison.
+        cdef int64_t age = stamp_ns - self.stamp_ns
+        return self.valid and (age if age >= 0 else -age) <= max_age_ns
+
+
+cdef class EciMotion:
+    """The motion of ECI relative to ECEF (C_e^i, C', C'', omega_ie^e) at a message's stamp.
+
+    Groves' frame (eq. 2.145) turns at `omega` from t0 = (t0_sec, t0_nanosec); GCRS
+    (gcrs=True) takes Q + Q' dt + Q'' dt^2 / 2 and ERA + ERA' dt from the stamp's whole UTC
+    minute, whose terms `clock.node_terms(minute)` (gcrs.GcrsClock) gives when the minute
+    changes; `era_rate` is ERA's rate, rad/s.
+    """
+
+    cdef bint gcrs
+    cdef double omega, era_rate
+    cdef int64_t t0_sec, t0_ns
+    cdef object clock
+    cdef ClockNode node
+    cdef int64_t node_sec
+    cdef bint has_node
+
+    def __init__(self, bint gcrs, double omega, int64_t t0_sec, int64_t t0_nanosec,
+                 object clock, double era_rate):
+        if gcrs and clock is None:
+            raise ValueError('EciMotion: GCRS needs its clock')
+        self.gcrs, self.omega, self.era_rate = gcrs, omega, era_rate
+        self.t0_sec, self.t0_ns = t0_sec, t0_nanosec
+        self.clock, self.has_node, self.node_sec = clock, False, 0
+
+    cdef int at(self, int64_t sec, uint32_t nanosec, Motion* m) except -1:
+        cdef int64_t minute
+        cdef int k
+        if self.gcrs:
+            minute = sec - ((sec % 60) + 60) % 60     # floored: the minute of a negative sec
+            if not self.has_node or minute != self.node_sec:
+                terms = self.clock.node_terms(minute)
+                for k in range(9):
+                    self.node.q[k] = terms[0][k]
+                    self.node.q_dot[k] = terms[1][k]
+                    self.node.q_ddot[k] = terms[2][k]
+                    self.node.w[k] = terms[4][k]
+                self.node.era = terms[3]
+                self.node_sec, self.has_node = minute, True
+            clock_motion_1(&self.node, <double>(sec - minute) + nanosec * 1e-9, self.era_rate,
+                           m)
+        else:
+            groves_motion_1(<double>(sec - self.t0_sec)
+                            + <double>(<int64_t>nanosec - self.t0_ns) * 1e-9, self.omega, m)
+        return 0
+
+    def packed(self, int64_t sec, uint32_t nanosec):
+        """Return the motion at the stamp: C, C', C'' (row-major) and omega_ie^e, 30 numbers."""
+        cdef Motion m
+        self.at(sec, nanosec, &m)
+        out = np.empty(30)
+        cdef double[::1] view = out
+        pack_motion(&m, &view[0])
+        return out
+
+
+cdef class Stream:
+    """One configuration's decision per message: converted, or dropped with a reason code.
+
+    The one coding of every message rule, for CDR bytes (`odometry`, `imu`) and for a
+    message object's numbers (`odometry_numbers`, `imu_numbers`) alike: the frame ids
+    (an Odometry's header.frame_id is the ECEF frame id and its child_frame_id names a
+    body other than it; an Imu's frame id is the ECEF one or a sensor frame, REP 145), the
+    stamp (nanosec < 1e9), which covariances are provided (element 0 not -1), the fix's age
+    (integer nanoseconds), the motion of ECI at the stamp, and the conversion (odometry_1,
+    imu_1). On a drop the call returns the code and sets `drop_field` (the number's index in
+    the input buffer, or FRAME_ID / CHILD_FRAME_ID), `drop_value` (| |q| - 1 |, or the
+    nanosec) and `drop_text` (the refused frame id); Python only puts these into words.
+
+    cfg: the core's configuration; ecef_frame_id: the inputs' frame id; frame_ids and rows:
+    per output, its frame id (UTF-8, NUL-free) and its row in the core's buffers (0 ECI, 1
+    NED, 2 ENU); max_age_ns: max_odom_age floored to nanoseconds; motion: the motion of ECI
+    at a stamp; fix: the latest Odometry's fix, written by each converted Odometry and read
+    by each Imu (shared by the streams of successive configurations).
+    """
+
+    cdef ConfigC c
+    cdef bytes ecef
+    cdef tuple frames
+    cdef const char* frame_p[3]
+    cdef Py_ssize_t frame_n[3]
+    cdef int rows[3]
+    cdef int n_out
+    cdef int64_t max_age_ns
+    cdef EciMotion motion
+    cdef readonly Fix fix
+    cdef double inp[O_SIZE]
+    cdef double out[3 * O_SIZE]
+    cdef double no_fix[F_SIZE]
+    cdef readonly int missing
+    cdef readonly int drop_field
+    cdef readonly double drop_value
+    cdef readonly bytes drop_text
+
+    def __init__(self, Config cfg not None, bytes ecef_frame_id not None,
+                 tuple frame_ids not None, tuple rows not None, int64_t max_age_ns,
+                 EciMotion motion not None, Fix fix not None):
+        cdef int k
+        if len(frame_ids) != len(rows) or not 0 < len(rows) <= 3:
+            raise ValueError('Stream: one frame id per output row, 1 to 3 of them')
+        if not all(type(f) is bytes for f in frame_ids):
+            raise ValueError('Stream: frame ids are bytes')
+        self.c = cfg.c
+        self.ecef, self.frames, self.n_out = ecef_frame_id, frame_ids, len(rows)
+        for k in range(self.n_out):
+            self.rows[k] = rows[k]
+            if not 0 <= self.rows[k] < 3 or not cfg.c.outputs & (1 << self.rows[k]):
+                raise ValueError(f'Stream: row {rows[k]} is not an output')
+            self.frame_p[k] = PyBytes_AS_STRING(self.frames[k])
+            self.frame_n[k] = PyBytes_GET_SIZE(self.frames[k])
+        self.max_age_ns, self.motion, self.fix = max_age_ns, motion, fix
+        for k in range(F_SIZE):
+            self.no_fix[k] = 0.0
+        self.missing, self.drop_field, self.drop_value, self.drop_text = 0, -1, 0.0, b''
+
+    cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n):
+        self.drop_field = field
+        self.drop_text = PyBytes_FromStringAndSize(text, n) if text != NULL else b''
+        return code
+
+    cdef int number_refused(self, int code, int size, double detail):
+        # The failure path: the first number that is not finite names the field.
+        cdef int k
+        self.drop_field, self.drop_value, self.drop_text = -1, detail, b''
+        if code == C_NON_FINITE:
+            for k in range(size):
+                if not finite_all(self.inp + k, 1):
+                    self.drop_field = k
+                    break
+        return code
+
+    cdef bint is_ecef(self, const char* frame, Py_ssize_t n) noexcept:
+        return n == PyBytes_GET_SIZE(self.ecef) and memcmp(
+            frame, PyBytes_AS_STRING(self.ecef), n) == 0
+
+    cdef int stamp_refused(self, uint32_t nanosec):
+        if nanosec < _NS:
+            return C_OK
+        self.drop_field, self.drop_value, self.drop_text = -1, nanosec, b''
+        return C_BAD_STAMP
+
+    cdef int decide_odometry(self, int32_t sec, uint32_t nanosec, const char* frame,
+                             Py_ssize_t nf, const char* child, Py_ssize_t nc) except -1:
+        # self.inp holds the numbers (ODOM_* layout); on C_OK self.out the rows, self.fix
+        # the fix.
+        cdef Motion m
+        cdef double fix[F_SIZE]
+        cdef double detail = 0.0
+        cdef int code, flags = 0
+        if not self.is_ecef(frame, nf):
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, frame, nf)
+        if nc == 0 or (nc == nf and memcmp(child, frame, nc) == 0):
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_CHILD_FRAME_ID, child, nc)
+        code = self.stamp_refused(nanosec)
+        if code:
+            return code
+        self.motion.at(sec, nanosec, &m)
+        # A covariance whose element 0 is -1 marks its field as not provided (nav_msgs).
+        code = odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0,
+                          self.inp[O_TWIST] != -1.0, &m, self.out, fix, &flags, &detail)
+        if code:
+            return self.number_refused(code, O_SIZE, detail)
+        copy(fix, self.fix.buf, F_SIZE)
+        self.fix.flags, self.fix.valid = flags, True
+        self.fix.stamp_ns = <int64_t>sec * _NS + nanosec
+        return C_OK
+
+    cdef int decide_imu(self, int32_t sec, uint32_t nanosec, const char* frame,
+                        Py_ssize_t nf) except -1:
+        # self.inp holds the numbers (IMU_* layout); on C_OK self.out the rows and
+        # self.missing the outputs that need a fix and have none.
+        cdef Motion m
+        cdef double detail = 0.0
+        cdef int code, flags = 0, missing = 0
+        cdef bint has_fix
+        cdef const double* fix
+        self.missing = 0
+        if nf == 0:
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, frame, 0)
+        code = self.stamp_refused(nanosec)
+        if code:
+            return code
+        # A covariance whose element 0 is -1 marks its field as not provided (sensor_msgs).
+        if self.inp[I_Q_COV] != -1.0:
+            flags |= I_HAS_Q
+        if self.inp[I_W_COV] != -1.0:
+            flags |= I_HAS_W
+        if self.inp[I_A_COV] != -1.0:
+            flags |= I_HAS_A
+        if self.is_ecef(frame, nf):
+            flags |= I_ECEF
+        self.motion.at(sec, nanosec, &m)
+        has_fix = self.fix.fresh(<int64_t>sec * _NS + nanosec, self.max_age_ns)
+        fix = &self.fix.buf[0] if has_fix else &self.no_fix[0]
+        code = imu_1(&self.c, self.inp, flags, &m, fix, self.fix.flags if has_fix else 0,
+                     has_fix, self.out, &missing, &detail)
+        if code:
+            return self.number_refused(code, I_SIZE, detail)
+        self.missing = missing
+        return C_OK
+
+    cdef int rows_out(self, int size, double[:, ::1] out) except -1:
+        cdef int k
+        if out.shape[0] != 3 or out.shape[1] != size:
+            raise ValueError(f'Stream: the output rows are (3, {size})')
+        for k in range(3):
+            copy(self.out + k * size, &out[k, 0], size)
+        return 0
+
+    def odometry_numbers(self, int32_t sec, uint32_t nanosec, bytes frame_id not None,
+                         bytes child_frame_id not None, const double[::1] numbers not None,
+                         double[:, ::1] out not None):
+        """Decide one Odometry given as its stamp, frame ids and numbers (ODOM_* layout).
+
+        Returns 0 (converted: the (3, ODOM_SIZE) rows ECI, NED, ENU in `out`, the fix kept)
+        or the reason code.
+        """
+        if numbers.shape[0] != O_SIZE:
+            raise ValueError(f'Stream: {O_SIZE} Odometry numbers, not {numbers.shape[0]}')
+        copy(&numbers[0], self.inp, O_SIZE)
+        code = self.decide_odometry(sec, nanosec, frame_id, len(frame_id), child_frame_id,
+                                    len(child_frame_id))
+        if code == C_OK:
+            self.rows_out(O_SIZE, out)
+        return code
+
+    def imu_numbers(self, int32_t sec, uint32_t nanosec, bytes frame_id not None,
+                    const double[::1] numbers not None, double[:, ::1] out not None):
+        """Decide one Imu given as its stamp, frame id and numbers (IMU_* layout).
+
+        Returns 0 (converted: the (3, IMU_SIZE) rows in `out`, and `missing` the mask of
+        the outputs that need a fix within max_odom_age and have none) or the reason code.
+        """
+        if numbers.shape[0] != I_SIZE:
+            raise ValueError(f'Stream: {I_SIZE} Imu numbers, not {numbers.shape[0]}')
+        copy(&numbers[0], self.inp, I_SIZE)
+        code = self.decide_imu(sec, nanosec, frame_id, len(frame_id))
+        if code == C_OK:
+            self.rows_out(I_SIZE, out)
+        return code
+
+    def odometry(self, data):
+        """Decide one serialized Odometry: a tuple of the outputs' CDR bytes, or the code."""
+        cdef const unsigned char[::1] view
+        cdef const unsigned char* p
+        cdef Py_ssize_t size
+        cdef Header hdr
+        cdef int k, code
+        if type(data) is bytes:
+            p = <const unsigned char*>PyBytes_AS_STRING(data)
+            size = PyBytes_GET_SIZE(data)
+        else:
+            view = data
+            size = view.shape[0]
+            p = &view[0] if size else NULL
+        code = read_message(KIND_ODOMETRY, p, size, self.inp, &hdr)
+        if code != CDR_OK:
+            return self.refuse(code, -1, NULL, 0)
+        code = self.decide_odometry(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
+                                    hdr.frame_id_len, <const char*>p + hdr.child, hdr.child_len)
+        if code:
+            return code
+        result = PyTuple_New(self.n_out)
+        for k in range(self.n_out):
+            item = PyBytes_FromStringAndSize(
+                NULL, message_size(KIND_ODOMETRY, self.frame_n[k], hdr.child_len))
+            write_message(KIND_ODOMETRY, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
+                          hdr.nanosec, self.frame_p[k], self.frame_n[k],
+                          <const char*>p + hdr.child, hdr.child_len,
+                          self.out + self.rows[k] * O_SIZE)
+            Py_INCREF(item)
+            PyTuple_SET_ITEM(result, k, item)
+        return result
+
+    def imu(self, data):
+        """Decide one serialized Imu: per output its CDR bytes, or None where it needs a
+        fix and has none within max_odom_age; or the reason code.
+        """
+        cdef const unsigned char[::1] view
+        cdef const unsigned char* p
+        cdef const char* frame
+        cdef Py_ssize_t size, frame_n
+        cdef Header hdr
+        cdef int k, code
+        cdef bint ecef
+        if type(data) is bytes:
+            p = <const unsigned char*>PyBytes_AS_STRING(data)
+            size = PyBytes_GET_SIZE(data)
+        else:
+            view = data
+            size = view.shape[0]
+            p = &view[0] if size else NULL
+        code = read_message(KIND_IMU, p, size, self.inp, &hdr)
+        if code != CDR_OK:
+            return self.refuse(code, -1, NULL, 0)
+        code = self.decide_imu(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
+                               hdr.frame_id_len)
+        if code:
+            return code
+        ecef = self.is_ecef(<const char*>p + hdr.frame_id, hdr.frame_id_len)
+        result = PyTuple_New(self.n_out)
+        for k in range(self.n_out):
+            if self.missing & (1 << self.rows[k]):
+                item = None
+            else:
+                # A sensor frame (REP 145) is kept as the bytes that came.
+                frame = self.frame_p[k] if ecef else <const char*>p + hdr.frame_id
+                frame_n = self.frame_n[k] if ecef else hdr.frame_id_len
+                item = PyBytes_FromStringAndSize(NULL, message_size(KIND_IMU, frame_n, 0))
+                write_message(KIND_IMU, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
+                              hdr.nanosec, frame, frame_n, NULL, 0,
+                              self.out + self.rows[k] * I_SIZE)
+            Py_INCREF(item)
+            PyTuple_SET_ITEM(result, k, item)
+        return result
