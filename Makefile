@@ -10,10 +10,13 @@ STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt | cksum
 # builds its own); one setup.py run builds both.
 EXT_SUFFIX := $(shell $(PYTHON) -c "import sysconfig; print(sysconfig.get_config_var('EXT_SUFFIX'))")
 CORE := frame_converter/_core$(EXT_SUFFIX) frame_converter/_cdr$(EXT_SUFFIX)
+# tf2_msgs, which PyPI has no wheel of, built into the venv from interfaces/tf2_msgs with
+# the ament and rosidl wheels; again after each reinstall of the requirements.
+TF2_MSGS := $(VENV)/.tf2_msgs-built
 
 .PHONY: venv core test lint typecheck pytest demo bench clean
 
-venv: $(STAMP) $(CORE)
+venv: $(STAMP) $(TF2_MSGS) $(CORE)
 
 core: $(CORE)
 
@@ -23,25 +26,30 @@ $(STAMP): requirements.txt constraints.txt
 	rm -f $(VENV)/.installed-*
 	touch $@
 
+$(TF2_MSGS): $(STAMP) interfaces/install_tf2_msgs.sh interfaces/tf2_msgs/package.xml \
+		interfaces/tf2_msgs/CMakeLists.txt interfaces/tf2_msgs/msg/TFMessage.msg
+	sh interfaces/install_tf2_msgs.sh $(PY)
+	touch $@
+
 $(CORE) &: $(STAMP) setup.py frame_converter/_core.pyx frame_converter/_linalg.pxd \
 		frame_converter/_cdr.pyx frame_converter/_cdr.pxd frame_converter/_layout.pxd
 	$(PY) setup.py --quiet build_ext --inplace
 
-lint: $(STAMP) $(CORE)
+lint: $(STAMP) $(TF2_MSGS) $(CORE)
 	$(PY) -m ruff check .
 
-typecheck: $(STAMP) $(CORE)
+typecheck: $(STAMP) $(TF2_MSGS) $(CORE)
 	$(PY) -m mypy
 
-pytest: $(STAMP) $(CORE)
+pytest: $(STAMP) $(TF2_MSGS) $(CORE)
 	$(PY) -m pytest
 
 test: lint typecheck pytest
 
-demo: $(STAMP) $(CORE)
+demo: $(STAMP) $(TF2_MSGS) $(CORE)
 	$(PY) -m frame_converter.demo --output demo_output
 
-bench: $(STAMP) $(CORE)
+bench: $(STAMP) $(TF2_MSGS) $(CORE)
 	$(PY) bench/run.py --output bench_output $(BENCH_ARGS)
 
 clean:

@@ -28,6 +28,9 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <!-- publish_tf's /tf and /tf_static. Every ROS install has it; the pip route's venv builds
+       it from interfaces/tf2_msgs (PyPI has no wheel of it). -->
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-erfa</exec_depend>
   <!-- The demo (frame_converter.demo): its plot and the parameter file. -->
   <exec_depend>python3-matplotlib</exec_depend>

@@ -38,7 +38,7 @@ MODULE_KEYS = {
     'mcap': 'python3-mcap-pip',
     **{name: name for name in ('rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs',
                                'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'std_msgs',
-                               'builtin_interfaces')},
+                               'builtin_interfaces', 'tf2_msgs')},
 }
 # Keys of rosdistro's rosdep/python.yaml (none of base.yaml is used), checked against
 # ros/rosdistro at 8468e88 (2026-08-22). Neither file has python3-erfa (nor any erfa) or a
@@ -51,10 +51,12 @@ ROSDISTRO_KEYS = {'python3-numpy', 'python3-matplotlib', 'python3-yaml', 'python
 # ROS packages released for Jazzy (rosdistro jazzy/distribution.yaml, same snapshot).
 JAZZY_PACKAGES = {'rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs',
                   'rcl_interfaces', 'std_srvs', 'std_msgs', 'builtin_interfaces',
-                  'launch_xml', 'launch_ros'}
+                  'launch_xml', 'launch_ros', 'tf2_msgs'}
 # Code that other work adds, whose imports must be declared already: the bag converter
-# (frame_converter/bag.py) and the compiled core's build (setup.py).
-COMING = {'frame_converter/bag.py': {'rosbags', 'tqdm'}, 'setup.py': {'Cython'}}
+# (frame_converter/bag.py), the compiled core's build (setup.py) and the node's TF
+# (issue 21: tf2_msgs, which the venv builds from interfaces/tf2_msgs).
+COMING = {'frame_converter/bag.py': {'rosbags', 'tqdm'}, 'setup.py': {'Cython'},
+          'frame_converter/node.py': {'tf2_msgs'}}
 # The platforms the own rosdep keys must cover: Ubuntu 24.04 and Debian 12.
 PLATFORMS = {'ubuntu': 'noble', 'debian': 'bookworm'}
 
