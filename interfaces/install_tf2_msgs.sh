@@ -20,8 +20,9 @@ fi
 build=$(mktemp -d)
 trap 'rm -rf "$build"' EXIT
 # The typesupports are found through the ament index: the venv's, and nothing else (a
-# sourced ROS install would mix in its own).
+# sourced ROS install would mix in its own packages).
 export AMENT_PREFIX_PATH="$prefix"
+unset CMAKE_PREFIX_PATH
 "$prefix/bin/cmake" -S "$here/tf2_msgs" -B "$build" -Wno-dev \
   -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF \
   -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_INSTALL_PREFIX="$prefix" \
