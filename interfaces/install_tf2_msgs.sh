@@ -12,9 +12,9 @@ set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 python=$("${1:-python3}" -c 'import sys; print(sys.executable)')
 prefix=$("$python" -c 'import sys; print(sys.prefix)')
-if [ ! -x "$prefix/bin/cmake" ]; then
-  echo "install_tf2_msgs.sh: no cmake in $prefix: give the venv's Python, after" \
-    "pip install -r requirements.txt" >&2
+if [ ! -x "$prefix/bin/cmake" ] || [ ! -d "$prefix/share/ament_cmake" ]; then
+  echo "install_tf2_msgs.sh: no cmake or ament_cmake in $prefix: give the venv's Python," \
+    "after pip install -r requirements.txt" >&2
   exit 1
 fi
 build=$(mktemp -d)
