@@ -224,6 +224,16 @@ cdef class EciMotion:
         return out
 
 
+cdef bytes _raw(data):
+    # CDR bytes as bytes: rclpy hands bytes; any other contiguous buffer is copied once.
+    if type(data) is bytes:
+        return data
+    view = memoryview(data)
+    if not view.c_contiguous:
+        raise ValueError('CDR bytes must be one contiguous buffer')
+    return view.tobytes()
+
+
 cdef class Stream:
     """One configuration's decision per message: converted, or dropped with a reason code.
 
@@ -377,6 +387,13 @@ cdef class Stream:
             copy(self.out + k * size, &out[k, 0], size)
         return 0
 
+    cdef int read(self, int kind, bytes raw, Header* hdr) except -1:
+        # The message's numbers into self.inp, its stamp and strings into hdr; or why the
+        # bytes are no such message.
+        cdef int code = read_message(kind, <const unsigned char*>PyBytes_AS_STRING(raw),
+                                     PyBytes_GET_SIZE(raw), self.inp, hdr)
+        return CDR_OK if code == CDR_OK else self.refuse(code, -1, NULL, 0)
+
     def odometry_numbers(self, int32_t sec, uint32_t nanosec, bytes frame_id not None,
                          bytes child_frame_id not None, const double[::1] numbers not None,
                          double[:, ::1] out not None):
@@ -411,21 +428,13 @@ cdef class Stream:
 
     def odometry(self, data):
         """Decide one serialized Odometry: a tuple of the outputs' CDR bytes, or the code."""
-        cdef const unsigned char[::1] view
-        cdef const unsigned char* p
-        cdef Py_ssize_t size
+        cdef bytes raw = _raw(data)
+        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef Header hdr
-        cdef int k, code
-        if type(data) is bytes:
-            p = <const unsigned char*>PyBytes_AS_STRING(data)
-            size = PyBytes_GET_SIZE(data)
-        else:
-            view = data
-            size = view.shape[0]
-            p = &view[0] if size else NULL
-        code = read_message(KIND_ODOMETRY, p, size, self.inp, &hdr)
-        if code != CDR_OK:
-            return self.refuse(code, -1, NULL, 0)
+        cdef int k
+        cdef int code = self.read(KIND_ODOMETRY, raw, &hdr)
+        if code:
+            return code
         code = self.decide_odometry(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
                                     hdr.frame_id_len, <const char*>p + hdr.child, hdr.child_len)
         if code:
@@ -446,23 +455,16 @@ cdef class Stream:
         """Decide one serialized Imu: per output its CDR bytes, or None where it needs a
         fix and has none within max_odom_age; or the reason code.
         """
-        cdef const unsigned char[::1] view
-        cdef const unsigned char* p
+        cdef bytes raw = _raw(data)
+        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef const char* frame
-        cdef Py_ssize_t size, frame_n
+        cdef Py_ssize_t frame_n
         cdef Header hdr
-        cdef int k, code
+        cdef int k
         cdef bint ecef
-        if type(data) is bytes:
-            p = <const unsigned char*>PyBytes_AS_STRING(data)
-            size = PyBytes_GET_SIZE(data)
-        else:
-            view = data
-            size = view.shape[0]
-            p = &view[0] if size else NULL
-        code = read_message(KIND_IMU, p, size, self.inp, &hdr)
-        if code != CDR_OK:
-            return self.refuse(code, -1, NULL, 0)
+        cdef int code = self.read(KIND_IMU, raw, &hdr)
+        if code:
+            return code
         code = self.decide_imu(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
                                hdr.frame_id_len)
         if code:

@@ -30,7 +30,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.reader import DirectoryReader
 from rosbags.rosbag2.storage_mcap import ChunkInfo, McapReader, msgsrc
 
-__all__ = ['Batch', 'BagMessages', 'BATCH']
+__all__ = ['Batch', 'BagMessages', 'BATCH', 'read_chunk']
 
 # Connection ids, log times and data of a run of messages, of equal lengths.
 Batch = tuple[Sequence[int], Sequence[int], Sequence[bytes]]
@@ -100,7 +100,7 @@ class BagMessages:
         assert bio is not None
         channel_map = {c.id: c for c in conns}
         for chunk in chunks:
-            fast = _read_chunk(bio, chunk, ids)
+            fast = read_chunk(bio, chunk, ids)
             if fast is None:
                 self.rosbags_chunks += 1
                 msgs = [(m.connection.id, m.timestamp, m.data)
@@ -140,7 +140,7 @@ def _in_order(storage: McapReader, ids: dict[int, int]) -> list[ChunkInfo] | Non
     return chunks
 
 
-def _read_chunk(bio: BinaryIO, chunk: ChunkInfo, ids: dict[int, int]) -> Batch | None:
+def read_chunk(bio: BinaryIO, chunk: ChunkInfo, ids: dict[int, int]) -> Batch | None:
     """Return an uncompressed chunk's messages as rosbags' `msgsrc` yields them, or None.
 
     None: the chunk is compressed, its CRC does not match, or its records are not exactly

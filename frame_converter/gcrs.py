@@ -25,7 +25,7 @@ from ._arrays import batch, FloatArray
 from .frames import FrameMotion
 
 __all__ = ['EarthOrientation', 'ERA_RATE', 'utc_julian_date', 'gcrs_motion', 'GcrsClock',
-           'celestial_to_terrestrial_equinox']
+           'celestial_to_terrestrial_equinox', 'cip_xys']
 
 ARCSEC = math.pi / (180.0 * 3600.0)   # rad
 # d ERA / d UT1: 2 pi 1.00273781191135448 rad per UT1 day (IERS Conventions 2010, eq. 5.15).
@@ -100,8 +100,8 @@ _NODES: dict[int, tuple[float, float, float]] = {}
 _MAX_NODES = 1 << 17      # 15 years of hourly nodes, 3 MB
 
 
-def _cip(tt1: FloatArray, tt2: FloatArray,
-         exact: bool = False) -> tuple[FloatArray, FloatArray, FloatArray]:
+def cip_xys(tt1: FloatArray, tt2: FloatArray,
+            exact: bool = False) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return X, Y, s (rad) at TT dates: interpolated on the cached grid, or the series.
 
     The series is used directly when asked (`exact`), or when the dates are so sparse that
@@ -139,9 +139,9 @@ def _orientation(sec: ArrayLike, nanosec: ArrayLike, eop: EarthOrientation,
     utc1, utc2 = utc_julian_date(sec, nanosec)
     tt1, tt2, ut11, ut12 = _time_scales(utc1, utc2, eop.dut1)
     h = _DQ_STEP / _DAY
-    q = erfa.c2ixys(*_cip(tt1, tt2, exact))
-    q_plus = erfa.c2ixys(*_cip(tt1, tt2 + h, exact))
-    q_minus = erfa.c2ixys(*_cip(tt1, tt2 - h, exact))
+    q = erfa.c2ixys(*cip_xys(tt1, tt2, exact))
+    q_plus = erfa.c2ixys(*cip_xys(tt1, tt2 + h, exact))
+    q_minus = erfa.c2ixys(*cip_xys(tt1, tt2 - h, exact))
     q_dot = (q_plus - q_minus) / (2.0 * _DQ_STEP)
     q_ddot = (q_plus - 2.0 * q + q_minus) / _DQ_STEP ** 2
     era = erfa.era00(ut11, ut12)

@@ -234,7 +234,7 @@ def test_each_chunk_reads_as_rosbags_chunk_reader_reads_it(tmp_path, cls):
                     want = [(m.connection.id, m.timestamp, m.data) for m in msgsrc(
                         narrowed, {c: conns[c] for c in kept}, narrowed.message_start_time,
                         narrowed.message_end_time + 1, storage.bio) if m.connection]
-                    got = bag_reader._read_chunk(storage.bio, narrowed,
+                    got = bag_reader.read_chunk(storage.bio, narrowed,
                                                  {c: c for c in kept})
                     if got is not None:
                         assert list(zip(*got)) == want

@@ -20,7 +20,7 @@ import pytest
 
 import frame_converter as fc
 from frame_converter.converter import Settings
-from frame_converter.gcrs import _cip, celestial_to_terrestrial_equinox, EarthOrientation, \
+from frame_converter.gcrs import cip_xys, celestial_to_terrestrial_equinox, EarthOrientation, \
     ERA_RATE, gcrs_motion, utc_julian_date
 
 iers.conf.auto_download = False
@@ -165,7 +165,7 @@ def test_cached_grid_is_within_1e_12_rad_of_the_series(seed):
     rng = np.random.default_rng(seed)
     days = rng.uniform(-36525.0, 36525.0, 200)
     for d in days:
-        grid = np.array(_cip(np.array([2451545.0]), np.array([d])))
+        grid = np.array(cip_xys(np.array([2451545.0]), np.array([d])))
         series = np.array(erfa.xys06a(2451545.0, d))
         np.testing.assert_allclose(grid[:, 0], series, rtol=0, atol=1e-12)   # rad
 
