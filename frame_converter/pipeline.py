@@ -16,7 +16,7 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
-from .conversions import from_cdr, RAW, to_cdr
+from .conversions import from_cdr, MESSAGE_TYPES, RAW, to_cdr
 from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
 from .wgs84 import ecef2geodetic
 
@@ -174,6 +174,18 @@ class Pipeline:
             self.waiting_for_origin[f'{o}/{kind}'] += 1
         return tuple(None if o in held else out
                      for o, out in zip(self._outputs, outputs)), held
+
+    def feed(self, msg: Any, kind: str | None = None) -> Fed:
+        """Decide one message: kind 'odom' or 'imu' (for an object, its type says which)."""
+        if kind is None:
+            if isinstance(msg, RAW):
+                raise ValueError("feed: CDR bytes need their kind, 'odom' or 'imu'")
+            kind = next((k for k, t in MESSAGE_TYPES.items() if isinstance(msg, t)), None)
+        if kind == 'odom':
+            return self.odometry(msg)
+        if kind == 'imu':
+            return self.imu(msg)
+        raise ValueError(f"feed: kind 'odom' or 'imu', not {kind!r} ({type(msg).__name__})")
 
     def odometry(self, msg: Any) -> Fed:
         """Decide one ECEF Odometry (CDR bytes or nav_msgs/Odometry)."""

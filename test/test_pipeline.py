@@ -276,3 +276,17 @@ def test_the_decision_refuses_a_wrong_construction():
         _pipeline.EciMotion(True, 0.0, 0, 0, None, 0.0)
     with pytest.raises(ValueError, match='9 numbers where 8'):
         Fix(r=np.zeros(3), v_e=np.zeros(3), r_cov=np.zeros(8))
+
+
+def test_feed_takes_either_kind_and_refuses_what_it_cannot_tell():
+    pipeline = make()
+    odom, imu = make_odom(R, t=1.0), make_imu(a=[0.1, 0.2, 0.3], t=1.0)
+    assert len(pipeline.feed(odom).outputs) == 3 and len(pipeline.feed(imu).outputs) == 3
+    assert pipeline.feed(serialize_message(imu), 'imu').dropped is None
+    with pytest.raises(ValueError, match='need their kind'):
+        pipeline.feed(serialize_message(odom))
+    with pytest.raises(ValueError, match="not 'gps'"):
+        pipeline.feed(serialize_message(odom), 'gps')
+    with pytest.raises(ValueError, match='str'):
+        pipeline.feed('odom')
+    assert pipeline.received == Counter(odom=1, imu=2)
