@@ -55,6 +55,9 @@ cdef enum:
     F_HAS_R_COV = 1
     F_HAS_V_COV = 2
     F_HAS_GEO = 4
+    # A fix with no velocity (a NavSatFix's): v_eb^e is zero and no measurement, so that
+    # what needs one (the ECI acceleration, the local-level transport rate) goes without.
+    F_NO_V = 8
     I_HAS_Q = 1
     I_HAS_W = 2
     I_HAS_A = 4
@@ -73,6 +76,11 @@ cdef enum:
     # ... and, by the pipeline's own rules (the kernels return 0-5, the codec CDR_* 16-19).
     C_WRONG_FRAME_ID = 6
     C_BAD_STAMP = 7
+    # ... and of a NavSatFix (_gnss.pxd): status NO_FIX, a latitude, longitude or height
+    # out of range, a covariance type or covariance that is none.
+    C_NO_FIX = 8
+    C_OUT_OF_RANGE = 9
+    C_BAD_COVARIANCE = 10
     # The field a wrong_frame_id concerns.
     FIELD_FRAME_ID = 0
     FIELD_CHILD_FRAME_ID = 1

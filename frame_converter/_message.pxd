@@ -14,9 +14,9 @@ from ._inertial cimport Motion, inertial_a_1, inertial_attitude_1, inertial_r_1,
     inertial_rate_1, inertial_v_1
 from ._layout cimport B_ECI, B_ENU, B_NED, C_BAD_QUATERNION, C_DEGENERATE_CENTRE, \
     C_DEGENERATE_POLE, C_NON_FINITE, C_NON_FINITE_RESULT, C_OK, F_GEO, F_HAS_GEO, \
-    F_HAS_R_COV, F_HAS_V_COV, F_R, F_R_COV, F_RV_COV, F_V, F_V_COV, I_A, I_A_COV, I_ECEF, \
-    I_HAS_A, I_HAS_Q, I_HAS_W, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, O_SIZE, \
-    O_TWIST, O_V, O_W
+    F_HAS_R_COV, F_HAS_V_COV, F_NO_V, F_R, F_R_COV, F_RV_COV, F_V, F_V_COV, I_A, I_A_COV, \
+    I_ECEF, I_HAS_A, I_HAS_Q, I_HAS_W, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, \
+    O_SIZE, O_TWIST, O_V, O_W
 from ._linalg cimport block_diag, congruence, copy, eye3, finite_all, get_block, mat3_mul, \
     mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, sub3, transpose3
 from ._local_level cimport local_level_turn_1, local_rate_dr_1, local_rate_turn_1, \
@@ -357,6 +357,8 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
     cdef bint a_e = ecef and (flags & I_HAS_A)
     cdef bint local = cfg.local
     cdef bint geo = has_fix and (fix_flags & F_HAS_GEO)
+    # A NavSatFix's fix has no velocity: nothing that needs one is made up from zero.
+    cdef bint has_v = has_fix and not (fix_flags & F_NO_V)
 
     missing[0] = 0
     if not finite_all(inp, I_SIZE):
@@ -378,7 +380,7 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
         quat2dcm_1(q, c_b_e)
 
     if cfg.outputs & B_ECI:
-        if a_e and not has_fix:
+        if a_e and not has_v:
             missing[0] |= B_ECI
         else:
             row = out
@@ -403,7 +405,7 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
                 add_congruence(j_fix, s_fix, tmp, row + I_A_COV)
 
     if cfg.outputs & (B_NED | B_ENU):
-        if local and (has_q or w_e or a_e) and not geo:
+        if local and ((has_q or w_e or a_e) and not geo or w_e and not has_v):
             missing[0] |= cfg.outputs & (B_NED | B_ENU)
         else:
             if local and geo:

@@ -15,8 +15,9 @@ from cpython.tuple cimport PyTuple_New, PyTuple_SET_ITEM
 from libc.stdint cimport int32_t, int64_t, uint32_t
 from libc.string cimport memcmp
 
-from ._cdr cimport CDR_OK, Header, KIND_IMU, KIND_ODOMETRY, message_size, read_message, \
-    write_message
+from ._cdr cimport CDR_OK, Header, KIND_IMU, KIND_NAVSATFIX, KIND_ODOMETRY, message_size, \
+    read_message, write_message
+from ._gnss cimport navsatfix_1, not_provided_1, odometry_navsatfix_1
 from ._ellipsoid cimport geodetic2ecef_1
 from ._inertial cimport ClockNode, Motion, clock_motion_1, groves_motion_1, pack_motion
 from ._layout cimport *
@@ -76,8 +77,15 @@ cdef class Config:
 
 
 cdef int64_t _NS = 1000000000
+# A NavSatFix status that is not a number (the fix is dropped as non_finite then).
+cdef int STATUS_UNKNOWN_VALUE = -128
 
 WRONG_FRAME_ID, BAD_STAMP = C_WRONG_FRAME_ID, C_BAD_STAMP
+NO_FIX, OUT_OF_RANGE, BAD_COVARIANCE = C_NO_FIX, C_OUT_OF_RANGE, C_BAD_COVARIANCE
+NO_VELOCITY = F_NO_V
+NAVSATFIX_STATUS, NAVSATFIX_SERVICE, NAVSATFIX_LAT, NAVSATFIX_LON, NAVSATFIX_ALT, \
+    NAVSATFIX_COV, NAVSATFIX_COV_TYPE, NAVSATFIX_SIZE = \
+    N_STATUS, N_SERVICE, N_LAT, N_LON, N_ALT, N_COV, N_COV_TYPE, N_SIZE
 FRAME_ID, CHILD_FRAME_ID = FIELD_FRAME_ID, FIELD_CHILD_FRAME_ID
 
 
@@ -261,6 +269,14 @@ cdef class Stream:
     cdef readonly int drop_field
     cdef readonly double drop_value
     cdef readonly bytes drop_text
+    # GNSS (gnss()): the NavSatFix height range, m; whether each Odometry gives a NavSatFix
+    # (`navsatfix_out`, its bytes, None where r has no geodetic position); the last
+    # NavSatFix's status.status.
+    cdef double h_min, h_max
+    cdef bint fix_out
+    cdef readonly object navsatfix_out
+    cdef readonly int gnss_status
+    cdef double nav[N_SIZE]
 
     def __init__(self, Config cfg not None, bytes ecef_frame_id not None,
                  tuple frame_ids not None, tuple rows not None, int64_t max_age_ns,
@@ -282,6 +298,9 @@ cdef class Stream:
         for k in range(F_SIZE):
             self.no_fix[k] = 0.0
         self.missing, self.drop_field, self.drop_value, self.drop_text = 0, -1, 0.0, b''
+        # Until gnss() says otherwise: no NavSatFix height is in range, no NavSatFix out.
+        self.h_min, self.h_max, self.fix_out = 1.0, -1.0, False
+        self.navsatfix_out, self.gnss_status = None, 0
 
     cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n):
         self.drop_field = field
@@ -440,6 +459,8 @@ cdef class Stream:
                           self.out + self.rows[k] * O_SIZE)
             Py_INCREF(item)
             PyTuple_SET_ITEM(result, k, item)
+        if self.fix_out:
+            self.navsatfix_out = self.odometry_navsatfix(hdr, <const char*>p + hdr.child)
         return result
 
     def imu(self, data):
@@ -480,6 +501,96 @@ cdef class Stream:
                 write_message(KIND_IMU, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
                               hdr.nanosec, frame, frame_n, NULL, 0,
                               self.out + self.rows[k] * I_SIZE)
+            Py_INCREF(item)
+            PyTuple_SET_ITEM(result, k, item)
+        return result
+
+    # --- GNSS: NavSatFix in and out ------------------------------------------------------
+
+    def gnss(self, double h_min, double h_max, bint fix_out):
+        """Configure the NavSatFix rules: the height range (m) and the Odometry's NavSatFix."""
+        if not h_min <= h_max:
+            raise ValueError('Stream.gnss: the height range is empty')
+        self.h_min, self.h_max, self.fix_out = h_min, h_max, fix_out
+        self.navsatfix_out = None
+
+    cdef object odometry_navsatfix(self, Header hdr, const char* child):
+        # The converted Odometry (self.inp, ECEF) as a NavSatFix framed by its child frame.
+        cdef bint has_pose = self.inp[O_POSE] != -1.0
+        if not odometry_navsatfix_1(self.inp, has_pose, self.c.R0, self.c.e2, self.nav):
+            return None
+        item = PyBytes_FromStringAndSize(NULL, message_size(KIND_NAVSATFIX, hdr.child_len, 0))
+        write_message(KIND_NAVSATFIX, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
+                      hdr.nanosec, child, hdr.child_len, NULL, 0, self.nav)
+        return item
+
+    cdef int decide_navsatfix(self, int32_t sec, uint32_t nanosec, Py_ssize_t nf) except -1:
+        # self.nav holds the numbers (NAVSATFIX_* layout); on C_OK self.out the rows of the
+        # position-only Odometry, self.fix the fix (no velocity, F_NO_V).
+        cdef Motion m
+        cdef double fix[F_SIZE]
+        cdef double ignored[F_SIZE]
+        cdef double detail = 0.0
+        cdef int code, k, flags = 0, ignored_flags = 0, field = -1
+        if nf == 0:
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, NULL, 0)
+        code = self.stamp_refused(nanosec)
+        if code:
+            return code
+        self.gnss_status = <int>self.nav[N_STATUS] if finite_all(self.nav + N_STATUS, 1) \
+            else STATUS_UNKNOWN_VALUE
+        code = navsatfix_1(self.nav, self.h_min, self.h_max, self.c.R0, self.c.e2, self.inp,
+                           fix, &flags, &field, &detail)
+        if code == C_NON_FINITE:
+            for k in range(N_SIZE):
+                if not finite_all(self.nav + k, 1):
+                    field = k
+                    break
+        if code:
+            self.drop_field, self.drop_value, self.drop_text = field, detail, b''
+            return code
+        self.motion.at(sec, nanosec, &m)
+        code = odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0, False, &m, self.out,
+                          ignored, &ignored_flags, &detail)
+        if code:
+            return self.number_refused(code, O_SIZE, detail)
+        for k in range(3):
+            not_provided_1(self.out + k * O_SIZE)
+        copy(fix, self.fix.buf, F_SIZE)
+        self.fix.flags, self.fix.valid = flags, True
+        self.fix.stamp_ns = <int64_t>sec * _NS + nanosec
+        return C_OK
+
+    def navsatfix(self, data):
+        """Decide one serialized NavSatFix: a tuple of the outputs' position-only Odometry
+        CDR bytes (child_frame_id the fix's frame id), or the reason code.
+        """
+        cdef const unsigned char[::1] view
+        cdef const unsigned char* p
+        cdef Py_ssize_t size
+        cdef Header hdr
+        cdef int k, code
+        if type(data) is bytes:
+            p = <const unsigned char*>PyBytes_AS_STRING(data)
+            size = PyBytes_GET_SIZE(data)
+        else:
+            view = data
+            size = view.shape[0]
+            p = &view[0] if size else NULL
+        code = read_message(KIND_NAVSATFIX, p, size, self.nav, &hdr)
+        if code != CDR_OK:
+            return self.refuse(code, -1, NULL, 0)
+        code = self.decide_navsatfix(hdr.sec, hdr.nanosec, hdr.frame_id_len)
+        if code:
+            return code
+        result = PyTuple_New(self.n_out)
+        for k in range(self.n_out):
+            item = PyBytes_FromStringAndSize(
+                NULL, message_size(KIND_ODOMETRY, self.frame_n[k], hdr.frame_id_len))
+            write_message(KIND_ODOMETRY, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
+                          hdr.nanosec, self.frame_p[k], self.frame_n[k],
+                          <const char*>p + hdr.frame_id, hdr.frame_id_len,
+                          self.out + self.rows[k] * O_SIZE)
             Py_INCREF(item)
             PyTuple_SET_ITEM(result, k, item)
         return result

@@ -16,7 +16,7 @@ from typing import Any
 
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, NavSatFix
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
            'NOT_PROVIDED', 'RAW', 'MESSAGE_TYPES', 'to_cdr', 'from_cdr']
@@ -25,7 +25,7 @@ __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vecto
 NOT_PROVIDED = -1.0
 # What the core reads as CDR bytes as it is.
 RAW = (bytes, bytearray, memoryview)
-MESSAGE_TYPES = {'odom': Odometry, 'imu': Imu}
+MESSAGE_TYPES = {'odom': Odometry, 'imu': Imu, 'gnss': Odometry, 'fix': NavSatFix}
 
 
 def quaternion_from_msg(q: Any) -> tuple[float, float, float, float]:
@@ -54,5 +54,5 @@ def to_cdr(msg: Any) -> Any:
 
 
 def from_cdr(kind: str, data: bytes | None) -> Any:
-    """Return the message object (kind 'odom' or 'imu') of an output's CDR bytes."""
+    """Return the message object (kind 'odom', 'imu', 'gnss' or 'fix') of an output's bytes."""
     return None if data is None else deserialize_message(data, MESSAGE_TYPES[kind])

@@ -31,7 +31,7 @@ __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'OUTPUT_B
            'OUTPUT_ROWS', 'LATITUDE_RANGE', 'LONGITUDE_RANGE', 'ALTITUDE_RANGE', 'REASONS',
            'INTERNAL_ERROR', 'ConversionError', 'Settings',
            'OdometryState', 'ImuState', 'Fix', 'refusal', 'convert_odometry', 'convert_imu',
-           'ODOM_FIELDS', 'IMU_FIELDS']
+           'ODOM_FIELDS', 'IMU_FIELDS', 'NAVSATFIX_FIELDS']
 
 TWIST_FRAMES = ('child', 'parent')
 ECI_MODELS = ('groves', 'gcrs')
@@ -57,6 +57,10 @@ REASONS = {
     'degenerate_position': 'a position where the local-level NED frame is undefined',
     'non_finite_result': 'finite input whose conversion overflows',
     'malformed': 'serialized bytes that hold no such message (truncated or corrupted)',
+    'no_fix': 'a NavSatFix whose status is STATUS_NO_FIX',
+    'out_of_range': 'a NavSatFix latitude, longitude or height out of its range',
+    'bad_covariance': 'a NavSatFix covariance type that is none, a negative variance or a '
+                      'non-symmetric KNOWN covariance',
 }
 # An exception in a conversion: counted, never raised out of a callback.
 INTERNAL_ERROR = 'internal_error'
@@ -115,6 +119,7 @@ class Settings:
     eci_frame_id: str = 'eci'
     ned_frame_id: str = 'ned'
     enu_frame_id: str = 'enu'
+    fix_output: bool = True
     core: _pipeline.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
     motion: _pipeline.EciMotion = field(init=False, repr=False, compare=False)
@@ -174,11 +179,14 @@ class Settings:
     def stream(self, fix: Fix) -> _pipeline.Stream:
         """Return the compiled decision per message for these settings, sharing `fix`."""
         frame_ids = self.frame_ids
-        return _pipeline.Stream(
+        stream = _pipeline.Stream(
             self.core, self.ecef_frame_id.encode(),
             tuple(frame_ids[o].encode() for o in self.outputs),
             tuple(OUTPUT_ROWS[o] for o in self.outputs), math.floor(self.max_odom_age * 1e9),
             self.motion, fix)
+        # A NavSatFix's height takes the origin altitude's range.
+        stream.gnss(*ALTITUDE_RANGE, self.fix_output)
+        return stream
 
     @property
     def lat0(self) -> float:
@@ -237,6 +245,14 @@ IMU_FIELDS = {
     'orientation covariance': _span(_pipeline.IMU_Q_COV, 9),
     'angular velocity covariance': _span(_pipeline.IMU_W_COV, 9),
     'linear acceleration covariance': _span(_pipeline.IMU_A_COV, 9)}
+NAVSATFIX_FIELDS = {
+    'status.status': _span(_pipeline.NAVSATFIX_STATUS, 1),
+    'status.service': _span(_pipeline.NAVSATFIX_SERVICE, 1),
+    'latitude': _span(_pipeline.NAVSATFIX_LAT, 1),
+    'longitude': _span(_pipeline.NAVSATFIX_LON, 1),
+    'altitude': _span(_pipeline.NAVSATFIX_ALT, 1),
+    'position_covariance': _span(_pipeline.NAVSATFIX_COV, 9),
+    'position_covariance_type': _span(_pipeline.NAVSATFIX_COV_TYPE, 1)}
 # Why CDR bytes are no message, for the 'malformed' drop's detail.
 _CDR_ERRORS = {
     _cdr.TRUNCATED: 'the bytes end inside the message (truncated)',
@@ -249,15 +265,17 @@ _REASON_OF = {
     _pipeline.DEGENERATE_CENTRE: 'degenerate_position', _pipeline.DEGENERATE_POLE:
     'degenerate_position', _pipeline.NON_FINITE_RESULT: 'non_finite_result',
     _pipeline.WRONG_FRAME_ID: 'wrong_frame_id', _pipeline.BAD_STAMP: 'bad_stamp',
-    **dict.fromkeys(_CDR_ERRORS, 'malformed')}
+    **dict.fromkeys(_CDR_ERRORS, 'malformed'),
+    _pipeline.NO_FIX: 'no_fix', _pipeline.OUT_OF_RANGE: 'out_of_range',
+    _pipeline.BAD_COVARIANCE: 'bad_covariance'}
 
 
 def refusal(code: int, stream: _pipeline.Stream, settings: Settings,
-            odometry: bool) -> ConversionError:
+            odometry: bool, navsatfix: bool = False) -> ConversionError:
     """Return the ConversionError of a reason code of `stream`'s last message, in words.
 
     The code and the stream's drop_field, drop_value and drop_text are the compiled
-    decision's; this only says them.
+    decision's; this only says them. navsatfix: the message was a NavSatFix.
     """
     reason = _REASON_OF.get(code, INTERNAL_ERROR)
     field_ = stream.drop_field
@@ -273,8 +291,10 @@ def refusal(code: int, stream: _pipeline.Stream, settings: Settings,
             text = 'header.frame_id is empty'
     elif code == _pipeline.BAD_STAMP:
         text = f'nanosec {int(stream.drop_value)} is outside [0, 1e9)'
+    elif code in (_pipeline.NO_FIX, _pipeline.OUT_OF_RANGE, _pipeline.BAD_COVARIANCE):
+        text = _gnss_words(code, field_, stream.drop_value)
     elif code == _pipeline.NON_FINITE:
-        fields = ODOM_FIELDS if odometry else IMU_FIELDS
+        fields = NAVSATFIX_FIELDS if navsatfix else ODOM_FIELDS if odometry else IMU_FIELDS
         name = next((n for n, part in fields.items()
                      if part.start <= field_ < part.stop), 'a number')
         text = f'{name} is not finite'
@@ -290,6 +310,29 @@ def refusal(code: int, stream: _pipeline.Stream, settings: Settings,
     else:
         text = f'reason code {code}'
     return ConversionError(reason, text)
+
+
+# The ranges of a NavSatFix's numbers (the origin's), for the out_of_range drop's detail.
+_NAVSATFIX_RANGES = {'latitude': (LATITUDE_RANGE, 'deg'), 'longitude': (LONGITUDE_RANGE, 'deg'),
+                     'altitude': (ALTITUDE_RANGE, 'm')}
+
+
+def _gnss_words(code: int, index: int, value: float) -> str:
+    # A NavSatFix drop's detail: the field at fault (index, NAVSATFIX_* layout), its value.
+    name = next((n for n, part in NAVSATFIX_FIELDS.items()
+                 if part.start <= index < part.stop), 'a number')
+    if code == _pipeline.NO_FIX:
+        return f'status.status is STATUS_NO_FIX ({value:g})'
+    if code == _pipeline.OUT_OF_RANGE:
+        (low, high), unit = _NAVSATFIX_RANGES.get(name, ((math.nan, math.nan), ''))
+        return f'{name} {value:g} is outside [{low:g}, {high:g}] {unit}'
+    if name == 'position_covariance_type':
+        return f'position_covariance_type {value:g} is none of 0-3'
+    element = index - _pipeline.NAVSATFIX_COV
+    if element % 4 == 0:
+        return f'position_covariance variance {element // 3} is negative ({value:g} m^2)'
+    return f'the KNOWN position_covariance is not symmetric: element {element} differs ' \
+        f'from its transpose by {value:.3g} m^2'
 
 
 def _stamp_of(stamp: tuple[int, int]) -> tuple[int, int]:

@@ -18,9 +18,11 @@ from typing import Any, Mapping
 
 from .conversions import from_cdr, RAW, to_cdr
 from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
+from .frames import ned_dcm
 from .wgs84 import ecef2geodetic
 
-__all__ = ['ORIGINS', 'LOCAL_OUTPUTS', 'ORIGIN_KEYS', 'Fed', 'Pipeline', 'settings_from']
+__all__ = ['ORIGINS', 'LOCAL_OUTPUTS', 'ORIGIN_KEYS', 'Fed', 'Pipeline', 'settings_from',
+           'horizontal_std']
 
 ORIGINS = ('parameters', 'first_fix')
 # The outputs whose origin first_fix mode waits for; ECI has none.
@@ -41,6 +43,8 @@ def settings_from(values: Mapping[str, Any]) -> Settings:
         raise ValueError(f'origin must be one of {ORIGINS}, got {values["origin"]!r}')
     kwargs: dict[str, Any] = {k: float(values[k]) for k in _FLOATS if k in values}
     kwargs.update((k, str(values[k])) for k in _WORDS if k in values)
+    if 'fix_output' in values:
+        kwargs['fix_output'] = bool(values['fix_output'])
     return Settings(outputs=tuple(values['outputs']), **kwargs)
 
 
@@ -51,16 +55,18 @@ class Fed:
     object for an object fed) or None; dropped: why the message was refused, or None;
     skipped: Imu outputs without a fix within max_odom_age; waiting: outputs held until the
     origin is set; origin: the settings whose origin this Odometry became; refused_origin:
-    why this Odometry could not become the origin.
+    why this Odometry could not become the origin; fix: the NavSatFix of a converted
+    Odometry (output `fix`), or None.
     """
 
-    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin')
+    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin', 'fix')
 
     def __init__(self, outputs: tuple[Any, ...] = (), dropped: ConversionError | None = None,
                  skipped: tuple[str, ...] = (), waiting: tuple[str, ...] = (),
                  origin: Settings | None = None, refused_origin: str | None = None) -> None:
         self.outputs, self.dropped, self.skipped = outputs, dropped, skipped
         self.waiting, self.origin, self.refused_origin = waiting, origin, refused_origin
+        self.fix: Any = None
 
 
 class Pipeline:
@@ -68,14 +74,16 @@ class Pipeline:
 
     settings: the conversion's; origin: 'parameters' (the settings' latitude, longitude and
     altitude) or 'first_fix' (the first converted Odometry, and the next after each
-    reset_origin). Counters, by key: received (odom, imu), published (eci/odom, ...),
-    dropped (reason), skipped (output, an Imu without a fix), waiting_for_origin
-    (ned/odom, ...).
+    reset_origin), guarded by origin_max_std (m; 0 takes any fix). Counters, by key:
+    received (odom, imu, gnss), published (eci/odom, ..., fix), dropped (reason), skipped
+    (output, an Imu without a fix), waiting_for_origin (ned/odom, ...).
     """
 
-    def __init__(self, settings: Settings, origin: str = 'parameters') -> None:
+    def __init__(self, settings: Settings, origin: str = 'parameters',
+                 origin_max_std: float = 0.0) -> None:
         if origin not in ORIGINS:
             raise ValueError(f'origin must be one of {ORIGINS}, got {origin!r}')
+        self.origin_max_std = origin_max_std
         self._fix = Fix()
         self._origin = origin
         self._awaiting = origin == 'first_fix'
@@ -89,7 +97,8 @@ class Pipeline:
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
         """Return the pipeline of parameter values (the node's names)."""
-        return cls(settings_from(values), str(values.get('origin', ORIGINS[0])))
+        return cls(settings_from(values), str(values.get('origin', ORIGINS[0])),
+                   float(values.get('origin_max_std', 0.0)))
 
     def _use(self, settings: Settings) -> None:
         # One assignment of everything a message reads: it sees the old settings or the new.
@@ -97,7 +106,7 @@ class Pipeline:
         self._stream = settings.stream(self._fix)
         self._outputs = settings.outputs
         self._keys = {kind: tuple(f'{o}/{kind}' for o in settings.outputs)
-                      for kind in ('odom', 'imu')}
+                      for kind in ('odom', 'imu', 'gnss')}
 
     @property
     def settings(self) -> Settings:
@@ -185,27 +194,39 @@ class Pipeline:
             if isinstance(result, int):
                 return self._refused(refusal(result, self._stream, self._settings, True))
             if self._awaiting:
-                return self._first_fix(data, result, obj)
+                return self._navsatfix_out(self._first_fix(data, result, obj), obj)
         except Exception as exc:  # noqa: B902
             return self._failed(exc)
-        return Fed(self._published('odom', result, obj))
+        return self._navsatfix_out(Fed(self._published('odom', result, obj)), obj)
 
-    def _first_fix(self, data: Any, result: tuple[bytes, ...], obj: bool) -> Fed:
+    def _navsatfix_out(self, fed: Fed, obj: bool) -> Fed:
+        # The converted Odometry's NavSatFix (output `fix`), when the settings make one.
+        if self._settings.fix_output and fed.dropped is None:
+            fed.fix = self._stream.navsatfix_out
+            if fed.fix is not None:
+                self.published['fix'] += 1
+                if obj:
+                    fed.fix = from_cdr('fix', fed.fix)
+        return fed
+
+    def _first_fix(self, data: Any, result: tuple[bytes, ...], obj: bool,
+                   kind: str = 'odom') -> Fed:
         # The converted Odometry's position becomes the origin, in the degrees the node's
         # parameters hold, and the message is converted again with it (NED zero).
         try:
+            self._check_origin_fix(kind)
             lat, lon, h = (float(c) for c in ecef2geodetic(self._fix.r))
             candidate = dataclasses.replace(self._settings, latitude=math.degrees(lat),
                                             longitude=math.degrees(lon), altitude=h)
         except ValueError as exc:   # near the Earth's centre, or out of the origin's range
-            outputs, held = self._hold('odom', result)
-            return Fed(self._published('odom', outputs, obj), waiting=held,
+            outputs, held = self._hold(kind, result)
+            return Fed(self._published(kind, outputs, obj), waiting=held,
                        refused_origin=str(exc))
         self._use(candidate)
         self._awaiting = False
-        again = self._stream.odometry(data)
+        again = (self._stream.odometry if kind == 'odom' else self._stream.navsatfix)(data)
         assert not isinstance(again, int)   # it converted with the origin it gave
-        return Fed(self._published('odom', again, obj), origin=candidate)
+        return Fed(self._published(kind, again, obj), origin=candidate)
 
     def imu(self, msg: Any) -> Fed:
         """Decide one Imu (CDR bytes or sensor_msgs/Imu), ECEF-framed or REP 145."""
@@ -226,3 +247,72 @@ class Pipeline:
         if self._awaiting:   # an Imu never sets the origin
             result, held = self._hold('imu', result)
         return Fed(self._published('imu', result, obj), skipped=skipped, waiting=held)
+
+    # --- GNSS -----------------------------------------------------------------------------
+
+    @property
+    def origin_max_std(self) -> float:
+        """The largest horizontal standard deviation (m) a fix that becomes the origin has.
+
+        0 takes any fix; otherwise a fix without a position covariance is refused too.
+        """
+        return self._origin_max_std
+
+    @origin_max_std.setter
+    def origin_max_std(self, value: float) -> None:
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f'origin_max_std must be finite and not negative, got {value}')
+        self._origin_max_std = float(value)
+
+    def _check_origin_fix(self, kind: str) -> None:
+        # The guarded origin: a NavSatFix of status FIX or better, and a fix whose
+        # horizontal standard deviation is within origin_max_std. ValueError says why not.
+        if kind == 'gnss' and self._stream.gnss_status < NAVSATFIX_STATUS_FIX:
+            raise ValueError(f'a NavSatFix of status {self._stream.gnss_status} (below '
+                             f'STATUS_FIX) is no origin')
+        if not self._origin_max_std:
+            return
+        if self._fix.r_cov is None:
+            raise ValueError('a fix without a position covariance is no origin while '
+                             f'origin_max_std is {self._origin_max_std:g} m')
+        std = horizontal_std(self._fix.r, self._fix.r_cov)
+        if not std <= self._origin_max_std:
+            raise ValueError(f"the fix's horizontal standard deviation {std:.3g} m exceeds "
+                             f'origin_max_std {self._origin_max_std:g} m')
+
+    def navsatfix(self, msg: Any) -> Fed:
+        """Decide one NavSatFix (CDR bytes or sensor_msgs/NavSatFix).
+
+        Its position becomes the fix, and position-only Odometry per output (kind 'gnss').
+        """
+        self.received['gnss'] += 1
+        obj = not isinstance(msg, RAW)
+        try:
+            data = to_cdr(msg)
+            result = self._stream.navsatfix(data)
+            if isinstance(result, int):
+                return self._refused(refusal(result, self._stream, self._settings, False,
+                                             navsatfix=True))
+            if self._awaiting:
+                return self._first_fix(data, result, obj, 'gnss')
+        except Exception as exc:  # noqa: B902
+            return self._failed(exc)
+        return Fed(self._published('gnss', result, obj))
+
+
+# sensor_msgs/NavSatStatus.STATUS_FIX: a fix's status from which it may be the origin.
+NAVSATFIX_STATUS_FIX = 0
+
+
+def horizontal_std(r_eb_e: Any, r_cov: Any) -> float:
+    """Return a position's horizontal standard deviation, m.
+
+    The square root of the larger eigenvalue of its covariance's north-east 2x2 block: the
+    worst horizontal direction. r_eb_e: ECEF position, m; r_cov: its 3x3 covariance in
+    ECEF axes, m^2.
+    """
+    lat, lon, _ = ecef2geodetic(r_eb_e)
+    c_e_n = ned_dcm(float(lat), float(lon))
+    s = c_e_n @ r_cov @ c_e_n.T
+    a, b, d = s[0, 0], 0.5 * (s[0, 1] + s[1, 0]), s[1, 1]
+    return math.sqrt(max(0.5 * (a + d) + math.hypot(0.5 * (a - d), b), 0.0))
