@@ -22,14 +22,14 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 from std_srvs.srv import Trigger
 
 from .converter import INTERNAL_ERROR, REASONS
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from
-from .qos import imu_input_qos, incompatible_qos_handler, INPUT_DEPTH, overriding_options, \
-    reliable_qos
+from .qos import imu_input_qos, incompatible_qos_handler, INPUT_DEPTH, latched_qos, \
+    overriding_options, reliable_qos
 from .spinning import run
 
 __all__ = ['FrameConverterNode', 'main']
@@ -77,6 +77,7 @@ class FrameConverterNode(Node):
             qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self._qos_handler(
                     'subscription', self.resolve_topic_name('ecef/imu'))))
+        self._init_gnss(overrides)
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -94,8 +95,8 @@ class FrameConverterNode(Node):
         return self.resolve_topic_name(f'ecef/{kind}')
 
     def output_publishers(self, kind: str) -> tuple[Any, ...]:
-        """Return the publishers of kind 'odom' or 'imu', in the order of Fed.outputs."""
-        return self._odom_pubs if kind == 'odom' else self._imu_pubs
+        """Return the publishers of kind 'odom', 'imu' or 'gnss', in the order of Fed.outputs."""
+        return {'odom': self._odom_pubs, 'imu': self._imu_pubs, 'gnss': self._gnss_pubs}[kind]
 
     @property
     def executor_choice(self) -> str:
@@ -120,6 +121,9 @@ class FrameConverterNode(Node):
         names = {p.name for p in params}
         self.pipeline.configure(settings_from(values), str(values['origin']),
                                 origin_set=bool(names & set(ORIGIN_KEYS)))
+        self.pipeline.origin_max_std = float(values['origin_max_std'])
+        if names & {*ORIGIN_KEYS, 'origin'} and not self.pipeline.awaiting_origin:
+            self._publish_origin()
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
@@ -142,6 +146,7 @@ class FrameConverterNode(Node):
             f'NED/ENU origin from the Odometry stamped {stamp[0]}.{stamp[1]:09d}: '
             f'latitude {settings.latitude} deg, longitude {settings.longitude} deg, '
             f'altitude {settings.altitude} m')
+        self._publish_origin(stamp)
 
     def _reset_origin(self, request: Trigger.Request,
                       response: Trigger.Response) -> Trigger.Response:
@@ -182,6 +187,8 @@ class FrameConverterNode(Node):
         for publisher, out in zip(self._odom_pubs, fed.outputs):
             if out is not None:
                 publisher.publish(out)
+        if fed.fix is not None and self._fix_pub is not None:
+            self._fix_pub.publish(fed.fix)
         if fed.origin is not None:
             fix = self.pipeline.fix.stamp_ns
             self._mirror_origin(fed, divmod(fix, 1_000_000_000))
@@ -195,6 +202,49 @@ class FrameConverterNode(Node):
                 publisher.publish(out)
         if fed.dropped is not None or fed.skipped:
             self._report('Imu', fed)
+
+    # --- GNSS ---------------------------------------------------------------------------
+
+    def _init_gnss(self, overrides: QoSOverridingOptions) -> None:
+        # gnss/fix in (sensor data, as ecef/imu), */gnss position-only Odometry and fix out,
+        # and origin (transient local: a late subscriber gets the origin in use at once).
+        self._gnss_pubs = tuple(self._output(Odometry, f'{o}/gnss', overrides)
+                                for o in self.pipeline.outputs)
+        self._fix_pub = self._output(NavSatFix, 'fix', overrides) \
+            if self.pipeline.settings.fix_output else None
+        self._origin_pub = self.create_publisher(NavSatFix, 'origin', latched_qos())
+        self.create_subscription(
+            NavSatFix, 'gnss/fix', self._on_gnss, imu_input_qos(), raw=True,
+            qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=self._qos_handler(
+                    'subscription', self.resolve_topic_name('gnss/fix'))))
+        if not self.pipeline.awaiting_origin:
+            self._publish_origin()
+
+    def _publish_origin(self, stamp: tuple[int, int] | None = None) -> None:
+        # The origin in use, as a NavSatFix framed by the NED frame whose origin it is.
+        settings = self.pipeline.settings
+        msg = NavSatFix()
+        if stamp is None:
+            msg.header.stamp = self.get_clock().now().to_msg()
+        else:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+        msg.header.frame_id = settings.ned_frame_id
+        msg.status.status = NavSatStatus.STATUS_FIX
+        msg.latitude, msg.longitude = settings.latitude, settings.longitude
+        msg.altitude = settings.altitude
+        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
+        self._origin_pub.publish(msg)
+
+    def _on_gnss(self, msg: bytes) -> None:
+        fed = self.pipeline.navsatfix(msg)
+        for publisher, out in zip(self._gnss_pubs, fed.outputs):
+            if out is not None:
+                publisher.publish(out)
+        if fed.origin is not None:
+            self._mirror_origin(fed, divmod(self.pipeline.fix.stamp_ns, 1_000_000_000))
+        elif fed.dropped is not None or fed.refused_origin is not None:
+            self._report('NavSatFix', fed)
 
     # --- diagnostics --------------------------------------------------------------------
 
@@ -220,6 +270,8 @@ class FrameConverterNode(Node):
             status.message += '; NED/ENU waiting for the first valid Odometry (origin)'
         values = [(f'received {k}', v) for k, v in sorted(pipeline.received.items())]
         values += [(f'published {k}', v) for k, v in sorted(pipeline.published.items())]
+        if pipeline.fix_published:
+            values.append(('published fix', pipeline.fix_published))
         values += [(f'dropped {k}', pipeline.dropped[k]) for k in [*REASONS, INTERNAL_ERROR]]
         values += [(f'imu without odometry {k}', v)
                    for k, v in sorted(pipeline.skipped.items())]

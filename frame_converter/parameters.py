@@ -73,6 +73,10 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
     'executor': ('events', 'what spins the node: events (rclpy.experimental.EventsExecutor, '
                  'a third of the CPU per message) or single_threaded (rclpy.spin)', None, True,
                  'one of: ' + ', '.join(EXECUTORS)),
+    'origin_max_std': (0.0, 'first_fix and ~/reset_origin take only a fix whose horizontal '
+                       'standard deviation is at most this, metres (0: any fix)',
+                       _range(0.0, 1.0e6), False, ''),
+    'fix_output': (True, 'publish fix (NavSatFix) of every converted Odometry', None, True, ''),
 }
 
 

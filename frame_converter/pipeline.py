@@ -75,8 +75,8 @@ class Pipeline:
     settings: the conversion's; origin: 'parameters' (the settings' latitude, longitude and
     altitude) or 'first_fix' (the first converted Odometry, and the next after each
     reset_origin), guarded by origin_max_std (m; 0 takes any fix). Counters, by key:
-    received (odom, imu, gnss), published (eci/odom, ..., fix), dropped (reason), skipped
-    (output, an Imu without a fix), waiting_for_origin (ned/odom, ...).
+    received (odom, imu, gnss), published (eci/odom, ...; fix_published apart), dropped
+    (reason), skipped (output, an Imu without a fix), waiting_for_origin (ned/odom, ...).
     """
 
     def __init__(self, settings: Settings, origin: str = 'parameters',
@@ -93,6 +93,8 @@ class Pipeline:
         self.dropped: Counter[str] = Counter()
         self.skipped: Counter[str] = Counter()
         self.waiting_for_origin: Counter[str] = Counter()
+        # NavSatFix `fix` outputs made, apart from `published` (the frames' outputs).
+        self.fix_published = 0
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
@@ -204,7 +206,7 @@ class Pipeline:
         if self._settings.fix_output and fed.dropped is None:
             fed.fix = self._stream.navsatfix_out
             if fed.fix is not None:
-                self.published['fix'] += 1
+                self.fix_published += 1
                 if obj:
                     fed.fix = from_cdr('fix', fed.fix)
         return fed

@@ -10,11 +10,12 @@ from collections import Counter
 import copy
 from typing import Any, Callable
 
-from rclpy.qos import qos_profile_sensor_data, QoSPolicyKind, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSPolicyKind, QoSProfile, \
+    ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 __all__ = ['OUTPUT_DEPTH', 'INPUT_DEPTH', 'QOS_FIXES', 'reliable_qos', 'imu_input_qos',
-           'overriding_options', 'qos_fix', 'incompatible_qos_handler']
+           'overriding_options', 'qos_fix', 'incompatible_qos_handler', 'latched_qos']
 
 # Queue depths. Inputs: executor stalls of a few tens of milliseconds overflow a depth of 10
 # at 400 messages/s (measured: 20-43 lost in 3,200), 100 lost none.
@@ -46,6 +47,15 @@ def imu_input_qos() -> QoSProfile:
     profile = copy.copy(qos_profile_sensor_data)
     profile.depth = INPUT_DEPTH
     return profile
+
+
+def latched_qos() -> QoSProfile:
+    """Return a fresh reliable, transient-local profile of depth 1, for `origin`.
+
+    A subscriber that joins later gets the one latest message at once.
+    """
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def overriding_options() -> QoSOverridingOptions:

@@ -56,7 +56,7 @@ import numpy as np
 import pytest
 
 import frame_converter as fc
-from frame_converter import converter as cv
+from frame_converter import _cdr, _pipeline, converter as cv
 
 RTOL = 1e-6
 FLOOR = 1e-8
@@ -435,3 +435,112 @@ def test_covariance_is_j_sigma_jt(kind, case):
     expected, got = case_fn(*case)
     np.testing.assert_array_equal(got, got.T)
     assert not _blocks_disagreeing(expected, got, pairs)
+
+
+# --- NavSatFix in (-> */gnss) and out (Odometry -> fix) ------------------------------------
+# A NavSatFix's covariance is in ENU metres at the fix. Its error x (ENU, m) moves the fix
+# to the geodetic position of r + C_enu^e x, which fc.ecef2geodetic gives (degrees in the
+# message); J is d(output r)/dx, and the */gnss pose covariance's position block is
+# compared with J Sigma J^T. Out: an ECEF Odometry's r error dr moves its `fix` to a
+# geodetic position whose ENU displacement at the base, C_e^enu (r(lat, lon, h) - r), is
+# y; the fix's covariance is compared with J Sigma_r J^T. The step and tolerance are the
+# position's above; the fix's degrees carry 1e-14 deg (1e-9 m) of rounding, 5e-11 of a
+# 20 m difference.
+GNSS_MODES = list(itertools.product(cv.NED_MODES, cv.ECI_MODELS))
+C_NED_ENU = fc.frames.C_NED_ENU
+NAVSATFIX_COV = _spd(_RNG, [3.0, 2.0, 5.0])   # ENU, m: a code-phase receiver
+
+
+def _gnss_settings(mode: tuple[str, str]) -> cv.Settings:
+    ned_mode, eci_model = mode
+    return cv.Settings(**ORIGIN, t0=T0, ned_mode=ned_mode, eci_model=eci_model,
+                       outputs=OUTPUTS)
+
+
+def _c_enu_e(r: np.ndarray) -> np.ndarray:
+    lat, lon, _ = fc.ecef2geodetic(r)
+    return fc.ned_dcm(float(lat), float(lon)).T @ C_NED_ENU
+
+
+def _navsatfix_row(r: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    lat, lon, h = (float(c) for c in fc.ecef2geodetic(r))
+    row = np.zeros(_pipeline.NAVSATFIX_SIZE)
+    row[_pipeline.NAVSATFIX_LAT:_pipeline.NAVSATFIX_ALT + 1] = \
+        math.degrees(lat), math.degrees(lon), h
+    row[_pipeline.NAVSATFIX_COV:_pipeline.NAVSATFIX_COV + 9] = cov.ravel()
+    row[_pipeline.NAVSATFIX_COV_TYPE] = 3
+    return row
+
+
+def _gnss_outputs(settings: cv.Settings, row: np.ndarray) -> dict[str, np.ndarray]:
+    """Return per output the */gnss Odometry's numbers (ODOM_* layout) of one NavSatFix row."""
+    stream = settings.stream(cv.Fix())
+    result = stream.navsatfix(_cdr.encode_navsatfix(*STAMP, b'gps', row))
+    assert not isinstance(result, int), result
+    return {o: _cdr.decode_odometry(data)[5] for o, data in zip(settings.outputs, result)}
+
+
+def _navsatfix_in_case(mode: tuple[str, str], state_name: str,
+                       output: str) -> tuple[np.ndarray, np.ndarray]:
+    settings, r = _gnss_settings(mode), STATES[state_name].r
+    c = _c_enu_e(r)
+
+    def f(x: np.ndarray) -> dict[str, list[np.ndarray]]:
+        out = _gnss_outputs(settings, _navsatfix_row(r + c @ x, NAVSATFIX_COV))
+        return {k: [o[_pipeline.ODOM_R:_pipeline.ODOM_R + 3]] for k, o in out.items()}
+
+    j = _central_jacobian(f, np.full(3, STEP_R))[output]
+    got = _gnss_outputs(settings, _navsatfix_row(r, NAVSATFIX_COV))[output]
+    pose = got[_pipeline.ODOM_POSE_COV:_pipeline.ODOM_POSE_COV + 36].reshape(6, 6)
+    return j @ NAVSATFIX_COV @ j.T, pose[:3, :3].copy()
+
+
+def _fix_out(settings: cv.Settings, r: np.ndarray, pose_cov: np.ndarray) -> np.ndarray:
+    """Return the `fix` NavSatFix's numbers (NAVSATFIX_* layout) of an ECEF Odometry at r."""
+    stream = settings.stream(cv.Fix())
+    row = np.zeros(_pipeline.ODOM_SIZE)
+    row[:3] = r
+    row[_pipeline.ODOM_Q] = 1.0
+    row[_pipeline.ODOM_POSE_COV:_pipeline.ODOM_POSE_COV + 36] = pose_cov.ravel()
+    assert not isinstance(stream.odometry(
+        _cdr.encode_odometry(*STAMP, b'earth', b'base', row)), int)
+    code, _, _, frame_id, nav = _cdr.decode_navsatfix(stream.navsatfix_out)
+    assert code == _cdr.OK and frame_id == b'base'
+    return nav
+
+
+def _fix_out_case(mode: tuple[str, str], state_name: str) -> tuple[np.ndarray, np.ndarray]:
+    settings, r = _gnss_settings(mode), STATES[state_name].r
+    c_e_enu = _c_enu_e(r).T
+
+    def f(x: np.ndarray) -> dict[str, list[np.ndarray]]:
+        nav = _fix_out(settings, r + x, POSE_COV)
+        lat, lon = (math.radians(nav[k]) for k in (_pipeline.NAVSATFIX_LAT,
+                                                   _pipeline.NAVSATFIX_LON))
+        moved = fc.geodetic2ecef(lat, lon, nav[_pipeline.NAVSATFIX_ALT])
+        return {'fix': [c_e_enu @ (moved - r)]}
+
+    j = _central_jacobian(f, np.full(3, STEP_R))['fix']
+    nav = _fix_out(settings, r, POSE_COV)
+    got = nav[_pipeline.NAVSATFIX_COV:_pipeline.NAVSATFIX_COV + 9].reshape(3, 3).copy()
+    return j @ POSE_COV[:3, :3] @ j.T, got
+
+
+GNSS_IN_CASES = list(itertools.product(GNSS_MODES, STATES, OUTPUTS))
+GNSS_OUT_CASES = list(itertools.product(GNSS_MODES, STATES))
+
+
+@pytest.mark.parametrize('mode, state_name, output', GNSS_IN_CASES,
+                         ids=[f'{"-".join(m)}-{s}-{o}' for m, s, o in GNSS_IN_CASES])
+def test_navsatfix_covariance_is_j_sigma_jt(mode, state_name, output):
+    expected, got = _navsatfix_in_case(mode, state_name, output)
+    np.testing.assert_array_equal(got, got.T)
+    assert not _blocks_disagreeing(expected, got, [(0, 0)])
+
+
+@pytest.mark.parametrize('mode, state_name', GNSS_OUT_CASES,
+                         ids=[f'{"-".join(m)}-{s}' for m, s in GNSS_OUT_CASES])
+def test_fix_covariance_is_j_sigma_jt(mode, state_name):
+    expected, got = _fix_out_case(mode, state_name)
+    np.testing.assert_array_equal(got, got.T)
+    assert not _blocks_disagreeing(expected, got, [(0, 0)])
