@@ -45,6 +45,18 @@ WRONG_FRAME_ID: int
 BAD_STAMP: int
 FRAME_ID: int
 CHILD_FRAME_ID: int
+NO_FIX: int
+OUT_OF_RANGE: int
+BAD_COVARIANCE: int
+NO_VELOCITY: int
+NAVSATFIX_STATUS: int
+NAVSATFIX_SERVICE: int
+NAVSATFIX_LAT: int
+NAVSATFIX_LON: int
+NAVSATFIX_ALT: int
+NAVSATFIX_COV: int
+NAVSATFIX_COV_TYPE: int
+NAVSATFIX_SIZE: int
 
 
 class Config:
@@ -97,3 +109,7 @@ class Stream:
                     out: _F) -> int: ...
     def odometry(self, data: object) -> tuple[bytes, ...] | int: ...
     def imu(self, data: object) -> tuple[bytes | None, ...] | int: ...
+    navsatfix_out: bytes | None
+    gnss_status: int
+    def gnss(self, h_min: float, h_max: float, fix_out: bool) -> None: ...
+    def navsatfix(self, data: object) -> tuple[bytes, ...] | int: ...
