@@ -46,6 +46,9 @@ __all__ = ['BagError', 'Summary', 'run', 'main']
 
 ODOMETRY = 'nav_msgs/msg/Odometry'
 IMU = 'sensor_msgs/msg/Imu'
+NAVSATFIX = 'sensor_msgs/msg/NavSatFix'
+# The outputs' type where it is not the input's: a NavSatFix gives position-only Odometry.
+OUTPUT_TYPES = {'gnss': ODOMETRY}
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
 BAG_VERSION: Final[Literal[8]] = 8
@@ -238,7 +241,8 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
              summary: Summary) -> None:
     typestore = get_typestore(Stores.ROS2_JAZZY)
     pipeline = node.pipeline
-    kinds = (('odom', ODOMETRY, pipeline.odometry), ('imu', IMU, pipeline.imu))
+    kinds = (('odom', ODOMETRY, pipeline.odometry), ('imu', IMU, pipeline.imu),
+             ('gnss', NAVSATFIX, pipeline.navsatfix))
     summary.inputs = tuple(node.input_topic(kind) for kind, _, _ in kinds)
     handlers: dict[int, tuple[Any, tuple[int, ...]]] = {}
     copies: dict[int, Connection] = {}
@@ -253,13 +257,19 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
                        '(remap with -r); its topics: ' + ', '.join(sorted(summary.types)))
     for (kind, msgtype, feed), topic in zip(kinds, summary.inputs):
         outputs = []
-        for pub in node.output_publishers(kind):
+        if kind == 'gnss' and not any(conn.topic == topic for conn in reader.connections):
+            continue   # no */gnss topics from a bag without NavSatFix
+        # The Odometry's NavSatFix (`fix`), as the node publishes it, after the frames'.
+        extra = [(node.fix_publisher, NAVSATFIX)] if kind == 'odom' \
+            and node.fix_publisher is not None else []
+        for pub, out_type in [*((p, OUTPUT_TYPES.get(kind, msgtype))
+                                for p in node.output_publishers(kind)), *extra]:
             if pub.topic_name in summary.types:
                 raise BagError(f'output topic {pub.topic_name} is already in the input')
             outputs.append(writer.add_connection(
-                pub.topic_name, msgtype, typestore=typestore,
+                pub.topic_name, out_type, typestore=typestore,
                 offered_qos_profiles=[_qos(pub.qos_profile)]).id)
-            summary.types[pub.topic_name] = msgtype
+            summary.types[pub.topic_name] = out_type
         for conn in reader.connections:
             if conn.topic == topic:
                 if conn.msgtype != msgtype:
@@ -283,10 +293,13 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
                     continue
                 feed, output_ids = handler
                 wrote = False
-                for out_id, blob in zip(output_ids, feed(data).outputs):
+                fed = feed(data)
+                for out_id, blob in zip(output_ids, fed.outputs):
                     if blob is not None:
                         record(out_id, log_time, blob)
                         wrote = True
+                if fed.fix is not None:   # the NavSatFix, last of the Odometry's outputs
+                    record(output_ids[-1], log_time, fed.fix)
                 converted[cid] += wrote
             progress.update(len(ids))
     finally:

@@ -91,8 +91,13 @@ class FrameConverterNode(Node):
                 incompatible_qos=self._qos_handler('publisher', self.resolve_topic_name(topic))))
 
     def input_topic(self, kind: str) -> str:
-        """Return the resolved name of the input topic of kind 'odom' or 'imu' (remaps applied)."""
-        return self.resolve_topic_name(f'ecef/{kind}')
+        """Return the resolved name of the input topic of kind 'odom', 'imu' or 'gnss'."""
+        return self.resolve_topic_name('gnss/fix' if kind == 'gnss' else f'ecef/{kind}')
+
+    @property
+    def fix_publisher(self) -> Any:
+        """The publisher of `fix` (NavSatFix of each Odometry), or None with fix_output off."""
+        return self._fix_pub
 
     def output_publishers(self, kind: str) -> tuple[Any, ...]:
         """Return the publishers of kind 'odom', 'imu' or 'gnss', in the order of Fed.outputs."""

@@ -18,14 +18,14 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 import yaml
 
 import frame_converter as fc
 from frame_converter import bag, bag_reader, bag_storage
 from frame_converter.processes import run_installed
 from messages import make_imu, make_odom, wxyz_to_xyzw
-from node_harness import Harness
+from node_harness import Harness, RELIABLE
 
 STORAGES = ['sqlite3', 'mcap']
 PLUGINS = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
@@ -560,3 +560,69 @@ def test_a_signal_stops_it_and_leaves_no_output(tmp_path, sig):
     assert proc.returncode == 128 + sig, err
     assert err == f'convert_bag: stopped by {signal.Signals(sig).name}; no output written\n'
     assert out == '' and sorted(p.name for p in tmp_path.iterdir()) == ['in']
+
+
+# --- GNSS: gnss/fix in, */gnss and fix out ----------------------------------------------------
+
+GNSS_TOPICS = ['/eci/gnss', '/ned/gnss', '/enu/gnss', '/fix']
+
+
+def gnss_sequence() -> list[tuple[str, object]]:
+    """NavSatFix (valid, NO_FIX, out of range) and Odometry, 10 Hz, Unix-epoch stamps."""
+    msgs: list[tuple[str, object]] = []
+    for k in range(6):
+        t = (EPOCH, k * 100_000_000)
+        fix = NavSatFix()
+        fix.header.stamp.sec, fix.header.stamp.nanosec = t
+        fix.header.frame_id = 'gps'
+        fix.status.status = NavSatStatus.STATUS_NO_FIX if k == 2 else NavSatStatus.STATUS_FIX
+        fix.latitude, fix.longitude, fix.altitude = 45.2 + 1e-5 * k, 44.9, 350.0 + k
+        if k == 4:
+            fix.latitude = 91.0
+        fix.position_covariance = covariance(3, 0.5, 500 + k).ravel()
+        fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+        msgs.append(('gnss/fix', fix))
+        r = fc.geodetic2ecef(math.radians(45.2), math.radians(44.9), 350.0 + k)
+        msgs.append(('ecef/odom', make_odom(r, t=t, pose_cov=not_provided(6) if k == 3
+                                            else covariance(6, 0.1, 600 + k))))
+    return msgs
+
+
+def test_the_bag_converts_gnss_as_the_node_publishes(tmp_path):
+    msgs = gnss_sequence()
+    params = params_file(tmp_path / 'params.yaml', 'local_level', 'child', 'groves')
+    h = Harness(cli_args=['--ros-args', '--params-file', str(params)])
+    try:
+        for topic in GNSS_TOPICS:
+            h.listen(topic, NavSatFix if topic == '/fix' else Odometry)
+        gnss_pub = h.probe.create_publisher(NavSatFix, 'gnss/fix', RELIABLE)
+        h.wait_connected()
+        assert h.spin_until(lambda: gnss_pub.get_subscription_count() > 0, FEED_TIMEOUT)
+        node = h.node
+        for k, (topic, msg) in enumerate(msgs):
+            (gnss_pub if topic == 'gnss/fix' else h.odom_pub).publish(msg)
+            assert h.spin_until(lambda n=k + 1: sum(node.pipeline.received.values()) == n,
+                                FEED_TIMEOUT)
+        assert h.spin_until(lambda: all(len(h.inbox[t]) == (
+            4 if t != '/fix' else 6) for t in GNSS_TOPICS), FEED_TIMEOUT)
+        live, dropped = dict(h.inbox), dict(node.pipeline.dropped)
+    finally:
+        h.close()
+    assert dropped == {'no_fix': 1, 'out_of_range': 1}
+    records = [(f'/{t}', 'sensor_msgs/msg/NavSatFix' if isinstance(m, NavSatFix)
+                else TYPES[type(m)], serialize_message(m)) for t, m in msgs]
+    source = write_bag(tmp_path / 'in', 'mcap', records)
+    summary = bag.run([str(source), str(tmp_path / 'out'), '--params-file', str(params)])
+    types, out = read_bag(tmp_path / 'out')
+    for topic in GNSS_TOPICS:
+        cls = NavSatFix if topic == '/fix' else Odometry
+        assert types[topic] == ('sensor_msgs/msg/NavSatFix' if cls is NavSatFix
+                                else TYPES[Odometry])
+        got = [deserialize_message(d, cls) for t, _, d in out if t == topic]
+        assert len(got) == len(live[topic]), topic
+        for a, b in zip(got, live[topic]):
+            if cls is Odometry:
+                assert_same_odometry(a, b)
+            else:   # one codec writes both: the same bytes
+                assert serialize_message(a) == serialize_message(b)
+    assert {k: v for k, v in summary.dropped.items() if v} == dropped
