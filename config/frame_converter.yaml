@@ -38,6 +38,12 @@
     dut1: 0.0
     polar_motion_x: 0.0
     polar_motion_y: 0.0
+    # first_fix and ~/reset_origin take only a fix whose horizontal standard deviation
+    # (m, from its covariance) is at most this; 0.0 takes any fix.
+    origin_max_std: 0.0
+    # Publish `fix` (NavSatFix) of every converted Odometry (read-only: set at start).
+    # true for map tools (Foxglove's Map panel, mapviz).
+    fix_output: false
     # What spins the node (read-only: set at start): events (rclpy's EventsExecutor: a
     # third of the CPU per message of rclpy.spin) or single_threaded (rclpy.spin).
     executor: events

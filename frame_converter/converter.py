@@ -119,7 +119,7 @@ class Settings:
     eci_frame_id: str = 'eci'
     ned_frame_id: str = 'ned'
     enu_frame_id: str = 'enu'
-    fix_output: bool = True
+    fix_output: bool = False
     core: _pipeline.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
     motion: _pipeline.EciMotion = field(init=False, repr=False, compare=False)

@@ -29,7 +29,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 import yaml
 
 from . import frames, rotations, wgs84
@@ -40,6 +40,11 @@ from .processes import build_workspace, installed_config, isolate_ros, run_insta
     start_node, stop_node
 
 OUTPUT_TOPICS = ['eci/odom', 'ned/odom', 'enu/odom', 'eci/imu', 'ned/imu', 'enu/imu']
+# The scenario's NavSatFix, converted: position-only Odometry.
+GNSS_TOPIC = 'ned/gnss'
+# The NavSatFix's standard deviation per ENU axis, m (a metadata value: the position is
+# the track's own).
+GNSS_STD = 0.01
 TOLERANCE = 1e-3         # m, NED output against the analytic track
 STEP = 0.1               # s of simulated time between samples
 DURATION = 60.0          # s
@@ -172,6 +177,18 @@ class TrackingMessages:
         vector_to_msg(self.w_b[k], msg.twist.twist.angular)
         return msg
 
+    def navsatfix(self, k: int) -> NavSatFix:
+        """Return sample k as a NavSatFix: its geodetic position (deg, deg, m), KNOWN."""
+        msg = NavSatFix()
+        self._stamp(msg, k)
+        msg.header.frame_id = 'gnss_antenna'
+        msg.status.status = NavSatStatus.STATUS_FIX
+        lat, lon, h = (float(c) for c in wgs84.ecef2geodetic(self.r_e[k]))
+        msg.latitude, msg.longitude, msg.altitude = math.degrees(lat), math.degrees(lon), h
+        msg.position_covariance = (GNSS_STD ** 2 * np.eye(3)).ravel()
+        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+        return msg
+
     def imu(self, k: int) -> Imu:
         """Return sample k as an ECEF-framed Imu: q_b^e, omega_eb^e, a_eb^e."""
         msg = Imu()
@@ -189,6 +206,7 @@ class TrackingSource(Node):
         super().__init__('tracking_source', **kwargs)
         self.odom_pub = self.create_publisher(Odometry, 'ecef/odom', RELIABLE)
         self.imu_pub = self.create_publisher(Imu, 'ecef/imu', RELIABLE)
+        self.gnss_pub = self.create_publisher(NavSatFix, 'gnss/fix', RELIABLE)
         self.messages = TrackingMessages(track, station)
 
 
@@ -201,6 +219,8 @@ class Recorder(Node):
         for topic in OUTPUT_TOPICS:
             msg_type = Odometry if topic.endswith('odom') else Imu
             self.create_subscription(msg_type, topic, self.inbox[topic].append, RELIABLE)
+        self.inbox[GNSS_TOPIC] = []
+        self.create_subscription(Odometry, GNSS_TOPIC, self.inbox[GNSS_TOPIC].append, RELIABLE)
 
 
 # --- the installed node ---------------------------------------------------------------------
@@ -234,6 +254,7 @@ def exchange(track: Track, station: Station, proc: subprocess.Popen[str]) -> Rec
         def connected() -> bool:
             return proc.poll() is None and source.odom_pub.get_subscription_count() > 0 \
                 and source.imu_pub.get_subscription_count() > 0 \
+                and source.gnss_pub.get_subscription_count() > 0 \
                 and all(s.get_publisher_count() > 0 for s in recorder.subscriptions)
         if not _spin_until(executor, connected, CONNECT_TIMEOUT):
             raise RuntimeError('the node did not come up (discovery timed out)')
@@ -249,6 +270,9 @@ def exchange(track: Track, station: Station, proc: subprocess.Popen[str]) -> Rec
             if not _spin_until(executor, _have(recorder, OUTPUT_TOPICS[3:], k + 1),
                                STEP_TIMEOUT):
                 raise RuntimeError(f'no Imu outputs for sample {k}')
+            source.gnss_pub.publish(source.messages.navsatfix(k))
+            if not _spin_until(executor, _have(recorder, [GNSS_TOPIC], k + 1), STEP_TIMEOUT):
+                raise RuntimeError(f'no NavSatFix output for sample {k}')
             if k % 100 == 0 or k == n - 1:
                 print(f'  t = {track.t[k]:5.1f} s   {k + 1:4d}/{n} samples converted',
                       flush=True)
@@ -422,6 +446,7 @@ def main(argv: list[str] | None = None) -> int:
 
     print_table(track, ecef_inputs(track, station)['r'], recorder)
     error = track_error(positions(recorder.inbox['ned/odom']), t)
+    gnss_error = track_error(positions(recorder.inbox[GNSS_TOPIC]), t)
     print('\n  the same input recorded to a bag, '
           f'{out_dir / "scenario_bag"} (MCAP) ...', flush=True)
     try:
@@ -437,13 +462,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f'\n  plot written to {png}')
     print(f'  NED output against the analytic track of seed 002: max error {error * 1e3:.2e} mm '
           f'(tolerance {TOLERANCE * 1e3:g} mm)')
-    print(f'  {len(t)} Odometry and {len(t)} Imu messages in, '
+    print(f'  {GNSS_TOPIC} (the NavSatFix of the same track) against it: max error '
+          f'{gnss_error * 1e3:.2e} mm (tolerance {TOLERANCE * 1e3:g} mm)')
+    print(f'  {len(t)} Odometry, {len(t)} Imu and {len(t)} NavSatFix messages in, '
           f'{sum(len(v) for v in recorder.inbox.values())} out, '
           f'in {time.monotonic() - started:.1f} s')
     print(f"  convert_bag's NED output against the same track: {len(bag_ned)} messages, max "
           f'error {bag_error * 1e3:.2e} mm (tolerance {TOLERANCE * 1e3:g} mm)')
     if not error <= TOLERANCE:
         print('demo FAILED: the NED output does not follow the analytic track')
+        return 1
+    if not gnss_error <= TOLERANCE:
+        print(f'demo FAILED: the {GNSS_TOPIC} output does not follow the analytic track')
         return 1
     if not bag_error <= TOLERANCE:
         print("demo FAILED: the converted bag's NED output does not follow the analytic track")

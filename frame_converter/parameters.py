@@ -76,7 +76,8 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
     'origin_max_std': (0.0, 'first_fix and ~/reset_origin take only a fix whose horizontal '
                        'standard deviation is at most this, metres (0: any fix)',
                        _range(0.0, 1.0e6), False, ''),
-    'fix_output': (True, 'publish fix (NavSatFix) of every converted Odometry', None, True, ''),
+    'fix_output': (False, 'publish fix (NavSatFix) of every converted Odometry', None, True,
+                   ''),
 }
 
 

@@ -591,6 +591,9 @@ def gnss_sequence() -> list[tuple[str, object]]:
 def test_the_bag_converts_gnss_as_the_node_publishes(tmp_path):
     msgs = gnss_sequence()
     params = params_file(tmp_path / 'params.yaml', 'local_level', 'child', 'groves')
+    loaded = yaml.safe_load(params.read_text())
+    loaded['/**']['ros__parameters']['fix_output'] = True
+    params.write_text(yaml.safe_dump(loaded))
     h = Harness(cli_args=['--ros-args', '--params-file', str(params)])
     try:
         for topic in GNSS_TOPICS:

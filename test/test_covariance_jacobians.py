@@ -454,7 +454,7 @@ NAVSATFIX_COV = _spd(_RNG, [3.0, 2.0, 5.0])   # ENU, m: a code-phase receiver
 def _gnss_settings(mode: tuple[str, str]) -> cv.Settings:
     ned_mode, eci_model = mode
     return cv.Settings(**ORIGIN, t0=T0, ned_mode=ned_mode, eci_model=eci_model,
-                       outputs=OUTPUTS)
+                       outputs=OUTPUTS, fix_output=True)
 
 
 def _c_enu_e(r: np.ndarray) -> np.ndarray:

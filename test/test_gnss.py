@@ -26,7 +26,7 @@ from node_harness import Harness, RELIABLE
 
 ORIGIN = (48.1, 11.6, 500.0)   # deg, deg, m
 VALUES = {'latitude': ORIGIN[0], 'longitude': ORIGIN[1], 'altitude': ORIGIN[2],
-          'outputs': ['eci', 'ned', 'enu'], 'max_odom_age': 1.0}
+          'outputs': ['eci', 'ned', 'enu'], 'max_odom_age': 1.0, 'fix_output': True}
 FIX_AT = (48.2, 11.7, 530.0)
 ENU_COV = np.array([[4.0, 0.5, 0.1], [0.5, 9.0, 0.2], [0.1, 0.2, 25.0]])   # m^2
 # ECEF round trips of a position cost a few ulp of |r| ~ 6.4e6 m (1e-9 m each); the
@@ -220,7 +220,8 @@ def test_a_fix_out_of_an_odometry_without_pose_covariance_is_unknown():
 
 
 def test_fix_output_off_makes_none():
-    pipeline = make(fix_output=False)
+    pipeline = Pipeline.from_values({**VALUES, 'fix_output': False})
+    assert not Pipeline.from_values({'outputs': ['eci']}).settings.fix_output   # default
     assert pipeline.odometry(make_odom(ecef(*FIX_AT))).fix is None
     assert pipeline.fix_published == 0
 
