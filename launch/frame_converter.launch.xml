@@ -15,6 +15,8 @@
        description="ECEF nav_msgs/Odometry input, the remap of ecef/odom"/>
   <arg name="imu_topic" default="ecef/imu"
        description="ECEF sensor_msgs/Imu input, the remap of ecef/imu"/>
+  <arg name="gnss_topic" default="gnss/fix"
+       description="GNSS sensor_msgs/NavSatFix input, the remap of gnss/fix"/>
   <arg name="log_level" default="info" description="Logging level of the node">
     <choice value="debug"/>
     <choice value="info"/>
@@ -29,5 +31,6 @@
     <param from="$(var params_file)"/>
     <remap from="ecef/odom" to="$(var odom_topic)"/>
     <remap from="ecef/imu" to="$(var imu_topic)"/>
+    <remap from="gnss/fix" to="$(var gnss_topic)"/>
   </node>
 </launch>

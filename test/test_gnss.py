@@ -14,6 +14,7 @@ from typing import Any
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
@@ -363,3 +364,14 @@ def test_the_origin_of_a_first_fix_is_published_and_latched(harness):
         assert (got.header.stamp.sec, got.header.stamp.nanosec) == (10, 0)
     assert h.node.get_parameter('latitude').value == pytest.approx(FIX_AT[0], abs=DEG_TOL)
     assert h.node.pipeline.dropped['no_fix'] == 1
+
+
+def test_a_parameter_change_of_the_origin_is_published_again(harness):
+    h = harness({**VALUES})
+    got = late_origin(h)
+    assert h.spin_until(lambda: bool(got), 5.0)
+    assert h.node.set_parameters([Parameter('latitude', value=-12.5)])[0].successful
+    assert h.spin_until(lambda: len(got) == 2, 5.0)
+    assert (got[1].latitude, got[1].longitude) == (-12.5, ORIGIN[1])
+    late = late_origin(h)   # the latched one is the new origin
+    assert h.spin_until(lambda: bool(late), 5.0) and late[0].latitude == -12.5

@@ -59,7 +59,7 @@ SUBSTITUTION = re.compile(r'\$\(([^\s()]+)((?:\s+[^\s()]+)*)\)')
 # The arguments the README documents, and what each must default to.
 ARGUMENTS = {'namespace': '', 'params_file': f'$(find-pkg-share {PACKAGE})/config/'
              'frame_converter.yaml', 'odom_topic': 'ecef/odom', 'imu_topic': 'ecef/imu',
-             'log_level': 'info'}
+             'log_level': 'info', 'gnss_topic': 'gnss/fix'}
 
 TREE = ET.parse(LAUNCH)   # raises on malformed XML
 ROOT_ELEMENT = TREE.getroot()
@@ -125,7 +125,8 @@ def test_node_takes_every_argument():
     assert '--log-level $(var log_level)' in node.get('ros_args')
     assert [p.attrib for p in node.findall('param')] == [{'from': '$(var params_file)'}]
     remaps = {r.get('from'): r.get('to') for r in node.findall('remap')}
-    assert remaps == {'ecef/odom': '$(var odom_topic)', 'ecef/imu': '$(var imu_topic)'}
+    assert remaps == {'ecef/odom': '$(var odom_topic)', 'ecef/imu': '$(var imu_topic)',
+                      'gnss/fix': '$(var gnss_topic)'}
 
 
 def test_remapped_names_are_the_nodes_inputs_and_log_levels_are_valid():
