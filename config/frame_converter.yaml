@@ -41,3 +41,6 @@
     # What spins the node (read-only: set at start): events (rclpy's EventsExecutor: a
     # third of the CPU per message of rclpy.spin) or single_threaded (rclpy.spin).
     executor: events
+    # TF (needs tf2_msgs): /tf_static earth -> ned and earth -> enu (the origin, re-sent when
+    # it changes), /tf eci -> earth at each converted Odometry stamp (with eci an output).
+    publish_tf: false

@@ -23,6 +23,8 @@ from ._layout cimport *
 from ._linalg cimport block_diag, copy, finite_all
 from ._local_level cimport ned_dcm_1, ned_enu_dcm
 from ._message cimport ConfigC, imu_1, odometry_1
+from ._linalg cimport mat3_mul, transpose3
+from ._rotation cimport dcm2quat_1
 
 import numpy as np
 
@@ -72,6 +74,36 @@ cdef class Config:
     def origin_ecef(self):
         """r_e0^e of the origin, m."""
         return [self.c.origin[0], self.c.origin[1], self.c.origin[2]]
+
+    @property
+    def ned_quaternion(self):
+        """q_n^e (w, x, y, z) of the origin's NED axes: the turn of C_e^n0 (eq. 2.150) that
+        the NED outputs use, as the ECEF -> NED transform of TF (the child's axes in the
+        parent's).
+        """
+        cdef double c_n_e[9]
+        transpose3(self.c.c_e_n0, c_n_e)
+        return _quaternion(c_n_e)
+
+    @property
+    def enu_quaternion(self):
+        """q_enu^e (w, x, y, z): C_e^enu = C_ned^enu C_e^n0, the turn the ENU outputs use,
+        as the ECEF -> ENU transform of TF.
+        """
+        cdef double c_ned_enu[9]
+        cdef double c_e_enu[9]
+        cdef double c_enu_e[9]
+        ned_enu_dcm(c_ned_enu)
+        mat3_mul(c_ned_enu, self.c.c_e_n0, c_e_enu)
+        transpose3(c_e_enu, c_enu_e)
+        return _quaternion(c_enu_e)
+
+
+cdef tuple _quaternion(const double* c):
+    # (w, x, y, z) of a DCM, as the outputs' orientations are made (dcm2quat_1, w >= 0).
+    cdef double q[4]
+    dcm2quat_1(c, q)
+    return (q[0], q[1], q[2], q[3])
 
 
 
@@ -261,6 +293,7 @@ cdef class Stream:
     cdef readonly int drop_field
     cdef readonly double drop_value
     cdef readonly bytes drop_text
+    cdef double c_e_i[9]
 
     def __init__(self, Config cfg not None, bytes ecef_frame_id not None,
                  tuple frame_ids not None, tuple rows not None, int64_t max_age_ns,
@@ -281,6 +314,8 @@ cdef class Stream:
         self.max_age_ns, self.motion, self.fix = max_age_ns, motion, fix
         for k in range(F_SIZE):
             self.no_fix[k] = 0.0
+        for k in range(9):
+            self.c_e_i[k] = 1.0 if k % 4 == 0 else 0.0
         self.missing, self.drop_field, self.drop_value, self.drop_text = 0, -1, 0.0, b''
 
     cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n):
@@ -325,6 +360,8 @@ cdef class Stream:
         if code:
             return code
         self.motion.at(sec, nanosec, &m)
+        # The C_e^i this Odometry's ECI output uses, for TF's eci -> earth at its stamp.
+        copy(m.c, self.c_e_i, 9)
         # A covariance whose element 0 is -1 marks its field as not provided (nav_msgs).
         code = odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0,
                           self.inp[O_TWIST] != -1.0, &m, self.out, fix, &flags, &detail)
@@ -376,6 +413,13 @@ cdef class Stream:
         for k in range(3):
             copy(self.out + k * size, &out[k, 0], size)
         return 0
+
+    def eci_quaternion(self):
+        """q_e^i (w, x, y, z) of the C_e^i the last decided Odometry used (its stamp's; the
+        ECI output's orientation is C_e^i C_b^e): TF's eci -> earth at that stamp. Before
+        any Odometry, the identity's.
+        """
+        return _quaternion(self.c_e_i)
 
     def odometry_numbers(self, int32_t sec, uint32_t nanosec, bytes frame_id not None,
                          bytes child_frame_id not None, const double[::1] numbers not None,

@@ -6,7 +6,8 @@ and written by the compiled codec (_cdr.pxd) into the core's flat buffers. A mes
 would, and `from_cdr` makes an output object of the output's bytes. ROS quaternions are
 (x, y, z, w), the core's (w, x, y, z): the codec's field table converts a message's; the
 helpers `quaternion_from_msg` / `quaternion_to_msg` are for code that builds messages
-itself (the demo, the benchmarks).
+itself (the demo, the benchmarks). `tf_message` makes the tf2_msgs/TFMessage of the
+pipeline's transforms; TF_MESSAGE is None where tf2_msgs cannot be imported.
 """
 
 from __future__ import annotations
@@ -18,8 +19,17 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu
 
+try:
+    from tf2_msgs.msg import TFMessage
+    from geometry_msgs.msg import TransformStamped
+except ImportError:   # tf2_msgs is an exec_depend of publish_tf only
+    TF_MESSAGE: Any = None
+else:
+    TF_MESSAGE = TFMessage
+
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
-           'NOT_PROVIDED', 'RAW', 'MESSAGE_TYPES', 'to_cdr', 'from_cdr']
+           'NOT_PROVIDED', 'RAW', 'MESSAGE_TYPES', 'to_cdr', 'from_cdr', 'TF_MESSAGE',
+           'tf_message']
 
 # nav_msgs / sensor_msgs: a covariance whose element 0 is -1 marks its field as absent.
 NOT_PROVIDED = -1.0
@@ -56,3 +66,21 @@ def to_cdr(msg: Any) -> Any:
 def from_cdr(kind: str, data: bytes | None) -> Any:
     """Return the message object (kind 'odom' or 'imu') of an output's CDR bytes."""
     return None if data is None else deserialize_message(data, MESSAGE_TYPES[kind])
+
+
+def tf_message(transforms: Sequence[Any]) -> Any:
+    """Return the tf2_msgs/TFMessage of pipeline.Transform values (rotation (w, x, y, z)).
+
+    Raises RuntimeError where tf2_msgs cannot be imported.
+    """
+    if TF_MESSAGE is None:
+        raise RuntimeError('tf2_msgs cannot be imported')
+    out = []
+    for t in transforms:
+        msg = TransformStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = t.sec, t.nanosec
+        msg.header.frame_id, msg.child_frame_id = t.parent, t.child
+        vector_to_msg(t.translation, msg.transform.translation)
+        quaternion_to_msg(t.rotation, msg.transform.rotation)
+        out.append(msg)
+    return TF_MESSAGE(transforms=out)

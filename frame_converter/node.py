@@ -25,11 +25,13 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
+from .conversions import tf_message, TF_MESSAGE
 from .converter import INTERNAL_ERROR, REASONS
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
-from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from
+from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, INPUT_DEPTH, overriding_options, \
     reliable_qos
+from .qos import tf_qos, tf_static_qos
 from .spinning import run
 
 __all__ = ['FrameConverterNode', 'main']
@@ -81,6 +83,11 @@ class FrameConverterNode(Node):
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        # TF: the publishers are made when publish_tf is first on (tf2_msgs may be missing).
+        self._tf_pub: Any = None
+        self._tf_static_pub: Any = None
+        self._static_sent: tuple[Transform, ...] = ()
+        self._refresh_tf()
         warn_unknown_overrides(self)
 
     def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
@@ -120,6 +127,8 @@ class FrameConverterNode(Node):
         names = {p.name for p in params}
         self.pipeline.configure(settings_from(values), str(values['origin']),
                                 origin_set=bool(names & set(ORIGIN_KEYS)))
+        self.pipeline.publish_tf = bool(values['publish_tf'])
+        self._refresh_tf()
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
@@ -149,6 +158,35 @@ class FrameConverterNode(Node):
         if response.success:
             self.get_logger().info('origin reset: ' + response.message)
         return response
+
+    # --- TF ----------------------------------------------------------------------------
+
+    def tf_publishers(self) -> tuple[Any, Any]:
+        """Return the /tf and /tf_static publishers (None until publish_tf is first on)."""
+        return self._tf_pub, self._tf_static_pub
+
+    def _refresh_tf(self) -> None:
+        # publish_tf on: the publishers, and /tf_static again if the origin changed.
+        if not self.pipeline.publish_tf:
+            return
+        if self._tf_pub is None:
+            assert TF_MESSAGE is not None   # parameter_values refused publish_tf without it
+            self._tf_pub = self.create_publisher(TF_MESSAGE, '/tf', tf_qos())
+            self._tf_static_pub = self.create_publisher(TF_MESSAGE, '/tf_static',
+                                                        tf_static_qos())
+        self._send_static(self.pipeline.static_transforms())
+
+    def _send_static(self, transforms: tuple[Transform, ...]) -> None:
+        # tf2_ros's static broadcaster sends all its transforms in one message; the stamp
+        # is now's where the pipeline gives none (static transforms hold at every time).
+        if not transforms or self._static_sent == tuple(
+                t._replace(sec=0, nanosec=0) for t in transforms):
+            return
+        self._static_sent = tuple(t._replace(sec=0, nanosec=0) for t in transforms)
+        if transforms[0].sec == 0 and transforms[0].nanosec == 0:
+            sec, nanosec = self.get_clock().now().seconds_nanoseconds()
+            transforms = tuple(t._replace(sec=sec, nanosec=nanosec) for t in transforms)
+        self._tf_static_pub.publish(tf_message(transforms))
 
     # --- messages -----------------------------------------------------------------------
 
@@ -182,6 +220,10 @@ class FrameConverterNode(Node):
         for publisher, out in zip(self._odom_pubs, fed.outputs):
             if out is not None:
                 publisher.publish(out)
+        if fed.tf:
+            self._tf_pub.publish(tf_message(fed.tf))
+        if fed.tf_static:
+            self._send_static(fed.tf_static)
         if fed.origin is not None:
             fix = self.pipeline.fix.stamp_ns
             self._mirror_origin(fed, divmod(fix, 1_000_000_000))

@@ -17,6 +17,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from . import conversions
 from .converter import ALTITUDE_RANGE, ECI_MODELS, LATITUDE_RANGE, LONGITUDE_RANGE, NED_MODES, \
     OUTPUT_FRAMES, TWIST_FRAMES
 from .pipeline import ORIGINS
@@ -73,7 +74,14 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
     'executor': ('events', 'what spins the node: events (rclpy.experimental.EventsExecutor, '
                  'a third of the CPU per message) or single_threaded (rclpy.spin)', None, True,
                  'one of: ' + ', '.join(EXECUTORS)),
+    'publish_tf': (False, 'publish TF: /tf_static earth -> ned and -> enu (the origin), '
+                   '/tf eci -> earth at each converted Odometry stamp; needs tf2_msgs',
+                   None, False, ''),
 }
+
+
+TF_UNAVAILABLE = ('publish_tf:=true needs the tf2_msgs package, which cannot be imported here '
+                  '(source a ROS install, or build it into the venv with make venv)')
 
 
 class ParameterError(ValueError):
@@ -101,7 +109,8 @@ def declare_parameters(node: Node) -> None:
 def parameter_values(node: Node, changes: list[Parameter] | None = None) -> dict[str, Any]:
     """Return every parameter of PARAMETERS by name: its value, or its value in `changes`.
 
-    Raises ParameterError for an executor the node has none of (read-only: at start-up).
+    Raises ParameterError for an executor the node has none of (read-only: at start-up),
+    and for publish_tf true where tf2_msgs cannot be imported.
     """
     values = {name: node.get_parameter(name).value for name in PARAMETERS}
     for param in changes or []:
@@ -109,6 +118,8 @@ def parameter_values(node: Node, changes: list[Parameter] | None = None) -> dict
             values[param.name] = param.value
     if values['executor'] not in EXECUTORS:
         raise ParameterError(_refusal('executor', values['executor']))
+    if values['publish_tf'] and conversions.TF_MESSAGE is None:
+        raise ParameterError(TF_UNAVAILABLE)
     return values
 
 

@@ -14,13 +14,14 @@ from __future__ import annotations
 from collections import Counter
 import dataclasses
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 from .conversions import from_cdr, RAW, to_cdr
 from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
 from .wgs84 import ecef2geodetic
 
-__all__ = ['ORIGINS', 'LOCAL_OUTPUTS', 'ORIGIN_KEYS', 'Fed', 'Pipeline', 'settings_from']
+__all__ = ['ORIGINS', 'LOCAL_OUTPUTS', 'ORIGIN_KEYS', 'Fed', 'Pipeline', 'settings_from',
+           'Transform']
 
 ORIGINS = ('parameters', 'first_fix')
 # The outputs whose origin first_fix mode waits for; ECI has none.
@@ -44,6 +45,24 @@ def settings_from(values: Mapping[str, Any]) -> Settings:
     return Settings(outputs=tuple(values['outputs']), **kwargs)
 
 
+class Transform(NamedTuple):
+    """One TF transform, parent -> child at a stamp (sec, nanosec), as tf2 means it.
+
+    The child frame's origin (translation, m) and axes (rotation q_child^parent, (w, x, y, z)
+    as the core orders it) expressed in the parent frame.
+    """
+
+    parent: str
+    child: str
+    sec: int
+    nanosec: int
+    translation: tuple[float, float, float]
+    rotation: tuple[float, float, float, float]
+
+
+_IDENTITY = (0.0, 0.0, 0.0)
+
+
 class Fed:
     """What one message became.
 
@@ -51,16 +70,21 @@ class Fed:
     object for an object fed) or None; dropped: why the message was refused, or None;
     skipped: Imu outputs without a fix within max_odom_age; waiting: outputs held until the
     origin is set; origin: the settings whose origin this Odometry became; refused_origin:
-    why this Odometry could not become the origin.
+    why this Odometry could not become the origin. With publish_tf: tf, the transforms of
+    this message for /tf (eci -> earth at a converted Odometry's stamp); tf_static, the
+    static transforms for /tf_static when this message changed them (its origin).
     """
 
-    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin')
+    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin',
+                 'tf', 'tf_static')
 
     def __init__(self, outputs: tuple[Any, ...] = (), dropped: ConversionError | None = None,
                  skipped: tuple[str, ...] = (), waiting: tuple[str, ...] = (),
                  origin: Settings | None = None, refused_origin: str | None = None) -> None:
         self.outputs, self.dropped, self.skipped = outputs, dropped, skipped
         self.waiting, self.origin, self.refused_origin = waiting, origin, refused_origin
+        self.tf: tuple[Transform, ...] = ()
+        self.tf_static: tuple[Transform, ...] = ()
 
 
 class Pipeline:
@@ -79,6 +103,7 @@ class Pipeline:
         self._fix = Fix()
         self._origin = origin
         self._awaiting = origin == 'first_fix'
+        self.publish_tf = False
         self._use(settings)
         self.received: Counter[str] = Counter()
         self.published: Counter[str] = Counter()
@@ -89,7 +114,9 @@ class Pipeline:
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
         """Return the pipeline of parameter values (the node's names)."""
-        return cls(settings_from(values), str(values.get('origin', ORIGINS[0])))
+        pipeline = cls(settings_from(values), str(values.get('origin', ORIGINS[0])))
+        pipeline.publish_tf = bool(values.get('publish_tf', False))
+        return pipeline
 
     def _use(self, settings: Settings) -> None:
         # One assignment of everything a message reads: it sees the old settings or the new.
@@ -98,6 +125,9 @@ class Pipeline:
         self._outputs = settings.outputs
         self._keys = {kind: tuple(f'{o}/{kind}' for o in settings.outputs)
                       for kind in ('odom', 'imu')}
+        # TF's eci -> earth exists where ECI is an output (the motion is GCRS's only then).
+        self._eci_tf = (settings.eci_frame_id, settings.ecef_frame_id) \
+            if 'eci' in settings.outputs else None
 
     @property
     def settings(self) -> Settings:
@@ -123,6 +153,33 @@ class Pipeline:
     def fix(self) -> Fix:
         """The latest converted Odometry's fix (valid once there is one)."""
         return self._fix
+
+    def static_transforms(self, sec: int = 0, nanosec: int = 0) -> tuple[Transform, ...]:
+        """Return /tf_static's transforms stamped (sec, nanosec): earth -> ned and -> enu.
+
+        The origin r_e0^e and the axes the NED and ENU outputs use (q_n^e, q_enu^e), for
+        every origin mode; none while the origin waits for a fix.
+        """
+        if self._awaiting:
+            return ()
+        s = self._settings
+        x, y, z = s.core.origin_ecef
+        return (Transform(s.ecef_frame_id, s.ned_frame_id, sec, nanosec, (x, y, z),
+                          s.core.ned_quaternion),
+                Transform(s.ecef_frame_id, s.enu_frame_id, sec, nanosec, (x, y, z),
+                          s.core.enu_quaternion))
+
+    def _with_tf(self, fed: Fed) -> Fed:
+        # The converted Odometry's eci -> earth, at its stamp, with the C_e^i its ECI output
+        # used; and, when it became the origin, the static transforms of that origin.
+        if self._eci_tf is not None:
+            sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
+            fed.tf = (Transform(*self._eci_tf, sec, nanosec, _IDENTITY,
+                                self._stream.eci_quaternion()),)
+        if fed.origin is not None:
+            sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
+            fed.tf_static = self.static_transforms(sec, nanosec)
+        return fed
 
     def configure(self, settings: Settings, origin: str | None = None,
                   origin_set: bool = False) -> None:
@@ -185,10 +242,12 @@ class Pipeline:
             if isinstance(result, int):
                 return self._refused(refusal(result, self._stream, self._settings, True))
             if self._awaiting:
-                return self._first_fix(data, result, obj)
+                fed = self._first_fix(data, result, obj)
+                return self._with_tf(fed) if self.publish_tf else fed
         except Exception as exc:  # noqa: B902
             return self._failed(exc)
-        return Fed(self._published('odom', result, obj))
+        fed = Fed(self._published('odom', result, obj))
+        return self._with_tf(fed) if self.publish_tf else fed
 
     def _first_fix(self, data: Any, result: tuple[bytes, ...], obj: bool) -> Fed:
         # The converted Odometry's position becomes the origin, in the degrees the node's

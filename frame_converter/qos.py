@@ -10,11 +10,13 @@ from collections import Counter
 import copy
 from typing import Any, Callable
 
-from rclpy.qos import qos_profile_sensor_data, QoSPolicyKind, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSPolicyKind, QoSProfile, \
+    ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 __all__ = ['OUTPUT_DEPTH', 'INPUT_DEPTH', 'QOS_FIXES', 'reliable_qos', 'imu_input_qos',
-           'overriding_options', 'qos_fix', 'incompatible_qos_handler']
+           'overriding_options', 'qos_fix', 'incompatible_qos_handler', 'TF_DEPTH', 'tf_qos',
+           'tf_static_qos']
 
 # Queue depths. Inputs: executor stalls of a few tens of milliseconds overflow a depth of 10
 # at 400 messages/s (measured: 20-43 lost in 3,200), 100 lost none.
@@ -93,3 +95,19 @@ def incompatible_qos_handler(logger: Any, counter: Counter[str], side: str,
                 f'messages flow between them. To match it, '
                 f'{qos_fix(side, topic, event.last_policy_kind)}')
     return handle
+
+
+# tf2_ros's broadcasters' profiles: /tf reliable, depth 100 (DynamicBroadcasterQoS); /tf_static
+# reliable, transient local, depth 1 (StaticBroadcasterQoS), so a late joiner gets it.
+TF_DEPTH = 100
+
+
+def tf_qos() -> QoSProfile:
+    """Return a fresh profile for /tf, tf2_ros's TransformBroadcaster's."""
+    return QoSProfile(depth=TF_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def tf_static_qos() -> QoSProfile:
+    """Return a fresh profile for /tf_static, tf2_ros's StaticTransformBroadcaster's."""
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
