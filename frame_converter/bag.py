@@ -39,6 +39,7 @@ from tqdm import tqdm
 
 from .bag_reader import BagMessages, Batch
 from .bag_storage import BagWriter
+from .conversions import tf_message, to_cdr
 from .converter import INTERNAL_ERROR, REASONS
 from .node import FrameConverterNode
 
@@ -46,6 +47,7 @@ __all__ = ['BagError', 'Summary', 'run', 'main']
 
 ODOMETRY = 'nav_msgs/msg/Odometry'
 IMU = 'sensor_msgs/msg/Imu'
+TF = 'tf2_msgs/msg/TFMessage'
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
 BAG_VERSION: Final[Literal[8]] = 8
@@ -265,6 +267,10 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
                 if conn.msgtype != msgtype:
                     raise BagError(f'input topic {topic} holds {conn.msgtype}, not {msgtype}')
                 handlers[conn.id] = (feed, tuple(outputs))
+    tf_ids = _tf_connections(node, writer, typestore, summary)
+    # /tf_static of an origin from the parameters, written before the first converted
+    # message (at its log time); one from a fix comes with that Odometry.
+    pending = bool(tf_ids)
 
     # Per message only what must happen per message: the copy, the pipeline's decision and
     # its outputs, each one append to the storage. Messages come in batches (an MCAP
@@ -282,12 +288,22 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
                 if handler is None:
                     continue
                 feed, output_ids = handler
+                if pending:
+                    pending = False
+                    static = pipeline.static_transforms(*divmod(log_time, 1_000_000_000))
+                    if static:
+                        record(tf_ids[1], log_time, to_cdr(tf_message(static)))
                 wrote = False
-                for out_id, blob in zip(output_ids, feed(data).outputs):
+                fed = feed(data)
+                for out_id, blob in zip(output_ids, fed.outputs):
                     if blob is not None:
                         record(out_id, log_time, blob)
                         wrote = True
                 converted[cid] += wrote
+                if fed.tf:
+                    record(tf_ids[0], log_time, to_cdr(tf_message(fed.tf)))
+                if fed.tf_static:
+                    record(tf_ids[1], log_time, to_cdr(tf_message(fed.tf_static)))
             progress.update(len(ids))
     finally:
         progress.close()
@@ -303,6 +319,24 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
             summary.converted[conn.topic] += converted[conn.id]
     summary.dropped.update(pipeline.dropped)
     summary.skipped.update(pipeline.skipped)
+
+
+def _tf_connections(node: FrameConverterNode, writer: BagWriter, typestore: Any,
+                    summary: Summary) -> tuple[int, ...]:
+    # With publish_tf, the ids of /tf and /tf_static (the node's names and QoS); an input's
+    # TFMessage topic of that name (a robot's own /tf) takes the node's transforms too.
+    if not node.pipeline.publish_tf:
+        return ()
+    ids = []
+    for pub in node.tf_publishers():
+        same = [c for c in writer.connections if c.topic == pub.topic_name]
+        if same and same[0].msgtype != TF:
+            raise BagError(f'input topic {pub.topic_name} holds {same[0].msgtype}, not {TF}')
+        ids.append(same[0].id if same else writer.add_connection(
+            pub.topic_name, TF, typestore=typestore,
+            offered_qos_profiles=[_qos(pub.qos_profile)]).id)
+        summary.types.setdefault(pub.topic_name, TF)
+    return tuple(ids)
 
 
 def _replace(staged: Path, output: Path, aside: Path) -> None:

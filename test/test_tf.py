@@ -16,13 +16,14 @@ import sys
 from typing import Any
 
 from geometry_msgs.msg import TransformStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from tf2_msgs.msg import TFMessage
 
-from frame_converter import conversions
+from frame_converter import bag, conversions
 from frame_converter.converter import Settings
 from frame_converter.parameters import ParameterError, TF_UNAVAILABLE
 from frame_converter.pipeline import Pipeline
@@ -310,7 +311,7 @@ def test_the_node_publishes_the_tree(model, ned_mode, origin):
         statics = static_listener(h, tree)
         h.probe.create_subscription(TFMessage, '/tf', lambda m: tree.add(m, False), TF)
         for o in ('eci', 'ned', 'enu'):
-            h.listen(f'{o}/odom', type(make_odom((7e6, 0, 0))))
+            h.listen(f'{o}/odom', Odometry)
         h.wait_connected()
         msgs = inputs(np.random.default_rng(3), 20, sec0(model))
         got = h.exchange(msgs, {f'{o}/odom': 20 for o in ('eci', 'ned', 'enu')})
@@ -372,3 +373,43 @@ def test_the_executable_refuses_in_one_line_with_status_1():
     assert result.returncode == 1
     assert result.stderr.strip().splitlines() == [
         f'frame_converter: invalid parameters: {TF_UNAVAILABLE}']
+
+
+# --- convert_bag ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize('storage, origin', [('mcap', 'parameters'), ('sqlite3', 'first_fix')])
+def test_a_converted_bag_holds_the_same_tree(tmp_path, storage, origin):
+    from rclpy.serialization import deserialize_message
+    from test_bag import read_bag, ros_records, write_bag
+    msgs = inputs(np.random.default_rng(8), 12, GCRS_STAMP)
+    robot = TFMessage(transforms=[TransformStamped(child_frame_id='base_link')])
+    records = ros_records([('/ecef/odom', m) for m in msgs])
+    # A robot's own /tf in the input: the node's transforms join it.
+    records.insert(3, ('/tf', 'tf2_msgs/msg/TFMessage', conversions.to_cdr(robot)))
+    source = write_bag(tmp_path / 'in', storage, records)
+    out = tmp_path / 'out'
+    params = ['-p', 'publish_tf:=true', '-p', 'outputs:=[eci,ned,enu]', '-p',
+              'eci_model:=gcrs', '-p', f'origin:={origin}']
+    params += [a for k, v in ORIGIN.items() for a in ('-p', f'{k}:={v}')]
+    summary = bag.run([str(source), str(out), *params])
+    types, records_out = read_bag(out)
+    assert types['/tf'] == types['/tf_static'] == 'tf2_msgs/msg/TFMessage'
+    tree = Tree()
+    outputs: dict[str, list[Any]] = {'/eci/odom': [], '/ned/odom': [], '/enu/odom': []}
+    statics = []
+    for topic, log_time, data in records_out:
+        if topic in ('/tf', '/tf_static'):
+            msg = deserialize_message(data, TFMessage)
+            if topic == '/tf_static':
+                statics.append(log_time)
+            if msg.transforms[0].child_frame_id != 'base_link':
+                tree.add(msg, topic == '/tf_static')
+        elif topic in outputs:
+            outputs[topic].append(deserialize_message(data, Odometry))
+    # One /tf_static, at the first Odometry's log time; one /tf per Odometry, and the
+    # robot's own message kept.
+    first = min(t for topic, t, _ in records_out if topic == '/ecef/odom')
+    assert statics == [first]
+    assert len(tree.dynamic) == 12 and summary.written['/tf'] == 13
+    pairs = [(m, outputs[t][k]) for t in outputs for k, m in enumerate(msgs)]
+    assert check(tree, pairs, 'fixed') == 36
