@@ -39,7 +39,7 @@ from tqdm import tqdm
 
 from .bag_reader import BagMessages, Batch
 from .bag_storage import BagWriter
-from .conversions import tf_message, to_cdr
+from .conversions import tf_cdr
 from .converter import INTERNAL_ERROR, REASONS
 from .node import FrameConverterNode
 
@@ -292,7 +292,7 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
                     pending = False
                     static = pipeline.static_transforms(*divmod(log_time, 1_000_000_000))
                     if static:
-                        record(tf_ids[1], log_time, to_cdr(tf_message(static)))
+                        record(tf_ids[1], log_time, tf_cdr(static))
                 wrote = False
                 fed = feed(data)
                 for out_id, blob in zip(output_ids, fed.outputs):
@@ -301,9 +301,9 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
                         wrote = True
                 converted[cid] += wrote
                 if fed.tf:
-                    record(tf_ids[0], log_time, to_cdr(tf_message(fed.tf)))
+                    record(tf_ids[0], log_time, tf_cdr(fed.tf))
                 if fed.tf_static:
-                    record(tf_ids[1], log_time, to_cdr(tf_message(fed.tf_static)))
+                    record(tf_ids[1], log_time, tf_cdr(fed.tf_static))
             progress.update(len(ids))
     finally:
         progress.close()

@@ -6,13 +6,14 @@ and written by the compiled codec (_cdr.pxd) into the core's flat buffers. A mes
 would, and `from_cdr` makes an output object of the output's bytes. ROS quaternions are
 (x, y, z, w), the core's (w, x, y, z): the codec's field table converts a message's; the
 helpers `quaternion_from_msg` / `quaternion_to_msg` are for code that builds messages
-itself (the demo, the benchmarks). `tf_message` makes the tf2_msgs/TFMessage of the
-pipeline's transforms; TF_MESSAGE is None where tf2_msgs cannot be imported.
+itself (the demo, the benchmarks). `tf_cdr` writes the tf2_msgs/TFMessage of the
+pipeline's transforms as CDR bytes; TF_MESSAGE is None where tf2_msgs cannot be imported.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+import struct
 from typing import Any
 
 from nav_msgs.msg import Odometry
@@ -21,15 +22,20 @@ from sensor_msgs.msg import Imu
 
 try:
     from tf2_msgs.msg import TFMessage
-    from geometry_msgs.msg import TransformStamped
 except ImportError:   # tf2_msgs is an exec_depend of publish_tf only
     TF_MESSAGE: Any = None
 else:
     TF_MESSAGE = TFMessage
+# TFMessage's CDR: the encapsulation (CDR_LE), a sequence length, per TransformStamped a
+# stamp (int32, uint32), two strings and seven float64 (translation, rotation x, y, z, w).
+_CDR_LE = b'\x00\x01\x00\x00'
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_TRANSFORM = struct.Struct('<7d')
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
            'NOT_PROVIDED', 'RAW', 'MESSAGE_TYPES', 'to_cdr', 'from_cdr', 'TF_MESSAGE',
-           'tf_message']
+           'tf_cdr']
 
 # nav_msgs / sensor_msgs: a covariance whose element 0 is -1 marks its field as absent.
 NOT_PROVIDED = -1.0
@@ -68,19 +74,24 @@ def from_cdr(kind: str, data: bytes | None) -> Any:
     return None if data is None else deserialize_message(data, MESSAGE_TYPES[kind])
 
 
-def tf_message(transforms: Sequence[Any]) -> Any:
-    """Return the tf2_msgs/TFMessage of pipeline.Transform values (rotation (w, x, y, z)).
+def tf_cdr(transforms: Sequence[Any]) -> bytes:
+    """Return the CDR bytes (XCDR1, little endian) of the tf2_msgs/TFMessage of transforms.
 
-    Raises RuntimeError where tf2_msgs cannot be imported.
+    transforms: pipeline.Transform values (rotation (w, x, y, z), written x, y, z, w). The
+    same message, in as many bytes, as rclpy's serialize_message writes (tested; its
+    padding bytes are left unset, these are zero), with no message object: a tenth of the
+    cost of the object and its serialization.
     """
-    if TF_MESSAGE is None:
-        raise RuntimeError('tf2_msgs cannot be imported')
-    out = []
+    parts = [_CDR_LE, _U32.pack(len(transforms))]
+    pos = 4   # alignment counts from the end of the encapsulation header
     for t in transforms:
-        msg = TransformStamped()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = t.sec, t.nanosec
-        msg.header.frame_id, msg.child_frame_id = t.parent, t.child
-        vector_to_msg(t.translation, msg.transform.translation)
-        quaternion_to_msg(t.rotation, msg.transform.rotation)
-        out.append(msg)
-    return TF_MESSAGE(transforms=out)
+        parent, child = t.parent.encode() + b'\0', t.child.encode() + b'\0'
+        pad = -(pos + 8 + 4 + len(parent)) % 4
+        head = _U32.pack(len(parent)) + parent + bytes(pad) + _U32.pack(len(child)) + child
+        pos += 8 + len(head)
+        w, x, y, z = t.rotation
+        # The float64s align to 8; after them the next element's int32 is aligned.
+        parts += [_STAMP.pack(t.sec, t.nanosec), head, bytes(-pos % 8),
+                  _TRANSFORM.pack(*t.translation, x, y, z, w)]
+        pos += -pos % 8 + _TRANSFORM.size
+    return b''.join(parts)

@@ -25,7 +25,7 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from .conversions import tf_message, TF_MESSAGE
+from .conversions import tf_cdr, TF_MESSAGE
 from .converter import INTERNAL_ERROR, REASONS
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
@@ -186,7 +186,7 @@ class FrameConverterNode(Node):
         if transforms[0].sec == 0 and transforms[0].nanosec == 0:
             sec, nanosec = self.get_clock().now().seconds_nanoseconds()
             transforms = tuple(t._replace(sec=sec, nanosec=nanosec) for t in transforms)
-        self._tf_static_pub.publish(tf_message(transforms))
+        self._tf_static_pub.publish(tf_cdr(transforms))
 
     # --- messages -----------------------------------------------------------------------
 
@@ -221,7 +221,7 @@ class FrameConverterNode(Node):
             if out is not None:
                 publisher.publish(out)
         if fed.tf:
-            self._tf_pub.publish(tf_message(fed.tf))
+            self._tf_pub.publish(tf_cdr(fed.tf))
         if fed.tf_static:
             self._send_static(fed.tf_static)
         if fed.origin is not None:

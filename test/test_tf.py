@@ -21,12 +21,13 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from tf2_msgs.msg import TFMessage
 
 from frame_converter import bag, conversions
 from frame_converter.converter import Settings
 from frame_converter.parameters import ParameterError, TF_UNAVAILABLE
-from frame_converter.pipeline import Pipeline
+from frame_converter.pipeline import Pipeline, Transform
 from frame_converter.wgs84 import geodetic2ecef
 
 from messages import make_odom
@@ -101,6 +102,11 @@ def slerp(a: Any, b: Any, f: float) -> np.ndarray:
     return matrix(m)
 
 
+def tf_of(transforms: Any) -> TFMessage:
+    """Return the TFMessage the node would publish for pipeline transforms."""
+    return deserialize_message(conversions.tf_cdr(transforms), TFMessage)
+
+
 class Tree:
     """What a tf2 buffer holds: the static transforms and /tf's by stamp."""
 
@@ -156,6 +162,29 @@ def ned_axes_at(odom: Any) -> np.ndarray:
     return np.array([[-sl * co, -sl * so, cl], [-so, co, 0.0], [-cl * co, -cl * so, -sl]]).T
 
 
+@pytest.mark.parametrize('parent, child', [
+    ('e', 'n'), ('ea', 'ned'), ('ear', 'ned_1'), ('earth', 'ned_12'), ('earth12', 'enu'),
+    ('ïñ', 'n')])   # every alignment of the strings, and UTF-8
+@pytest.mark.parametrize('n', [0, 1, 2])
+def test_tf_cdr_is_the_message_rclpy_writes(parent, child, n):
+    transforms = [Transform(parent, child, -5, 7, (1.5, -2.5, 6.4e6), (0.5, 0.1, -0.2, 0.3)),
+                  Transform(child, parent + 'x', 3, 999_999_999, (1.0, 2.0, 3.0),
+                            (1.0, 0.0, 0.0, 0.0))][:n]
+    msg = TFMessage()
+    for t in transforms:
+        out = TransformStamped()
+        out.header.stamp.sec, out.header.stamp.nanosec = t.sec, t.nanosec
+        out.header.frame_id, out.child_frame_id = t.parent, t.child
+        v, q = out.transform.translation, out.transform.rotation
+        v.x, v.y, v.z = t.translation
+        q.w, q.x, q.y, q.z = t.rotation
+        msg.transforms.append(out)
+    data = conversions.tf_cdr(transforms)
+    # rclpy leaves its padding bytes unset, so the bytes are compared as the message.
+    assert len(data) == len(serialize_message(msg))
+    assert deserialize_message(data, TFMessage) == msg
+
+
 # --- the pipeline -------------------------------------------------------------------------
 
 def pipeline_of(model: str, ned_mode: str, origin: str) -> Pipeline:
@@ -190,17 +219,17 @@ def test_the_pipelines_transforms_give_back_every_input(model, ned_mode, origin)
     pipeline = pipeline_of(model, ned_mode, origin)
     tree = Tree()
     if origin == 'parameters':
-        tree.add(conversions.tf_message(pipeline.static_transforms(1, 0)), True)
+        tree.add(tf_of(pipeline.static_transforms(1, 0)), True)
     else:
         assert pipeline.static_transforms() == ()   # no origin yet, no static transforms
     pairs = []
     for msg in inputs(np.random.default_rng(21), 40, sec0(model)):
         fed = pipeline.odometry(msg)
         assert len(fed.tf) == 1 and fed.dropped is None
-        tree.add(conversions.tf_message(fed.tf), False)
+        tree.add(tf_of(fed.tf), False)
         if fed.tf_static:
             assert origin == 'first_fix' and not tree.static
-            tree.add(conversions.tf_message(fed.tf_static), True)
+            tree.add(tf_of(fed.tf_static), True)
         pairs += [(msg, out) for out in fed.outputs]
     assert set(tree.static) == {('earth', 'ned'), ('earth', 'enu')}
     assert check(tree, pairs, ned_mode) == 3 * 40
@@ -211,7 +240,7 @@ def test_local_level_orientations_are_not_the_static_frames():
     # local-level orientation 10 km away is off by the angle between the two verticals.
     pipeline = pipeline_of('groves', 'local_level', 'parameters')
     tree = Tree()
-    tree.add(conversions.tf_message(pipeline.static_transforms(1, 0)), True)
+    tree.add(tf_of(pipeline.static_transforms(1, 0)), True)
     lat = math.radians(ORIGIN['latitude']) + 1e4 / 6.37e6
     msg = make_odom(geodetic2ecef(lat, math.radians(ORIGIN['longitude']), 500.0), t=(5, 0))
     fed = pipeline.odometry(msg)
@@ -263,7 +292,7 @@ def slerp_error(model: str, dt_ns: int, n: int = 5) -> float:
         for t in (t0 + k * dt_ns, t0 + k * dt_ns + dt_ns // 2, t0 + (k + 1) * dt_ns):
             msg = make_odom(geodetic2ecef(0.8, 0.2, 0.0), t=divmod(t, 1_000_000_000))
             fed = pipeline.odometry(msg)
-            rotations.append(conversions.tf_message(fed.tf).transforms[0].transform.rotation)
+            rotations.append(tf_of(fed.tf).transforms[0].transform.rotation)
         worst = max(worst, angle(slerp(rotations[0], rotations[2], 0.5),
                                  matrix(rotations[1])))
     return worst
@@ -379,7 +408,6 @@ def test_the_executable_refuses_in_one_line_with_status_1():
 
 @pytest.mark.parametrize('storage, origin', [('mcap', 'parameters'), ('sqlite3', 'first_fix')])
 def test_a_converted_bag_holds_the_same_tree(tmp_path, storage, origin):
-    from rclpy.serialization import deserialize_message
     from test_bag import read_bag, ros_records, write_bag
     msgs = inputs(np.random.default_rng(8), 12, GCRS_STAMP)
     robot = TFMessage(transforms=[TransformStamped(child_frame_id='base_link')])
