@@ -174,19 +174,17 @@ class FrameConverterNode(Node):
             self._tf_pub = self.create_publisher(TF_MESSAGE, '/tf', tf_qos())
             self._tf_static_pub = self.create_publisher(TF_MESSAGE, '/tf_static',
                                                         tf_static_qos())
-        self._send_static(self.pipeline.static_transforms())
+        # Stamped now (tf2 holds static transforms at every time).
+        sec, nanosec = self.get_clock().now().seconds_nanoseconds()
+        self._send_static(self.pipeline.static_transforms(sec, nanosec))
 
     def _send_static(self, transforms: tuple[Transform, ...]) -> None:
-        # tf2_ros's static broadcaster sends all its transforms in one message; the stamp
-        # is now's where the pipeline gives none (static transforms hold at every time).
-        if not transforms or self._static_sent == tuple(
-                t._replace(sec=0, nanosec=0) for t in transforms):
-            return
-        self._static_sent = tuple(t._replace(sec=0, nanosec=0) for t in transforms)
-        if transforms[0].sec == 0 and transforms[0].nanosec == 0:
-            sec, nanosec = self.get_clock().now().seconds_nanoseconds()
-            transforms = tuple(t._replace(sec=sec, nanosec=nanosec) for t in transforms)
-        self._tf_static_pub.publish(tf_cdr(transforms))
+        # tf2_ros's static broadcaster sends all its transforms in one message; sent when
+        # they change (the origin, a frame id), whatever their stamp.
+        unstamped = tuple(t._replace(sec=0, nanosec=0) for t in transforms)
+        if transforms and unstamped != self._static_sent:
+            self._static_sent = unstamped
+            self._tf_static_pub.publish(tf_cdr(transforms))
 
     # --- messages -----------------------------------------------------------------------
 

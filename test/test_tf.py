@@ -270,6 +270,24 @@ def test_the_static_transforms_follow_the_origin():
     assert np.allclose(after[0].translation, (x, y, z), rtol=0, atol=1e-9)   # m
 
 
+def test_each_fix_that_becomes_the_origin_brings_its_static_transforms():
+    pipeline = pipeline_of('groves', 'fixed', 'first_fix')
+    a, b = inputs(np.random.default_rng(2), 2, 10)
+    first = pipeline.odometry(a)
+    assert pipeline.odometry(a).tf_static == ()   # the origin is set: nothing new
+    assert pipeline.reset_origin()[0]
+    assert pipeline.static_transforms() == ()     # waiting again
+    second = pipeline.odometry(b)
+    for fed, msg in ((first, a), (second, b)):
+        assert [(t.parent, t.child) for t in fed.tf_static] == [('earth', 'ned'),
+                                                                ('earth', 'enu')]
+        assert (fed.tf_static[0].sec, fed.tf_static[0].nanosec) == (
+            msg.header.stamp.sec, msg.header.stamp.nanosec)
+        # The origin is the fix's geodetic position, back in ECEF.
+        assert np.linalg.norm(np.subtract(fed.tf_static[0].translation,
+                                          of_pose(msg)[1])) < POSITION_TOL
+
+
 def test_no_eci_output_no_eci_transform():
     pipeline = Pipeline(Settings(outputs=('ned',), **ORIGIN))
     pipeline.publish_tf = True
