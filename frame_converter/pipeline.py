@@ -94,7 +94,8 @@ class Pipeline:
     altitude) or 'first_fix' (the first converted Odometry, and the next after each
     reset_origin). Counters, by key: received (odom, imu), published (eci/odom, ...),
     dropped (reason), skipped (output, an Imu without a fix), waiting_for_origin
-    (ned/odom, ...).
+    (ned/odom, ...). publish_tf (the node's parameter, settable): whether each Fed says its
+    TF (Fed.tf, Fed.tf_static); `static_transforms` gives /tf_static's at any time.
     """
 
     def __init__(self, settings: Settings, origin: str = 'parameters') -> None:
