@@ -25,11 +25,12 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 from std_srvs.srv import Trigger
 
+from .conversions import tf_cdr, TF_MESSAGE
 from .converter import INTERNAL_ERROR, REASONS
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
-from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from
+from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, INPUT_DEPTH, latched_qos, \
-    overriding_options, reliable_qos
+    overriding_options, reliable_qos, tf_qos
 from .spinning import run
 
 __all__ = ['FrameConverterNode', 'main']
@@ -82,6 +83,11 @@ class FrameConverterNode(Node):
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        # TF: the publishers are made when publish_tf is first on (tf2_msgs may be missing).
+        self._tf_pub: Any = None
+        self._tf_static_pub: Any = None
+        self._static_sent: tuple[Transform, ...] = ()
+        self._refresh_tf()
         warn_unknown_overrides(self)
 
     def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
@@ -129,6 +135,8 @@ class FrameConverterNode(Node):
         self.pipeline.origin_max_std = float(values['origin_max_std'])
         if names & {*ORIGIN_KEYS, 'origin'} and not self.pipeline.awaiting_origin:
             self._publish_origin()
+        self.pipeline.publish_tf = bool(values['publish_tf'])
+        self._refresh_tf()
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
@@ -159,6 +167,33 @@ class FrameConverterNode(Node):
         if response.success:
             self.get_logger().info('origin reset: ' + response.message)
         return response
+
+    # --- TF ----------------------------------------------------------------------------
+
+    def tf_publishers(self) -> tuple[Any, Any]:
+        """Return the /tf and /tf_static publishers (None until publish_tf is first on)."""
+        return self._tf_pub, self._tf_static_pub
+
+    def _refresh_tf(self) -> None:
+        # publish_tf on: the publishers, and /tf_static again if the origin changed.
+        if not self.pipeline.publish_tf:
+            return
+        if self._tf_pub is None:
+            assert TF_MESSAGE is not None   # parameter_values refused publish_tf without it
+            self._tf_pub = self.create_publisher(TF_MESSAGE, '/tf', tf_qos())
+            self._tf_static_pub = self.create_publisher(TF_MESSAGE, '/tf_static',
+                                                        latched_qos())
+        # Stamped now (tf2 holds static transforms at every time).
+        sec, nanosec = self.get_clock().now().seconds_nanoseconds()
+        self._send_static(self.pipeline.static_transforms(sec, nanosec))
+
+    def _send_static(self, transforms: tuple[Transform, ...]) -> None:
+        # tf2_ros's static broadcaster sends all its transforms in one message; sent when
+        # they change (the origin, a frame id), whatever their stamp.
+        unstamped = tuple(t._replace(sec=0, nanosec=0) for t in transforms)
+        if transforms and unstamped != self._static_sent:
+            self._static_sent = unstamped
+            self._tf_static_pub.publish(tf_cdr(transforms))
 
     # --- messages -----------------------------------------------------------------------
 
@@ -194,6 +229,10 @@ class FrameConverterNode(Node):
                 publisher.publish(out)
         if fed.fix is not None and self._fix_pub is not None:
             self._fix_pub.publish(fed.fix)
+        if fed.tf:
+            self._tf_pub.publish(tf_cdr(fed.tf))
+        if fed.tf_static:
+            self._send_static(fed.tf_static)
         if fed.origin is not None:
             fix = self.pipeline.fix.stamp_ns
             self._mirror_origin(fed, divmod(fix, 1_000_000_000))

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections import Counter
 import dataclasses
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 from .conversions import from_cdr, MESSAGE_TYPES, RAW, to_cdr
 from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
@@ -22,7 +22,7 @@ from .frames import ned_dcm
 from .wgs84 import ecef2geodetic
 
 __all__ = ['ORIGINS', 'LOCAL_OUTPUTS', 'ORIGIN_KEYS', 'Fed', 'Pipeline', 'settings_from',
-           'horizontal_std']
+           'horizontal_std', 'Transform']
 
 ORIGINS = ('parameters', 'first_fix')
 # The outputs whose origin first_fix mode waits for; ECI has none.
@@ -48,6 +48,24 @@ def settings_from(values: Mapping[str, Any]) -> Settings:
     return Settings(outputs=tuple(values['outputs']), **kwargs)
 
 
+class Transform(NamedTuple):
+    """One TF transform, parent -> child at a stamp (sec, nanosec), as tf2 means it.
+
+    The child frame's origin (translation, m) and axes (rotation q_child^parent, (w, x, y, z)
+    as the core orders it) expressed in the parent frame.
+    """
+
+    parent: str
+    child: str
+    sec: int
+    nanosec: int
+    translation: tuple[float, float, float]
+    rotation: tuple[float, float, float, float]
+
+
+_IDENTITY = (0.0, 0.0, 0.0)
+
+
 class Fed:
     """What one message became.
 
@@ -56,10 +74,13 @@ class Fed:
     skipped: Imu outputs without a fix within max_odom_age; waiting: outputs held until the
     origin is set; origin: the settings whose origin this Odometry became; refused_origin:
     why this Odometry could not become the origin; fix: the NavSatFix of a converted
-    Odometry (output `fix`), or None.
+    Odometry (output `fix`), or None. With publish_tf: tf, the transforms of this message
+    for /tf (eci -> earth at a converted Odometry's stamp); tf_static, the static
+    transforms for /tf_static when this message changed them (its origin).
     """
 
-    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin', 'fix')
+    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin', 'fix',
+                 'tf', 'tf_static')
 
     def __init__(self, outputs: tuple[Any, ...] = (), dropped: ConversionError | None = None,
                  skipped: tuple[str, ...] = (), waiting: tuple[str, ...] = (),
@@ -67,6 +88,8 @@ class Fed:
         self.outputs, self.dropped, self.skipped = outputs, dropped, skipped
         self.waiting, self.origin, self.refused_origin = waiting, origin, refused_origin
         self.fix: Any = None
+        self.tf: tuple[Transform, ...] = ()
+        self.tf_static: tuple[Transform, ...] = ()
 
 
 class Pipeline:
@@ -77,6 +100,8 @@ class Pipeline:
     reset_origin), guarded by origin_max_std (m; 0 takes any fix). Counters, by key:
     received (odom, imu, gnss), published (eci/odom, ...; fix_published apart), dropped
     (reason), skipped (output, an Imu without a fix), waiting_for_origin (ned/odom, ...).
+    publish_tf (the node's parameter, settable): whether each Fed says its TF (Fed.tf,
+    Fed.tf_static); `static_transforms` gives /tf_static's at any time.
     """
 
     def __init__(self, settings: Settings, origin: str = 'parameters',
@@ -87,6 +112,7 @@ class Pipeline:
         self._fix = Fix()
         self._origin = origin
         self._awaiting = origin == 'first_fix'
+        self.publish_tf = False
         self._use(settings)
         self.received: Counter[str] = Counter()
         self.published: Counter[str] = Counter()
@@ -99,8 +125,10 @@ class Pipeline:
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
         """Return the pipeline of parameter values (the node's names)."""
-        return cls(settings_from(values), str(values.get('origin', ORIGINS[0])),
-                   float(values.get('origin_max_std', 0.0)))
+        pipeline = cls(settings_from(values), str(values.get('origin', ORIGINS[0])),
+                       float(values.get('origin_max_std', 0.0)))
+        pipeline.publish_tf = bool(values.get('publish_tf', False))
+        return pipeline
 
     def _use(self, settings: Settings) -> None:
         # One assignment of everything a message reads: it sees the old settings or the new.
@@ -109,6 +137,9 @@ class Pipeline:
         self._outputs = settings.outputs
         self._keys = {kind: tuple(f'{o}/{kind}' for o in settings.outputs)
                       for kind in ('odom', 'imu', 'gnss')}
+        # TF's eci -> earth exists where ECI is an output (the motion is GCRS's only then).
+        self._eci_tf = (settings.eci_frame_id, settings.ecef_frame_id) \
+            if 'eci' in settings.outputs else None
 
     @property
     def settings(self) -> Settings:
@@ -134,6 +165,33 @@ class Pipeline:
     def fix(self) -> Fix:
         """The latest converted Odometry's fix (valid once there is one)."""
         return self._fix
+
+    def static_transforms(self, sec: int = 0, nanosec: int = 0) -> tuple[Transform, ...]:
+        """Return /tf_static's transforms stamped (sec, nanosec): earth -> ned and -> enu.
+
+        The origin r_e0^e and the axes the NED and ENU outputs use (q_n^e, q_enu^e), for
+        every origin mode; none while the origin waits for a fix.
+        """
+        if self._awaiting:
+            return ()
+        s = self._settings
+        x, y, z = s.core.origin_ecef
+        return (Transform(s.ecef_frame_id, s.ned_frame_id, sec, nanosec, (x, y, z),
+                          s.core.ned_quaternion),
+                Transform(s.ecef_frame_id, s.enu_frame_id, sec, nanosec, (x, y, z),
+                          s.core.enu_quaternion))
+
+    def _with_tf(self, fed: Fed) -> Fed:
+        # The converted Odometry's eci -> earth, at its stamp, with the C_e^i its ECI output
+        # used; and, when it became the origin, the static transforms of that origin.
+        if self._eci_tf is not None:
+            sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
+            fed.tf = (Transform(*self._eci_tf, sec, nanosec, _IDENTITY,
+                                self._stream.eci_quaternion()),)
+        if fed.origin is not None:
+            sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
+            fed.tf_static = self.static_transforms(sec, nanosec)
+        return fed
 
     def configure(self, settings: Settings, origin: str | None = None,
                   origin_set: bool = False) -> None:
@@ -208,10 +266,12 @@ class Pipeline:
             if isinstance(result, int):
                 return self._refused(refusal(result, self._stream, self._settings, True))
             if self._awaiting:
-                return self._navsatfix_out(self._first_fix(data, result, obj), obj)
+                fed = self._navsatfix_out(self._first_fix(data, result, obj), obj)
+                return self._with_tf(fed) if self.publish_tf else fed
         except Exception as exc:  # noqa: B902
             return self._failed(exc)
-        return self._navsatfix_out(Fed(self._published('odom', result, obj)), obj)
+        fed = self._navsatfix_out(Fed(self._published('odom', result, obj)), obj)
+        return self._with_tf(fed) if self.publish_tf else fed
 
     def _navsatfix_out(self, fed: Fed, obj: bool) -> Fed:
         # The converted Odometry's NavSatFix (output `fix`), when the settings make one.
@@ -308,7 +368,11 @@ class Pipeline:
                 return self._refused(refusal(result, self._stream, self._settings, False,
                                              navsatfix=True))
             if self._awaiting:
-                return self._first_fix(data, result, obj, 'gnss')
+                fed = self._first_fix(data, result, obj, 'gnss')
+                if self.publish_tf and fed.origin is not None:   # no eci -> earth here
+                    fed.tf_static = self.static_transforms(
+                        *divmod(self._fix.stamp_ns, 1_000_000_000))
+                return fed
         except Exception as exc:  # noqa: B902
             return self._failed(exc)
         return Fed(self._published('gnss', result, obj))

@@ -15,7 +15,8 @@ from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSPolicyKind, 
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 __all__ = ['OUTPUT_DEPTH', 'INPUT_DEPTH', 'QOS_FIXES', 'reliable_qos', 'imu_input_qos',
-           'overriding_options', 'qos_fix', 'incompatible_qos_handler', 'latched_qos']
+           'overriding_options', 'qos_fix', 'incompatible_qos_handler', 'latched_qos', 'TF_DEPTH',
+           'tf_qos']
 
 # Queue depths. Inputs: executor stalls of a few tens of milliseconds overflow a depth of 10
 # at 400 messages/s (measured: 20-43 lost in 3,200), 100 lost none.
@@ -50,9 +51,10 @@ def imu_input_qos() -> QoSProfile:
 
 
 def latched_qos() -> QoSProfile:
-    """Return a fresh reliable, transient-local profile of depth 1, for `origin`.
+    """Return a fresh reliable, transient-local profile of depth 1: `origin`, /tf_static.
 
-    A subscriber that joins later gets the one latest message at once.
+    A subscriber that joins later gets the one latest message at once (for /tf_static, as
+    tf2_ros's StaticTransformBroadcaster publishes it).
     """
     return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -103,3 +105,13 @@ def incompatible_qos_handler(logger: Any, counter: Counter[str], side: str,
                 f'messages flow between them. To match it, '
                 f'{qos_fix(side, topic, event.last_policy_kind)}')
     return handle
+
+
+# tf2_ros's broadcasters' profiles: /tf reliable, depth 100 (DynamicBroadcasterQoS); /tf_static
+# reliable, transient local, depth 1 (StaticBroadcasterQoS), so a late joiner gets it.
+TF_DEPTH = 100
+
+
+def tf_qos() -> QoSProfile:
+    """Return a fresh profile for /tf, tf2_ros's TransformBroadcaster's."""
+    return QoSProfile(depth=TF_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
