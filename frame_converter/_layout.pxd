@@ -76,3 +76,11 @@ cdef enum:
     # The field a wrong_frame_id concerns.
     FIELD_FRAME_ID = 0
     FIELD_CHILD_FRAME_ID = 1
+    # What a sensor-framed Imu's orientation is relative to (imu_orientation_reference):
+    # ECEF (as an ECEF-framed one), or the local-level NED or ENU axes at the body.
+    R_ECEF = 0
+    R_NED = 1
+    R_ENU = 2
+    # Notes on a converted Imu (Stream.notes), counted, never dropped: its local-level
+    # reference axes are the origin's, no fix being within max_odom_age.
+    V_ORIGIN_VERTICAL = 1

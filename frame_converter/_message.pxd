@@ -17,6 +17,7 @@ from ._layout cimport B_ECI, B_ENU, B_NED, C_BAD_QUATERNION, C_DEGENERATE_CENTRE
     F_HAS_R_COV, F_HAS_V_COV, F_R, F_R_COV, F_RV_COV, F_V, F_V_COV, I_A, I_A_COV, I_ECEF, \
     I_HAS_A, I_HAS_Q, I_HAS_W, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, O_SIZE, \
     O_TWIST, O_V, O_W
+from ._layout cimport R_ECEF, R_ENU, V_ORIGIN_VERTICAL
 from ._linalg cimport block_diag, congruence, copy, eye3, finite_all, get_block, mat3_mul, \
     mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, sub3, transpose3
 from ._local_level cimport local_level_turn_1, local_rate_dr_1, local_rate_turn_1, \
@@ -35,6 +36,8 @@ ctypedef struct ConfigC:
     double c_e_n0[9]
     double t_e_n0[36]
     double t_enu[36]
+    # What a sensor-framed Imu's orientation is relative to: R_ECEF, R_NED or R_ENU.
+    int imu_ref
 
 
 cdef inline int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose,
@@ -319,12 +322,69 @@ cdef inline void add_congruence(const double* j_3x6, const double* s6, double* t
         cov[i] = cov[i] + add[i]
 
 
+cdef inline void mul_cols(const double* a, const double* j_3x6, double* out) noexcept nogil:
+    # out = A J for a 3x3 A and a 3x6 J; out must alias neither.
+    cdef int i, j
+    for i in range(3):
+        for j in range(6):
+            out[6 * i + j] = (a[3 * i] * j_3x6[j] + a[3 * i + 1] * j_3x6[6 + j]
+                              + a[3 * i + 2] * j_3x6[12 + j])
+
+
+cdef inline int imu_reference_1(const ConfigC* cfg, const double* fix, int fix_flags,
+                                bint has_fix, double* c_b_e, const double* q_cov,
+                                double* q_cov_e, double* j_q_e, int* notes) noexcept nogil:
+    # A sensor-framed Imu's C_b^ref, relative to the local-level NED or ENU axes at the
+    # body (REP 145), into C_b^e = C_n^e C_ref^n C_b^ref in place, C_e^n of eq. 2.150 at the
+    # fix's geodetic position; its covariance q_cov (about the reference axes) into
+    # q_cov_e, about ECEF axes; j_q_e (3x6) the ECEF attitude error's Jacobian in the fix's
+    # (r, v) errors: the axes at the fix turn by K C_e^n dr (eq. 5.44, local_level_turn_1),
+    # so psi^e = C_ref^e psi^ref + C_n^e K C_e^n dr^e. Without a fix the origin's axes,
+    # noted in `notes` (the error is the angle between the two verticals).
+    cdef double lat, lon, h
+    cdef double c_e_n[9]
+    cdef double c_ref_n[9]           # C_ref^n: the identity, or C_enu^n = C_ned^enu
+    cdef double c_ref_e[9]
+    cdef double c_b_ref[9]
+    cdef double k_rate[9]
+    cdef double k_c_e_n[9]
+    cdef double j_r[9]               # C_n^e K C_e^n
+    cdef double tmp[9]
+    cdef int i
+    for i in range(18):
+        j_q_e[i] = 0.0
+    if has_fix:
+        if fix_flags & F_HAS_GEO:
+            lat, lon, h = fix[F_GEO], fix[F_GEO + 1], fix[F_GEO + 2]
+        elif not ecef2geodetic_1(fix + F_R, cfg.R0, cfg.e2, 2, &lat, &lon, &h):
+            return C_DEGENERATE_CENTRE
+        if fabs(lat) >= M_PI / 2:
+            return C_DEGENERATE_POLE
+        ned_dcm_1(lat, lon, c_e_n)
+        local_level_turn_1(c_e_n, lat, h, cfg.R0, cfg.e2, k_rate, k_c_e_n)
+        mat3t_mul(c_e_n, k_c_e_n, j_r)
+        set_cols(j_q_e, 0, j_r)
+    else:
+        copy(cfg.c_e_n0, c_e_n, 9)
+        notes[0] |= V_ORIGIN_VERTICAL
+    if cfg.imu_ref == R_ENU:
+        ned_enu_dcm(c_ref_n)             # its own inverse
+    else:
+        eye3(c_ref_n)
+    mat3t_mul(c_e_n, c_ref_n, c_ref_e)
+    copy(c_b_e, c_b_ref, 9)
+    mat3_mul(c_ref_e, c_b_ref, c_b_e)
+    congruence(c_ref_e, q_cov, 3, 3, tmp, q_cov_e)
+    return C_OK
+
+
 cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m,
                       const double* fix, int fix_flags, bint has_fix, double* out,
-                      int* missing, double* detail) noexcept nogil:
+                      int* missing, double* detail, int* notes) noexcept nogil:
     # inp (I_* layout) into the rows of out (3 x I_SIZE) that cfg.outputs asks for, with
     # the fix (F_* layout) when has_fix; `missing` gets the outputs that need one and lack
-    # it. See _core.imu.
+    # it, `notes` the V_* of the conversion. A sensor-framed orientation is relative to
+    # cfg.imu_ref (imu_reference_1). See _core.imu.
     cdef double q[4]
     cdef double c_b_e[9]
     cdef double c_b_i[9]
@@ -347,18 +407,24 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
     cdef double j_a_r[9]             # d a^n / d r
     cdef double zero[9]
     cdef double tmp[36]
+    cdef double q_cov_e[9]           # the orientation's covariance about ECEF axes
+    cdef double j_q_e[18]            # the ECEF attitude error's Jacobian in the fix's (r, v)
+    cdef double j_q_fix[18]
     cdef double lat, lon, h
+    cdef int code
     cdef double* row
     cdef double* ned
-    cdef int i
+    cdef int i, k
     cdef bint has_q = flags & I_HAS_Q
     cdef bint ecef = flags & I_ECEF
     cdef bint w_e = ecef and (flags & I_HAS_W)
     cdef bint a_e = ecef and (flags & I_HAS_A)
     cdef bint local = cfg.local
     cdef bint geo = has_fix and (fix_flags & F_HAS_GEO)
+    cdef bint q_fix = False          # the attitude depends on the fix (j_q_e)
 
     missing[0] = 0
+    notes[0] = 0
     if not finite_all(inp, I_SIZE):
         return C_NON_FINITE
     # The fix's joint (r, v_eb^e) covariance, 6x6, zero where not provided.
@@ -376,6 +442,13 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
         if not detail[0] <= cfg.tolerance:
             return C_BAD_QUATERNION
         quat2dcm_1(q, c_b_e)
+        copy(inp + I_Q_COV, q_cov_e, 9)
+        if not ecef and cfg.imu_ref != R_ECEF:
+            code = imu_reference_1(cfg, fix, fix_flags, has_fix, c_b_e, inp + I_Q_COV,
+                                   q_cov_e, j_q_e, notes)
+            if code:
+                return code
+            q_fix = has_fix
 
     if cfg.outputs & B_ECI:
         if a_e and not has_fix:
@@ -386,7 +459,10 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
             if has_q:
                 inertial_attitude_1(m, c_b_e, c_b_i)
                 dcm2quat_1(c_b_i, row + I_Q)
-                congruence(m.c, inp + I_Q_COV, 3, 3, tmp, row + I_Q_COV)
+                congruence(m.c, q_cov_e, 3, 3, tmp, row + I_Q_COV)
+                if q_fix:
+                    mul_cols(m.c, j_q_e, j_q_fix)
+                    add_congruence(j_q_fix, s_fix, tmp, row + I_Q_COV)
             if w_e:
                 inertial_rate_1(m, inp + I_W, row + I_W)
                 congruence(m.c, inp + I_W_COV, 3, 3, tmp, row + I_W_COV)
@@ -426,8 +502,18 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
             if has_q:
                 mat3_mul(c_e_n, c_b_e, c_b_n)
                 dcm2quat_1(c_b_n, ned + I_Q)
-                congruence(c_e_n, inp + I_Q_COV, 3, 3, tmp, ned + I_Q_COV)
-                if local:
+                congruence(c_e_n, q_cov_e, 3, 3, tmp, ned + I_Q_COV)
+                if q_fix:
+                    # The reference's turn with the fix, and with it the output axes'
+                    # (which cancel where both are the axes at the fix).
+                    mul_cols(c_e_n, j_q_e, j_q_fix)
+                    if local:
+                        for i in range(3):
+                            for k in range(3):
+                                j_q_fix[6 * i + k] = j_q_fix[6 * i + k] \
+                                    + minus_k_c_e_n[3 * i + k]
+                    add_congruence(j_q_fix, s_fix, tmp, ned + I_Q_COV)
+                elif local:
                     set_cols(j_fix, 0, minus_k_c_e_n)
                     add_congruence(j_fix, s_fix, tmp, ned + I_Q_COV)
             if w_e:

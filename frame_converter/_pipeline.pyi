@@ -45,12 +45,16 @@ WRONG_FRAME_ID: int
 BAD_STAMP: int
 FRAME_ID: int
 CHILD_FRAME_ID: int
+IMU_REF_ECEF: int
+IMU_REF_NED: int
+IMU_REF_ENU: int
+ORIGIN_VERTICAL: int
 
 
 class Config:
     def __init__(self, child: bool, local: bool, gcrs: bool, outputs: int, tolerance: float,
                  omega: float, R0: float, e2: float, lat0: float, lon0: float,
-                 h0: float) -> None: ...
+                 h0: float, imu_reference: int = ...) -> None: ...
     @property
     def origin_ecef(self) -> list[float]: ...
 
@@ -85,6 +89,7 @@ class EciMotion:
 class Stream:
     fix: Fix
     missing: int
+    notes: int
     drop_field: int
     drop_value: float
     drop_text: bytes

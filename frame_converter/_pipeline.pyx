@@ -41,6 +41,9 @@ ECI, NED, ENU = B_ECI, B_NED, B_ENU
 OK, NON_FINITE, BAD_QUATERNION, DEGENERATE_CENTRE, DEGENERATE_POLE, NON_FINITE_RESULT = \
     C_OK, C_NON_FINITE, C_BAD_QUATERNION, C_DEGENERATE_CENTRE, C_DEGENERATE_POLE, \
     C_NON_FINITE_RESULT
+# imu_orientation_reference's codes and the notes of a converted Imu.
+IMU_REF_ECEF, IMU_REF_NED, IMU_REF_ENU = R_ECEF, R_NED, R_ENU
+ORIGIN_VERTICAL = V_ORIGIN_VERTICAL
 
 
 cdef class Config:
@@ -49,13 +52,18 @@ cdef class Config:
     child: twist in child axes; local: local-level NED; gcrs: the motion of ECI is given
     per message, not built from dt; outputs: mask of ECI, NED, ENU; tolerance: of |q|;
     omega: earth rate, rad/s; R0, e2: the ellipsoid; the origin's geodetic latitude,
-    longitude (rad) and height (m).
+    longitude (rad) and height (m); imu_reference: what a sensor-framed Imu's orientation
+    is relative to (IMU_REF_*).
     """
 
     cdef ConfigC c
 
     def __init__(self, bint child, bint local, bint gcrs, int outputs, double tolerance,
-                 double omega, double R0, double e2, double lat0, double lon0, double h0):
+                 double omega, double R0, double e2, double lat0, double lon0, double h0,
+                 int imu_reference=R_ECEF):
+        if not R_ECEF <= imu_reference <= R_ENU:
+            raise ValueError(f'Config: imu_reference {imu_reference} is not an IMU_REF_*')
+        self.c.imu_ref = imu_reference
         self.c.child, self.c.local, self.c.gcrs, self.c.outputs = child, local, gcrs, outputs
         self.c.tolerance, self.c.omega, self.c.R0, self.c.e2 = tolerance, omega, R0, e2
         self.c.lat0, self.c.lon0, self.c.h0 = lat0, lon0, h0
@@ -258,6 +266,7 @@ cdef class Stream:
     cdef double out[3 * O_SIZE]
     cdef double no_fix[F_SIZE]
     cdef readonly int missing
+    cdef readonly int notes
     cdef readonly int drop_field
     cdef readonly double drop_value
     cdef readonly bytes drop_text
@@ -282,6 +291,7 @@ cdef class Stream:
         for k in range(F_SIZE):
             self.no_fix[k] = 0.0
         self.missing, self.drop_field, self.drop_value, self.drop_text = 0, -1, 0.0, b''
+        self.notes = 0
 
     cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n):
         self.drop_field = field
@@ -337,14 +347,15 @@ cdef class Stream:
 
     cdef int decide_imu(self, int32_t sec, uint32_t nanosec, const char* frame,
                         Py_ssize_t nf) except -1:
-        # self.inp holds the numbers (IMU_* layout); on C_OK self.out the rows and
-        # self.missing the outputs that need a fix and have none.
+        # self.inp holds the numbers (IMU_* layout); on C_OK self.out the rows,
+        # self.missing the outputs that need a fix and have none and self.notes the V_*.
         cdef Motion m
         cdef double detail = 0.0
-        cdef int code, flags = 0, missing = 0
+        cdef int code, flags = 0, missing = 0, notes = 0
         cdef bint has_fix
         cdef const double* fix
         self.missing = 0
+        self.notes = 0
         if nf == 0:
             return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, frame, 0)
         code = self.stamp_refused(nanosec)
@@ -363,10 +374,11 @@ cdef class Stream:
         has_fix = self.fix.fresh(<int64_t>sec * _NS + nanosec, self.max_age_ns)
         fix = &self.fix.buf[0] if has_fix else &self.no_fix[0]
         code = imu_1(&self.c, self.inp, flags, &m, fix, self.fix.flags if has_fix else 0,
-                     has_fix, self.out, &missing, &detail)
+                     has_fix, self.out, &missing, &detail, &notes)
         if code:
             return self.number_refused(code, I_SIZE, detail)
         self.missing = missing
+        self.notes = notes
         return C_OK
 
     cdef int rows_out(self, int size, double[:, ::1] out) except -1:

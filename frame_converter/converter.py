@@ -31,12 +31,17 @@ __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'OUTPUT_B
            'OUTPUT_ROWS', 'LATITUDE_RANGE', 'LONGITUDE_RANGE', 'ALTITUDE_RANGE', 'REASONS',
            'INTERNAL_ERROR', 'ConversionError', 'Settings',
            'OdometryState', 'ImuState', 'Fix', 'refusal', 'convert_odometry', 'convert_imu',
-           'ODOM_FIELDS', 'IMU_FIELDS']
+           'ODOM_FIELDS', 'IMU_FIELDS', 'IMU_ORIENTATION_REFERENCES']
 
 TWIST_FRAMES = ('child', 'parent')
 ECI_MODELS = ('groves', 'gcrs')
 NED_MODES = ('fixed', 'local_level')
 OUTPUT_FRAMES = ('eci', 'ned', 'enu')
+# What a sensor-framed Imu's orientation is relative to (REP 145: the local-level ENU or NED
+# axes at the body; ecef the reading of an ECEF-framed one), and the core's code of each.
+IMU_ORIENTATION_REFERENCES = ('enu', 'ned', 'ecef')
+_IMU_REF_CODES = {'enu': _pipeline.IMU_REF_ENU, 'ned': _pipeline.IMU_REF_NED,
+                  'ecef': _pipeline.IMU_REF_ECEF}
 # Each output's bit in the core's mask and its row in the core's output buffers.
 OUTPUT_BITS = {'eci': _pipeline.ECI, 'ned': _pipeline.NED, 'enu': _pipeline.ENU}
 OUTPUT_ROWS = {'eci': 0, 'ned': 1, 'enu': 2}
@@ -93,8 +98,9 @@ class Settings:
     max_odom_age: seconds; quaternion_tolerance: how far |q| may be from 1 and still be
     renormalised; eci_model: 'groves' (eq. 2.145, from t0 at earth_rate) or 'gcrs' (IAU
     2006/2000A, stamps read as UTC) with dut1 (s) and polar motion (arcsec); the frame ids
-    of the ECEF inputs (REP 105 earth) and of each output. Raises ValueError naming the
-    first bad value.
+    of the ECEF inputs (REP 105 earth) and of each output; imu_orientation_reference: what
+    a sensor-framed Imu's orientation is relative to (IMU_ORIENTATION_REFERENCES). Raises
+    ValueError naming the first bad value.
     """
 
     latitude: float = 0.0
@@ -115,6 +121,7 @@ class Settings:
     eci_frame_id: str = 'eci'
     ned_frame_id: str = 'ned'
     enu_frame_id: str = 'enu'
+    imu_orientation_reference: str = 'enu'
     core: _pipeline.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
     motion: _pipeline.EciMotion = field(init=False, repr=False, compare=False)
@@ -141,6 +148,10 @@ class Settings:
         if unknown or not self.outputs or len(set(self.outputs)) != len(self.outputs):
             raise ValueError(f'outputs must be distinct names from {OUTPUT_FRAMES}, '
                              f'got {list(self.outputs)}')
+        if self.imu_orientation_reference not in IMU_ORIENTATION_REFERENCES:
+            raise ValueError(f'imu_orientation_reference must be one of '
+                             f'{IMU_ORIENTATION_REFERENCES}, '
+                             f'got {self.imu_orientation_reference!r}')
         if self.max_odom_age < 0.0:
             raise ValueError('max_odom_age must not be negative')
         if not 0.0 <= self.quaternion_tolerance < 1.0:
@@ -149,7 +160,8 @@ class Settings:
             self.twist_frame == 'child', self.ned_mode == 'local_level',
             self.eci_model == 'gcrs', sum(OUTPUT_BITS[o] for o in self.outputs),
             self.quaternion_tolerance, self.earth_rate, WGS84.R0, WGS84.e2, self.lat0,
-            self.lon0, self.altitude)
+            self.lon0, self.altitude,
+            imu_reference=_IMU_REF_CODES[self.imu_orientation_reference])
         if math.hypot(*core.origin_ecef) < MIN_GEOCENTRIC_RADIUS:
             raise ValueError('altitude puts the origin at the Earth centre')
         object.__setattr__(self, 'core', core)
@@ -344,10 +356,12 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
 
     ECEF-framed (`ecef_framed`): orientation q_b^e, angular rate omega_eb^e and acceleration
     a_eb^e, converted with eqs 2.148/2.149 (ECI) and 2.152/2.153 (NED). Otherwise (REP 145
-    sensor frame) only the orientation and its covariance are converted. `fix` is the latest
-    Odometry's, used where it is within max_odom_age of the stamp: the ECI acceleration
-    needs its r and v, and the local-level NED axes its position; outputs that need it and
-    lack it are listed. Fields that are None stay None. Raises ConversionError.
+    sensor frame) only the orientation and its covariance are converted, the orientation
+    read as relative to settings.imu_orientation_reference (the local-level ENU or NED axes
+    at the fix's position, or the origin's without a fix). `fix` is the latest Odometry's,
+    used where it is within max_odom_age of the stamp: the ECI acceleration needs its r and
+    v, and the local-level NED axes its position; outputs that need it and lack it are
+    listed. Fields that are None stay None. Raises ConversionError.
     """
     inp = np.zeros(_pipeline.IMU_SIZE)
     parts = (('orientation', imu.q, 'orientation covariance', imu.q_cov),

@@ -226,6 +226,8 @@ class FrameConverterNode(Node):
         values += [(f'{WAITING_FOR_ORIGIN} {k}', v)
                    for k, v in sorted(pipeline.waiting_for_origin.items())]
         values += [(f'incompatible qos {k}', v) for k, v in sorted(self.incompatible_qos.items())]
+        # An Imu whose orientation's local-level reference took the origin's axes.
+        values += [(k.replace('_', ' '), v) for k, v in sorted(pipeline.noted.items())]
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
         return status
 

@@ -19,6 +19,7 @@ from rclpy.parameter import Parameter
 
 from .converter import ALTITUDE_RANGE, ECI_MODELS, LATITUDE_RANGE, LONGITUDE_RANGE, NED_MODES, \
     OUTPUT_FRAMES, TWIST_FRAMES
+from .converter import IMU_ORIENTATION_REFERENCES
 from .pipeline import ORIGINS
 from .spinning import EXECUTORS
 from .wgs84 import WGS84
@@ -73,6 +74,11 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
     'executor': ('events', 'what spins the node: events (rclpy.experimental.EventsExecutor, '
                  'a third of the CPU per message) or single_threaded (rclpy.spin)', None, True,
                  'one of: ' + ', '.join(EXECUTORS)),
+    'imu_orientation_reference': (
+        'enu', 'what a sensor-framed Imu orientation is relative to: the local-level enu or '
+        'ned axes at the body (REP 145; those of the origin without an Odometry within '
+        'max_odom_age), or ecef', None, False,
+        'one of: ' + ', '.join(IMU_ORIENTATION_REFERENCES)),
 }
 
 

@@ -16,6 +16,7 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
+from . import _pipeline
 from .conversions import from_cdr, RAW, to_cdr
 from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
 from .wgs84 import ecef2geodetic
@@ -29,7 +30,9 @@ ORIGIN_KEYS = ('latitude', 'longitude', 'altitude')
 _FLOATS = ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_age',
            'quaternion_tolerance', 'dut1', 'polar_motion_x', 'polar_motion_y')
 _WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id',
-          'ned_frame_id', 'enu_frame_id')
+          'ned_frame_id', 'enu_frame_id', 'imu_orientation_reference')
+# The notes of a converted Imu (Stream.notes), counted under their names in `noted`.
+NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical'}
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:
@@ -70,7 +73,8 @@ class Pipeline:
     altitude) or 'first_fix' (the first converted Odometry, and the next after each
     reset_origin). Counters, by key: received (odom, imu), published (eci/odom, ...),
     dropped (reason), skipped (output, an Imu without a fix), waiting_for_origin
-    (ned/odom, ...).
+    (ned/odom, ...), noted (NOTES: an Imu converted with the origin's local-level axes
+    for its orientation's reference, no fix being within max_odom_age).
     """
 
     def __init__(self, settings: Settings, origin: str = 'parameters') -> None:
@@ -85,6 +89,7 @@ class Pipeline:
         self.dropped: Counter[str] = Counter()
         self.skipped: Counter[str] = Counter()
         self.waiting_for_origin: Counter[str] = Counter()
+        self.noted: Counter[str] = Counter()
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
@@ -175,6 +180,11 @@ class Pipeline:
         return tuple(None if o in held else out
                      for o, out in zip(self._outputs, outputs)), held
 
+    def _note(self, notes: int) -> None:
+        for bit, name in NOTES.items():
+            if notes & bit:
+                self.noted[name] += 1
+
     def odometry(self, msg: Any) -> Fed:
         """Decide one ECEF Odometry (CDR bytes or nav_msgs/Odometry)."""
         self.received['odom'] += 1
@@ -217,6 +227,8 @@ class Pipeline:
                 return self._refused(refusal(result, self._stream, self._settings, False))
         except Exception as exc:  # noqa: B902
             return self._failed(exc)
+        if self._stream.notes:
+            self._note(self._stream.notes)
         skipped: tuple[str, ...] = ()
         if None in result:
             skipped = tuple(o for o, out in zip(self._outputs, result) if out is None)

@@ -99,10 +99,13 @@ def _mode_id(mode: tuple[str, str, str]) -> str:
     return '-'.join(mode)
 
 
-def _settings(mode: tuple[str, str, str]) -> cv.Settings:
+def _settings(mode: tuple[str, str, str], reference: str = 'ecef') -> cv.Settings:
+    # The cases above the 'imu_reference' kind read a sensor-framed orientation as
+    # relative to ECEF, the reading they were written for.
     twist_frame, ned_mode, eci_model = mode
     return cv.Settings(**ORIGIN, t0=T0, twist_frame=twist_frame, ned_mode=ned_mode,
-                       eci_model=eci_model, outputs=OUTPUTS)
+                       eci_model=eci_model, outputs=OUTPUTS,
+                       imu_orientation_reference=reference)
 
 
 def _rotation(psi: np.ndarray) -> np.ndarray:
@@ -313,9 +316,10 @@ def _imu(state: State, x: np.ndarray, covs: tuple[np.ndarray, ...]) -> cv.ImuSta
 
 @functools.lru_cache(maxsize=None)
 def imu_jacobians(mode: tuple[str, str, str], state_name: str,
-                  ecef_framed: bool) -> dict[str, np.ndarray]:
+                  ecef_framed: bool, reference: str = 'ecef') -> dict[str, np.ndarray]:
     """Per output, 9x15 d(psi_out, w, a)/d(psi, dw, da, dr_fix, dv_fix) of convert_imu."""
-    settings, state, fix = _settings(mode), STATES[state_name], base_fix(mode, state_name)
+    settings, state = _settings(mode, reference), STATES[state_name]
+    fix = base_fix(mode, state_name)
 
     def f(x: np.ndarray) -> dict[str, list[np.ndarray]]:
         outs, missing = cv.convert_imu(settings, STAMP, _imu(state, x, (None,) * 3),
@@ -339,7 +343,7 @@ def _imu_covariances(out: cv.ImuState) -> np.ndarray:
 
 
 def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, output: str,
-              source: str) -> tuple[np.ndarray, np.ndarray]:
+              source: str, reference: str = 'ecef') -> tuple[np.ndarray, np.ndarray]:
     """Return the expected 9x9 covariance of (q, w, a) of one output and the converter's."""
     own = (Q_COV, W_COV, A_COV) if source in ('all', 'imu') else (ZERO3,) * 3
     fix = base_fix(mode, state_name)
@@ -347,12 +351,12 @@ def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, ou
                  v_cov=fix.v_cov if source in ('all', 'fix_v') else ZERO3, rv_cov=None,
                  geodetic=fix.geodetic, stamp_ns=fix.stamp_ns)
     assert fix.r_cov is not None and fix.v_cov is not None
-    outs, _ = cv.convert_imu(_settings(mode), STAMP,
+    outs, _ = cv.convert_imu(_settings(mode, reference), STAMP,
                              _imu(STATES[state_name], np.zeros(9), own), ecef_framed, fix)
     sigma = np.zeros((15, 15))
     for k, cov in enumerate((*own, fix.r_cov, fix.v_cov)):
         sigma[3 * k:3 * k + 3, 3 * k:3 * k + 3] = cov
-    jac = imu_jacobians(mode, state_name, ecef_framed)[output]
+    jac = imu_jacobians(mode, state_name, ecef_framed, reference)[output]
     expected = jac @ sigma @ jac.T
     return expected, _imu_covariances(outs[output])
 
@@ -414,6 +418,47 @@ CHAIN_CASES = [(m, s, o, src) for m in MODES for s in STATES for o in OUTPUTS
 def _chain_id(case: tuple) -> str:
     m, s, o, src = case
     return f'{_mode_id(m)}-{s}-{o}-from_odometry_{src}'
+
+
+# --- Sensor-framed Imus relative to the local-level axes at the body (REP 145) -------------
+# The orientation q_b^ref about the ENU or NED axes at the fix, its psi (the _imu
+# perturbation) about those axes, as its covariance is. The fix's position turns those axes
+# (K C_e^n dr): into the ECI and fixed NED/ENU attitudes, and cancelling exactly against the
+# local-level outputs' own turn, where the expected block is the finite differences' noise:
+# attitudes read to ~1e-16 rad over 2 STEP_R, times the fix's 40 m, 2e-16 rad. Such blocks
+# are allowed NOISE_PSI^2 (rad^2); a missed or doubled turn is K sigma_r ~ 5e-6 rad.
+NOISE_PSI = 1e-15
+REFERENCES = ('enu', 'ned')
+
+
+def _reference_case(mode: tuple[str, str, str], state_name: str, reference: str, output: str,
+                    source: str) -> tuple[np.ndarray, np.ndarray]:
+    return _imu_case(mode, state_name, False, output, source, reference)
+
+
+def _reference_blocks_disagreeing(expected: np.ndarray, got: np.ndarray,
+                                  pairs: list[tuple[int, int]]) -> list[str]:
+    out = _blocks_disagreeing(expected, got, pairs)
+    return [d for d, (a, b) in zip(out, pairs)
+            if not np.linalg.norm(got[3 * a:3 * a + 3, 3 * b:3 * b + 3]
+                                  - expected[3 * a:3 * a + 3, 3 * b:3 * b + 3])
+            <= NOISE_PSI ** 2] if out else out
+
+
+REFERENCE_CASES = [(m, s, ref, o, src) for m in MODES for s in STATES for ref in REFERENCES
+                   for o in OUTPUTS for src in IMU_SOURCES]
+
+
+def _reference_id(case: tuple) -> str:
+    m, s, ref, o, src = case
+    return f'{_mode_id(m)}-{s}-sensor_{ref}-{o}-from_{src}'
+
+
+@pytest.mark.parametrize('case', REFERENCE_CASES, ids=[_reference_id(c) for c in REFERENCE_CASES])
+def test_reference_covariance_is_j_sigma_jt(case):
+    expected, got = _reference_case(*case)
+    np.testing.assert_array_equal(got, got.T)
+    assert not _reference_blocks_disagreeing(expected, got, FIELD_PAIRS)
 
 
 # --- The tests ---------------------------------------------------------------------------

@@ -290,6 +290,7 @@ def make_cases(rng: np.random.Generator) -> list[Case]:
 @pytest.fixture
 def harness():
     params = {'outputs': ['eci', 'ned', 'enu'], 'ned_mode': 'local_level',
+              'imu_orientation_reference': 'ecef',   # the reading the reference model codes
               'latitude': ORIGIN[0], 'longitude': ORIGIN[1], 'altitude': ORIGIN[2],
               't0': T0, 'max_odom_age': MAX_ODOM_AGE,
               'qos_overrides./ecef/imu.subscription.reliability': 'reliable', **BIG_DEPTH}

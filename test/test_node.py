@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 import math
 from pathlib import Path
 
@@ -176,13 +177,28 @@ def test_ned_position_is_the_displacement_from_the_origin(make_harness):
                                atol=1e-8)   # m
 
 
-def test_sensor_framed_imu(make_harness):
-    h = make_harness(ALL_OUTPUTS, listen=TOPICS[3:])
+# imu_orientation_reference: C_e^ref, the reference axes of a sensor-framed orientation
+# (without an Odometry the local-level axes are the origin's, at 0 N 0 E here).
+_C_E_REF = {'ecef': np.eye(3), 'ned': fc.ned_dcm(0.0, 0.0),
+            'enu': fc.C_NED_ENU @ fc.ned_dcm(0.0, 0.0)}
+
+
+@pytest.mark.parametrize('reference', [None, 'enu', 'ned', 'ecef'])
+def test_sensor_framed_imu(make_harness, reference):
+    params = {**ALL_OUTPUTS} if reference is None \
+        else {**ALL_OUTPUTS, 'imu_orientation_reference': reference}
+    h = make_harness(params, listen=TOPICS[3:])
+    c_e_ref = _C_E_REF[reference or 'enu']   # enu by default (REP 103)
     c_b_e = fc.euler2dcm(0.5, 0.2, -1.0)
+    c_b_ref = c_e_ref @ c_b_e
     w, a = [0.1, -0.2, 0.3], [0.5, 0.1, 9.8]
-    imu = make_imu(q_xyzw=wxyz_to_xyzw(fc.dcm2quat(c_b_e)), w=w, a=a, t=500.0,
-                   frame_id='imu_link', q_cov=np.diag([1e-4, 2e-4, 3e-4]))
+    imu = make_imu(q_xyzw=wxyz_to_xyzw(fc.dcm2quat(c_b_ref)), w=w, a=a, t=500.0,
+                   frame_id='imu_link', q_cov=c_e_ref @ np.diag([1e-4, 2e-4, 3e-4]) @ c_e_ref.T)
     got = h.exchange([imu], {'eci/imu': 1, 'ned/imu': 1, 'enu/imu': 1})
+    noted = 0 if reference == 'ecef' else 1
+    assert h.node.pipeline.noted == Counter({'imu_at_origin_vertical': noted} if noted else {})
+    values = {kv.key: kv.value for kv in h.node.diagnostic_status().values}
+    assert values.get('imu at origin vertical', '0') == str(noted)
     for topic, c_e_x in (('eci/imu', fc.eci_dcm(500.0)),
                          ('ned/imu', fc.ned_dcm(0.0, 0.0)),
                          ('enu/imu', fc.C_NED_ENU @ fc.ned_dcm(0.0, 0.0))):

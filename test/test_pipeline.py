@@ -25,9 +25,13 @@ from frame_converter.pipeline import Pipeline
 from messages import make_imu, make_odom
 from test_fuzz import make_cases, ORIGIN
 
+# imu_orientation_reference ecef: the corpus' drops are its messages' own (below, the
+# REP 145 reading, where a sensor-framed Imu also needs the local-level axes at its fix).
 VALUES = {'latitude': ORIGIN[0], 'longitude': ORIGIN[1], 'altitude': ORIGIN[2],
-          'outputs': ['eci', 'ned', 'enu'], 'max_odom_age': 1.0}
-MODES = [{}, {'ned_mode': 'local_level', 'twist_frame': 'parent'}, {'eci_model': 'gcrs'}]
+          'outputs': ['eci', 'ned', 'enu'], 'max_odom_age': 1.0,
+          'imu_orientation_reference': 'ecef'}
+MODES = [{}, {'ned_mode': 'local_level', 'twist_frame': 'parent'}, {'eci_model': 'gcrs'},
+         {'imu_orientation_reference': 'enu'}, {'imu_orientation_reference': 'ned'}]
 R = [4_000_000.0, 3_000_000.0, 4_000_000.0]   # m, r_eb^e of a valid Odometry
 
 
@@ -74,6 +78,10 @@ def test_bytes_and_objects_take_the_same_decision(values):
     want = Counter(c.reason for c in cases if c.reason is not None)
     if values.get('ned_mode') != 'local_level':
         del want['degenerate_position']
+    if values.get('imu_orientation_reference', 'ecef') != 'ecef':
+        # The Imus after a fix near the Earth's centre, whose local-level axes are undefined.
+        assert raw.dropped['degenerate_position'] > 0
+        del raw.dropped['degenerate_position']
     assert raw.dropped == want
 
 
