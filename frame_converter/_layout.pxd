@@ -84,3 +84,16 @@ cdef enum:
     # Notes on a converted Imu (Stream.notes), counted, never dropped: its local-level
     # reference axes are the origin's, no fix being within max_odom_age.
     V_ORIGIN_VERTICAL = 1
+    # What an Imu's linear_acceleration holds (imu_acceleration): by its frame (AUTO: an
+    # ECEF-framed one a_eb^e, a sensor-framed one f_ib^b, REP 145), the specific force, or
+    # a kinematic acceleration.
+    A_AUTO = 0
+    A_SPECIFIC_FORCE = 1
+    A_KINEMATIC = 2
+    # What a sensor-framed Imu's outputs carry as angular velocity and acceleration
+    # (imu_outputs): the sensor's own (RAW), or the body's relative to each output's frame.
+    X_RAW = 0
+    X_KINEMATIC = 1
+    # Kinematic outputs of a sensor-framed Imu without its orientation (gravity and the
+    # Earth's rate cannot be turned into its axes).
+    C_NO_ORIENTATION = 11

@@ -18,6 +18,8 @@ from ._layout cimport B_ECI, B_ENU, B_NED, C_BAD_QUATERNION, C_DEGENERATE_CENTRE
     I_HAS_A, I_HAS_Q, I_HAS_W, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, O_SIZE, \
     O_TWIST, O_V, O_W
 from ._layout cimport R_ECEF, R_ENU, V_ORIGIN_VERTICAL
+from ._layout cimport A_SPECIFIC_FORCE, C_NO_ORIENTATION, X_KINEMATIC
+from ._gravity cimport Gravity, gravity_ecef_1
 from ._linalg cimport block_diag, congruence, copy, eye3, finite_all, get_block, mat3_mul, \
     mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, sub3, transpose3
 from ._local_level cimport local_level_turn_1, local_rate_dr_1, local_rate_turn_1, \
@@ -38,6 +40,11 @@ ctypedef struct ConfigC:
     double t_enu[36]
     # What a sensor-framed Imu's orientation is relative to: R_ECEF, R_NED or R_ENU.
     int imu_ref
+    # What an Imu's acceleration holds (A_*), what a sensor-framed one's outputs carry
+    # (X_*), and the gravity model of every output (_gravity.pxd).
+    int imu_accel
+    int imu_out
+    Gravity grav
 
 
 cdef inline int odometry_1(const ConfigC* cfg, const double* inp, bint has_pose,
@@ -378,6 +385,116 @@ cdef inline int imu_reference_1(const ConfigC* cfg, const double* fix, int fix_f
     return C_OK
 
 
+cdef inline int earth_terms_1(const ConfigC* cfg, const Motion* m, const double* r,
+                              const double* v, double* out) noexcept nogil:
+    # The terms that gravity and the Earth's rotation add at r_eb^e (m), v_eb^e (m/s), in
+    # ECEF axes, out (9): [0:3] the gravitation gamma_ib^e = g_b^e + Omega_ie Omega_ie r
+    # (eq. 2.133), a_ib = f_ib + gamma_ib; [3:6] g_b^e - 2 Omega_ie v_eb^e, a_eb^e = f_ib^e
+    # + that (eq. 5.36); [6:9] -omega_ie^e - C_n^e omega_en^n (local-level, eq. 5.44) or
+    # -omega_ie^e, omega_nb = omega_ib - that's negative (eq. 5.38). g_b^e from the model of
+    # _gravity.pxd at the geodetic position, omega_ie^e the motion's.
+    cdef double lat, lon, h
+    cdef double c_e_n[9]
+    cdef double w_skew[9]
+    cdef double g[3]
+    cdef double wr[3]
+    cdef double wwr[3]
+    cdef double wv[3]
+    cdef double v_n[3]
+    cdef double w_en[3]
+    cdef double w_en_e[3]
+    cdef int k
+    if not ecef2geodetic_1(r, cfg.R0, cfg.e2, 2, &lat, &lon, &h):
+        return C_DEGENERATE_CENTRE
+    if cfg.local and fabs(lat) >= M_PI / 2:
+        return C_DEGENERATE_POLE
+    ned_dcm_1(lat, lon, c_e_n)
+    gravity_ecef_1(&cfg.grav, c_e_n, lat, h, g)
+    skew3(m.w, w_skew)
+    mat3_vec(w_skew, r, wr)
+    mat3_vec(w_skew, wr, wwr)
+    mat3_vec(w_skew, v, wv)
+    for k in range(3):
+        out[k] = g[k] + wwr[k]
+        out[3 + k] = g[k] - 2.0 * wv[k]
+        out[6 + k] = -m.w[k]
+    if cfg.local:
+        mat3_vec(c_e_n, v, v_n)
+        transport_rate_1(v_n, lat, h, cfg.R0, cfg.e2, w_en)
+        mat3t_vec(c_e_n, w_en, w_en_e)
+        for k in range(3):
+            out[6 + k] = out[6 + k] - w_en_e[k]
+    return C_OK
+
+
+cdef inline int earth_terms_jacobian_1(const ConfigC* cfg, const Motion* m, const double* r,
+                                       const double* v, double* out,
+                                       double* jac) noexcept nogil:
+    # earth_terms_1 and its 9x6 Jacobian in (r, v) (row-major), by central differences of
+    # 10 m and 10 m/s: the terms vary with r on the Earth's scale R (truncation (10 / R)^2
+    # / 6 = 4e-13 of the gravity gradient) and are linear in v (no truncation); rounding,
+    # eps 9.8 / 20 m against the gradient's 3e-6 s^-2, is 4e-11 of it.
+    cdef double x[6]
+    cdef double plus[9]
+    cdef double minus[9]
+    cdef double step
+    cdef int code, i, k
+    code = earth_terms_1(cfg, m, r, v, out)
+    if code:
+        return code
+    for k in range(6):
+        step = 10.0
+        for i in range(3):
+            x[i] = r[i]
+            x[3 + i] = v[i]
+        x[k] = x[k] + step
+        code = earth_terms_1(cfg, m, x, x + 3, plus)
+        if code:
+            return code
+        x[k] = x[k] - 2.0 * step
+        code = earth_terms_1(cfg, m, x, x + 3, minus)
+        if code:
+            return code
+        for i in range(9):
+            jac[6 * i + k] = (plus[i] - minus[i]) / (2.0 * step)
+    return C_OK
+
+
+cdef inline void kinematic_field_1(const double* c_b_e, const double* d, const double* j_d,
+                                   const double* q_cov_e, const double* j_q_e, bint q_fix,
+                                   const double* s_fix, const double* inp, const double* cov,
+                                   double* out, double* out_cov) noexcept nogil:
+    # A sensor-axes field plus an ECEF term d turned into the sensor axes: out = inp
+    # + C_e^b d (d of earth_terms_1), with its covariance to first order: the input's,
+    # the attitude's through d(C_e^b d) = C_e^b [d x] psi^e (psi^e about ECEF axes, as
+    # q_cov_e), and the fix's (r, v) through C_e^b (J_d + [d x] j_q_e) (j_d: d's 3x6
+    # Jacobian, j_q_e: the attitude's own dependence on the fix when q_fix).
+    cdef double c_e_b_d[3]
+    cdef double skew_d[9]
+    cdef double j_psi[9]             # C_e^b [d x]
+    cdef double j_fix[18]
+    cdef double j_turn[18]
+    cdef double c_e_b[9]
+    cdef double add[9]
+    cdef double tmp[36]
+    cdef int i
+    mat3t_vec(c_b_e, d, c_e_b_d)
+    for i in range(3):
+        out[i] = inp[i] + c_e_b_d[i]
+    skew3(d, skew_d)
+    mat3t_mul(c_b_e, skew_d, j_psi)
+    transpose3(c_b_e, c_e_b)
+    mul_cols(c_e_b, j_d, j_fix)
+    if q_fix:
+        mul_cols(j_psi, j_q_e, j_turn)
+        for i in range(18):
+            j_fix[i] = j_fix[i] + j_turn[i]
+    congruence(j_psi, q_cov_e, 3, 3, tmp, add)
+    for i in range(9):
+        out_cov[i] = cov[i] + add[i]
+    add_congruence(j_fix, s_fix, tmp, out_cov)
+
+
 cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Motion* m,
                       const double* fix, int fix_flags, bint has_fix, double* out,
                       int* missing, double* detail, int* notes) noexcept nogil:
@@ -422,11 +539,29 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
     cdef bint local = cfg.local
     cdef bint geo = has_fix and (fix_flags & F_HAS_GEO)
     cdef bint q_fix = False          # the attitude depends on the fix (j_q_e)
+    cdef double terms[9]             # earth_terms_1 at the fix
+    cdef double j_terms[54]          # their 9x6 Jacobian in the fix's (r, v)
+    cdef double a_eb_e[3]            # an ECEF-framed specific force's a_eb^e
+    cdef double a_cov_e[9]
+    cdef double j_a_fix[18]
+    cdef const double* acc = inp + I_A
+    cdef const double* acc_cov = inp + I_A_COV
+    # An ECEF-framed specific force f_ib^e, made a_eb^e by the model (eq. 5.36).
+    cdef bint a_fix = a_e and cfg.imu_accel == A_SPECIFIC_FORCE
+    # A sensor-framed Imu's rate and specific force made the body's, relative to each
+    # output's frame.
+    cdef bint kin = (not ecef) and cfg.imu_out == X_KINEMATIC \
+        and (flags & (I_HAS_W | I_HAS_A))
 
     missing[0] = 0
     notes[0] = 0
     if not finite_all(inp, I_SIZE):
         return C_NON_FINITE
+    if kin and not has_q:
+        return C_NO_ORIENTATION
+    if (a_fix or kin) and not has_fix:
+        missing[0] = cfg.outputs
+        return C_OK
     # The fix's joint (r, v_eb^e) covariance, 6x6, zero where not provided.
     for i in range(36):
         s_fix[i] = 0.0
@@ -449,6 +584,16 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
             if code:
                 return code
             q_fix = has_fix
+    if a_fix or kin:
+        code = earth_terms_jacobian_1(cfg, m, fix + F_R, fix + F_V, terms, j_terms)
+        if code:
+            return code
+    if a_fix:
+        for i in range(3):
+            a_eb_e[i] = inp[I_A + i] + terms[3 + i]
+        for i in range(9):
+            a_cov_e[i] = inp[I_A_COV + i]
+        acc, acc_cov = a_eb_e, a_cov_e
 
     if cfg.outputs & B_ECI:
         if a_e and not has_fix:
@@ -469,14 +614,24 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
             if a_e:
                 # a_ib^i = C a + 2 C' v + C'' r (eq. 2.148): the Odometry's r and v
                 # errors enter the covariance too.
-                inertial_a_1(m, fix + F_R, fix + F_V, inp + I_A, row + I_A)
-                congruence(m.c, inp + I_A_COV, 3, 3, tmp, row + I_A_COV)
+                inertial_a_1(m, fix + F_R, fix + F_V, acc, row + I_A)
+                congruence(m.c, acc_cov, 3, 3, tmp, row + I_A_COV)
                 # The fix's (r, v) covariance through [C'' 2 C'].
                 for i in range(9):
                     two_c_dot[i] = 2.0 * m.c_dot[i]
                 set_cols(j_fix, 0, m.c_ddot)
                 set_cols(j_fix, 3, two_c_dot)
+                if a_fix:
+                    # and through the model's terms of a_eb^e.
+                    mul_cols(m.c, j_terms + 18, j_a_fix)
+                    for i in range(18):
+                        j_fix[i] = j_fix[i] + j_a_fix[i]
                 add_congruence(j_fix, s_fix, tmp, row + I_A_COV)
+            if kin:
+                # omega_ib^b as measured; a_ib^b = f_ib^b + C_e^b gamma_ib^e.
+                if flags & I_HAS_A:
+                    kinematic_field_1(c_b_e, terms, j_terms, q_cov_e, j_q_e, q_fix, s_fix,
+                                      inp + I_A, inp + I_A_COV, row + I_A, row + I_A_COV)
 
     if cfg.outputs & (B_NED | B_ENU):
         if local and (has_q or w_e or a_e) and not geo:
@@ -537,14 +692,33 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
                     set_cols(j_fix, 3, minus_k_c_e_n)
                     add_congruence(j_fix, s_fix, tmp, ned + I_W_COV)
             if a_e:
-                mat3_vec(c_e_n, inp + I_A, ned + I_A)
-                congruence(c_e_n, inp + I_A_COV, 3, 3, tmp, ned + I_A_COV)
+                mat3_vec(c_e_n, acc, ned + I_A)
+                congruence(c_e_n, acc_cov, 3, 3, tmp, ned + I_A_COV)
                 if local:
                     skew3(ned + I_A, skew_a_n)          # a^n turns with the axes
                     mat3_mul(skew_a_n, k_c_e_n, j_a_r)
                     set_cols(j_fix, 0, j_a_r)
                     set_cols(j_fix, 3, zero)
+                    if a_fix:
+                        mul_cols(c_e_n, j_terms + 18, j_a_fix)
+                        for i in range(18):
+                            j_fix[i] = j_fix[i] + j_a_fix[i]
                     add_congruence(j_fix, s_fix, tmp, ned + I_A_COV)
+                elif a_fix:
+                    mul_cols(c_e_n, j_terms + 18, j_a_fix)
+                    add_congruence(j_a_fix, s_fix, tmp, ned + I_A_COV)
+            if kin:
+                # Relative to the Earth (and the local-level axes' turn), in sensor axes, the
+                # ENU row's too: omega_nb^b = omega_ib^b - C_e^b (omega_ie^e + omega_en^e),
+                # a_eb^b = f_ib^b + C_e^b (g^e - 2 Omega_ie v_eb^e).
+                if flags & I_HAS_W:
+                    kinematic_field_1(c_b_e, terms + 6, j_terms + 36, q_cov_e, j_q_e, q_fix,
+                                      s_fix, inp + I_W, inp + I_W_COV, ned + I_W,
+                                      ned + I_W_COV)
+                if flags & I_HAS_A:
+                    kinematic_field_1(c_b_e, terms + 3, j_terms + 18, q_cov_e, j_q_e, q_fix,
+                                      s_fix, inp + I_A, inp + I_A_COV, ned + I_A,
+                                      ned + I_A_COV)
             if cfg.outputs & B_ENU:
                 row = out + 2 * I_SIZE
                 copy(ned, row, I_SIZE)

@@ -49,12 +49,21 @@ IMU_REF_ECEF: int
 IMU_REF_NED: int
 IMU_REF_ENU: int
 ORIGIN_VERTICAL: int
+IMU_ACCEL_AUTO: int
+IMU_ACCEL_SPECIFIC_FORCE: int
+IMU_ACCEL_KINEMATIC: int
+IMU_OUTPUTS_RAW: int
+IMU_OUTPUTS_KINEMATIC: int
+NO_ORIENTATION: int
 
 
 class Config:
     def __init__(self, child: bool, local: bool, gcrs: bool, outputs: int, tolerance: float,
                  omega: float, R0: float, e2: float, lat0: float, lon0: float,
-                 h0: float, imu_reference: int = ...) -> None: ...
+                 h0: float, imu_reference: int = ..., imu_acceleration: int = ...,
+                 imu_outputs: int = ...,
+                 gravity: tuple[float, float, float, float, float, float] | None = ...
+                 ) -> None: ...
     @property
     def origin_ecef(self) -> list[float]: ...
 

@@ -23,6 +23,7 @@ from ._layout cimport *
 from ._linalg cimport block_diag, copy, finite_all
 from ._local_level cimport ned_dcm_1, ned_enu_dcm
 from ._message cimport ConfigC, imu_1, odometry_1
+from ._gravity cimport gravity_model_1
 
 import numpy as np
 
@@ -44,6 +45,12 @@ OK, NON_FINITE, BAD_QUATERNION, DEGENERATE_CENTRE, DEGENERATE_POLE, NON_FINITE_R
 # imu_orientation_reference's codes and the notes of a converted Imu.
 IMU_REF_ECEF, IMU_REF_NED, IMU_REF_ENU = R_ECEF, R_NED, R_ENU
 ORIGIN_VERTICAL = V_ORIGIN_VERTICAL
+# imu_acceleration's and imu_outputs' codes, and the drop of kinematic outputs without an
+# orientation.
+IMU_ACCEL_AUTO, IMU_ACCEL_SPECIFIC_FORCE, IMU_ACCEL_KINEMATIC = \
+    A_AUTO, A_SPECIFIC_FORCE, A_KINEMATIC
+IMU_OUTPUTS_RAW, IMU_OUTPUTS_KINEMATIC = X_RAW, X_KINEMATIC
+NO_ORIENTATION = C_NO_ORIENTATION
 
 
 cdef class Config:
@@ -53,17 +60,32 @@ cdef class Config:
     per message, not built from dt; outputs: mask of ECI, NED, ENU; tolerance: of |q|;
     omega: earth rate, rad/s; R0, e2: the ellipsoid; the origin's geodetic latitude,
     longitude (rad) and height (m); imu_reference: what a sensor-framed Imu's orientation
-    is relative to (IMU_REF_*).
+    is relative to (IMU_REF_*); imu_acceleration, imu_outputs: what an Imu's acceleration
+    holds (IMU_ACCEL_*) and a sensor-framed one's outputs carry (IMU_OUTPUTS_*); gravity:
+    the model's (R0, e2, omega_ie, mu, gamma_e, Somigliana's k), WGS-84's if None.
     """
 
     cdef ConfigC c
 
     def __init__(self, bint child, bint local, bint gcrs, int outputs, double tolerance,
                  double omega, double R0, double e2, double lat0, double lon0, double h0,
-                 int imu_reference=R_ECEF):
+                 int imu_reference=R_ECEF, int imu_acceleration=A_AUTO,
+                 int imu_outputs=X_RAW, tuple gravity=None):
         if not R_ECEF <= imu_reference <= R_ENU:
             raise ValueError(f'Config: imu_reference {imu_reference} is not an IMU_REF_*')
-        self.c.imu_ref = imu_reference
+        if not A_AUTO <= imu_acceleration <= A_KINEMATIC:
+            raise ValueError(f'Config: imu_acceleration {imu_acceleration} is not an '
+                             f'IMU_ACCEL_*')
+        if not X_RAW <= imu_outputs <= X_KINEMATIC:
+            raise ValueError(f'Config: imu_outputs {imu_outputs} is not an IMU_OUTPUTS_*')
+        self.c.imu_ref, self.c.imu_accel, self.c.imu_out = \
+            imu_reference, imu_acceleration, imu_outputs
+        if gravity is None:
+            from .wgs84 import WGS84
+            gravity = (WGS84.R0, WGS84.e2, WGS84.omega_ie, WGS84.mu, WGS84.gamma_e,
+                       WGS84.somigliana_k)
+        gravity_model_1(gravity[0], gravity[1], gravity[2], gravity[3], gravity[4],
+                        gravity[5], &self.c.grav)
         self.c.child, self.c.local, self.c.gcrs, self.c.outputs = child, local, gcrs, outputs
         self.c.tolerance, self.c.omega, self.c.R0, self.c.e2 = tolerance, omega, R0, e2
         self.c.lat0, self.c.lon0, self.c.h0 = lat0, lon0, h0

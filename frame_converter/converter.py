@@ -31,7 +31,8 @@ __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'OUTPUT_B
            'OUTPUT_ROWS', 'LATITUDE_RANGE', 'LONGITUDE_RANGE', 'ALTITUDE_RANGE', 'REASONS',
            'INTERNAL_ERROR', 'ConversionError', 'Settings',
            'OdometryState', 'ImuState', 'Fix', 'refusal', 'convert_odometry', 'convert_imu',
-           'ODOM_FIELDS', 'IMU_FIELDS', 'IMU_ORIENTATION_REFERENCES']
+           'ODOM_FIELDS', 'IMU_FIELDS', 'IMU_ORIENTATION_REFERENCES', 'IMU_ACCELERATIONS',
+           'IMU_OUTPUTS']
 
 TWIST_FRAMES = ('child', 'parent')
 ECI_MODELS = ('groves', 'gcrs')
@@ -42,6 +43,16 @@ OUTPUT_FRAMES = ('eci', 'ned', 'enu')
 IMU_ORIENTATION_REFERENCES = ('enu', 'ned', 'ecef')
 _IMU_REF_CODES = {'enu': _pipeline.IMU_REF_ENU, 'ned': _pipeline.IMU_REF_NED,
                   'ecef': _pipeline.IMU_REF_ECEF}
+# What an Imu's linear_acceleration holds (auto: a_eb^e ECEF-framed, the specific force
+# f_ib^b sensor-framed, REP 145), and what a sensor-framed Imu's outputs carry (raw: the
+# sensor's rate and acceleration; kinematic: the body's relative to each output's frame).
+IMU_ACCELERATIONS = ('auto', 'specific_force', 'kinematic')
+IMU_OUTPUTS = ('raw', 'kinematic')
+_IMU_ACCEL_CODES = {'auto': _pipeline.IMU_ACCEL_AUTO,
+                    'specific_force': _pipeline.IMU_ACCEL_SPECIFIC_FORCE,
+                    'kinematic': _pipeline.IMU_ACCEL_KINEMATIC}
+_IMU_OUTPUTS_CODES = {'raw': _pipeline.IMU_OUTPUTS_RAW,
+                      'kinematic': _pipeline.IMU_OUTPUTS_KINEMATIC}
 # Each output's bit in the core's mask and its row in the core's output buffers.
 OUTPUT_BITS = {'eci': _pipeline.ECI, 'ned': _pipeline.NED, 'enu': _pipeline.ENU}
 OUTPUT_ROWS = {'eci': 0, 'ned': 1, 'enu': 2}
@@ -62,6 +73,7 @@ REASONS = {
     'degenerate_position': 'a position where the local-level NED frame is undefined',
     'non_finite_result': 'finite input whose conversion overflows',
     'malformed': 'serialized bytes that hold no such message (truncated or corrupted)',
+    'no_orientation': 'a sensor-framed Imu without orientation for imu_outputs kinematic',
 }
 # An exception in a conversion: counted, never raised out of a callback.
 INTERNAL_ERROR = 'internal_error'
@@ -99,8 +111,10 @@ class Settings:
     renormalised; eci_model: 'groves' (eq. 2.145, from t0 at earth_rate) or 'gcrs' (IAU
     2006/2000A, stamps read as UTC) with dut1 (s) and polar motion (arcsec); the frame ids
     of the ECEF inputs (REP 105 earth) and of each output; imu_orientation_reference: what
-    a sensor-framed Imu's orientation is relative to (IMU_ORIENTATION_REFERENCES). Raises
-    ValueError naming the first bad value.
+    a sensor-framed Imu's orientation is relative to (IMU_ORIENTATION_REFERENCES);
+    imu_acceleration, imu_outputs: what an Imu's acceleration holds (IMU_ACCELERATIONS) and
+    a sensor-framed one's outputs carry (IMU_OUTPUTS). Raises ValueError naming the first
+    bad value or the combination that cannot be honoured.
     """
 
     latitude: float = 0.0
@@ -122,6 +136,8 @@ class Settings:
     ned_frame_id: str = 'ned'
     enu_frame_id: str = 'enu'
     imu_orientation_reference: str = 'enu'
+    imu_acceleration: str = 'auto'
+    imu_outputs: str = 'raw'
     core: _pipeline.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
     motion: _pipeline.EciMotion = field(init=False, repr=False, compare=False)
@@ -152,6 +168,14 @@ class Settings:
             raise ValueError(f'imu_orientation_reference must be one of '
                              f'{IMU_ORIENTATION_REFERENCES}, '
                              f'got {self.imu_orientation_reference!r}')
+        for name, words in (('imu_acceleration', IMU_ACCELERATIONS),
+                            ('imu_outputs', IMU_OUTPUTS)):
+            if getattr(self, name) not in words:
+                raise ValueError(f'{name} must be one of {words}, got {getattr(self, name)!r}')
+        if self.imu_outputs == 'kinematic' and self.imu_acceleration == 'kinematic':
+            raise ValueError("imu_outputs 'kinematic' removes gravity from a specific force: "
+                             "with imu_acceleration 'kinematic' a sensor-framed Imu's "
+                             'acceleration says relative to no frame')
         if self.max_odom_age < 0.0:
             raise ValueError('max_odom_age must not be negative')
         if not 0.0 <= self.quaternion_tolerance < 1.0:
@@ -161,7 +185,9 @@ class Settings:
             self.eci_model == 'gcrs', sum(OUTPUT_BITS[o] for o in self.outputs),
             self.quaternion_tolerance, self.earth_rate, WGS84.R0, WGS84.e2, self.lat0,
             self.lon0, self.altitude,
-            imu_reference=_IMU_REF_CODES[self.imu_orientation_reference])
+            imu_reference=_IMU_REF_CODES[self.imu_orientation_reference],
+            imu_acceleration=_IMU_ACCEL_CODES[self.imu_acceleration],
+            imu_outputs=_IMU_OUTPUTS_CODES[self.imu_outputs])
         if math.hypot(*core.origin_ecef) < MIN_GEOCENTRIC_RADIUS:
             raise ValueError('altitude puts the origin at the Earth centre')
         object.__setattr__(self, 'core', core)
@@ -261,6 +287,7 @@ _REASON_OF = {
     _pipeline.DEGENERATE_CENTRE: 'degenerate_position', _pipeline.DEGENERATE_POLE:
     'degenerate_position', _pipeline.NON_FINITE_RESULT: 'non_finite_result',
     _pipeline.WRONG_FRAME_ID: 'wrong_frame_id', _pipeline.BAD_STAMP: 'bad_stamp',
+    _pipeline.NO_ORIENTATION: 'no_orientation',
     **dict.fromkeys(_CDR_ERRORS, 'malformed')}
 
 
@@ -299,6 +326,9 @@ def refusal(code: int, stream: _pipeline.Stream, settings: Settings,
         text = 'on the polar axis the NED axes are undefined'
     elif code == _pipeline.NON_FINITE_RESULT:
         text = 'the conversion overflows'
+    elif code == _pipeline.NO_ORIENTATION:
+        text = 'kinematic outputs turn gravity and the Earth rate into the sensor axes by ' \
+            'its orientation, which is marked not provided'
     else:
         text = f'reason code {code}'
     return ConversionError(reason, text)
@@ -361,7 +391,12 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
     at the fix's position, or the origin's without a fix). `fix` is the latest Odometry's,
     used where it is within max_odom_age of the stamp: the ECI acceleration needs its r and
     v, and the local-level NED axes its position; outputs that need it and lack it are
-    listed. Fields that are None stay None. Raises ConversionError.
+    listed. settings.imu_acceleration 'specific_force' makes an ECEF-framed f_ib^e the
+    a_eb^e = f + g - 2 Omega_ie v (eq. 5.36, r and v from the fix); imu_outputs
+    'kinematic' makes a sensor-framed Imu's rate and specific force the body's relative to
+    each output's frame, in its axes (ECI: omega_ib^b, f + gamma^b; NED/ENU: omega_eb^b or
+    omega_nb^b, f + g^b - 2 C_e^b Omega_ie v). Fields that are None stay None. Raises
+    ConversionError.
     """
     inp = np.zeros(_pipeline.IMU_SIZE)
     parts = (('orientation', imu.q, 'orientation covariance', imu.q_cov),

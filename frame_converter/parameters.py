@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 
 from .converter import ALTITUDE_RANGE, ECI_MODELS, LATITUDE_RANGE, LONGITUDE_RANGE, NED_MODES, \
     OUTPUT_FRAMES, TWIST_FRAMES
-from .converter import IMU_ORIENTATION_REFERENCES
+from .converter import IMU_ACCELERATIONS, IMU_ORIENTATION_REFERENCES, IMU_OUTPUTS
 from .pipeline import ORIGINS
 from .spinning import EXECUTORS
 from .wgs84 import WGS84
@@ -79,6 +79,15 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
         'ned axes at the body (REP 145; those of the origin without an Odometry within '
         'max_odom_age), or ecef', None, False,
         'one of: ' + ', '.join(IMU_ORIENTATION_REFERENCES)),
+    'imu_acceleration': (
+        'auto', 'what an Imu linear_acceleration holds: auto (a_eb^e when ECEF-framed, the '
+        'specific force f_ib^b when sensor-framed, REP 145), specific_force or kinematic',
+        None, False, 'one of: ' + ', '.join(IMU_ACCELERATIONS)),
+    'imu_outputs': (
+        'raw', 'what a sensor-framed Imu outputs carry: raw (the sensor rate and '
+        'acceleration) or kinematic (the body rate and acceleration relative to each output '
+        'frame, gravity and the Earth rate removed, in sensor axes)', None, False,
+        'one of: ' + ', '.join(IMU_OUTPUTS)),
 }
 
 

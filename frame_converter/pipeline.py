@@ -30,7 +30,8 @@ ORIGIN_KEYS = ('latitude', 'longitude', 'altitude')
 _FLOATS = ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_age',
            'quaternion_tolerance', 'dut1', 'polar_motion_x', 'polar_motion_y')
 _WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id',
-          'ned_frame_id', 'enu_frame_id', 'imu_orientation_reference')
+          'ned_frame_id', 'enu_frame_id', 'imu_orientation_reference', 'imu_acceleration',
+          'imu_outputs')
 # The notes of a converted Imu (Stream.notes), counted under their names in `noted`.
 NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical'}
 
