@@ -99,13 +99,16 @@ def _mode_id(mode: tuple[str, str, str]) -> str:
     return '-'.join(mode)
 
 
-def _settings(mode: tuple[str, str, str], reference: str = 'ecef') -> cv.Settings:
-    # The cases above the 'imu_reference' kind read a sensor-framed orientation as
-    # relative to ECEF, the reading they were written for.
+# The options of the cases written before imu_orientation_reference: a sensor-framed
+# orientation relative to ECEF, the reading they were written for.
+ECEF_READING = (('imu_orientation_reference', 'ecef'),)
+
+
+def _settings(mode: tuple[str, str, str],
+              options: tuple[tuple[str, str], ...] = ECEF_READING) -> cv.Settings:
     twist_frame, ned_mode, eci_model = mode
     return cv.Settings(**ORIGIN, t0=T0, twist_frame=twist_frame, ned_mode=ned_mode,
-                       eci_model=eci_model, outputs=OUTPUTS,
-                       imu_orientation_reference=reference)
+                       eci_model=eci_model, outputs=OUTPUTS, **dict(options))
 
 
 def _rotation(psi: np.ndarray) -> np.ndarray:
@@ -316,9 +319,10 @@ def _imu(state: State, x: np.ndarray, covs: tuple[np.ndarray, ...]) -> cv.ImuSta
 
 @functools.lru_cache(maxsize=None)
 def imu_jacobians(mode: tuple[str, str, str], state_name: str,
-                  ecef_framed: bool, reference: str = 'ecef') -> dict[str, np.ndarray]:
+                  ecef_framed: bool, options: tuple[tuple[str, str], ...] = ECEF_READING
+                  ) -> dict[str, np.ndarray]:
     """Per output, 9x15 d(psi_out, w, a)/d(psi, dw, da, dr_fix, dv_fix) of convert_imu."""
-    settings, state = _settings(mode, reference), STATES[state_name]
+    settings, state = _settings(mode, options), STATES[state_name]
     fix = base_fix(mode, state_name)
 
     def f(x: np.ndarray) -> dict[str, list[np.ndarray]]:
@@ -343,7 +347,8 @@ def _imu_covariances(out: cv.ImuState) -> np.ndarray:
 
 
 def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, output: str,
-              source: str, reference: str = 'ecef') -> tuple[np.ndarray, np.ndarray]:
+              source: str, options: tuple[tuple[str, str], ...] = ECEF_READING
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Return the expected 9x9 covariance of (q, w, a) of one output and the converter's."""
     own = (Q_COV, W_COV, A_COV) if source in ('all', 'imu') else (ZERO3,) * 3
     fix = base_fix(mode, state_name)
@@ -351,12 +356,12 @@ def _imu_case(mode: tuple[str, str, str], state_name: str, ecef_framed: bool, ou
                  v_cov=fix.v_cov if source in ('all', 'fix_v') else ZERO3, rv_cov=None,
                  geodetic=fix.geodetic, stamp_ns=fix.stamp_ns)
     assert fix.r_cov is not None and fix.v_cov is not None
-    outs, _ = cv.convert_imu(_settings(mode, reference), STAMP,
+    outs, _ = cv.convert_imu(_settings(mode, options), STAMP,
                              _imu(STATES[state_name], np.zeros(9), own), ecef_framed, fix)
     sigma = np.zeros((15, 15))
     for k, cov in enumerate((*own, fix.r_cov, fix.v_cov)):
         sigma[3 * k:3 * k + 3, 3 * k:3 * k + 3] = cov
-    jac = imu_jacobians(mode, state_name, ecef_framed, reference)[output]
+    jac = imu_jacobians(mode, state_name, ecef_framed, options)[output]
     expected = jac @ sigma @ jac.T
     return expected, _imu_covariances(outs[output])
 
@@ -427,13 +432,25 @@ def _chain_id(case: tuple) -> str:
 # local-level outputs' own turn, where the expected block is the finite differences' noise:
 # attitudes read to ~1e-16 rad over 2 STEP_R, times the fix's 40 m, 2e-16 rad. Such blocks
 # are allowed NOISE_PSI^2 (rad^2); a missed or doubled turn is K sigma_r ~ 5e-6 rad.
+# The new modes, each a case of its own: per reference, the raw outputs and the kinematic
+# ones (omega and f made the body's: the attitude and the fix's r and v, through gravity,
+# its gradient, the Coriolis and transport terms, reach their covariances), and an
+# ECEF-framed specific force (a_eb^e = f + g - 2 Omega v: the fix's r and v again).
 NOISE_PSI = 1e-15
 REFERENCES = ('enu', 'ned')
+NEW_MODES = {
+    **{f'sensor_{ref}': (False, (('imu_orientation_reference', ref),)) for ref in REFERENCES},
+    **{f'sensor_{ref}_kinematic': (False, (('imu_orientation_reference', ref),
+                                           ('imu_outputs', 'kinematic')))
+       for ref in (*REFERENCES, 'ecef')},
+    'ecef_specific_force': (True, (('imu_acceleration', 'specific_force'),)),
+}
 
 
-def _reference_case(mode: tuple[str, str, str], state_name: str, reference: str, output: str,
+def _reference_case(mode: tuple[str, str, str], state_name: str, new_mode: str, output: str,
                     source: str) -> tuple[np.ndarray, np.ndarray]:
-    return _imu_case(mode, state_name, False, output, source, reference)
+    ecef_framed, options = NEW_MODES[new_mode]
+    return _imu_case(mode, state_name, ecef_framed, output, source, options)
 
 
 def _reference_blocks_disagreeing(expected: np.ndarray, got: np.ndarray,
@@ -445,13 +462,13 @@ def _reference_blocks_disagreeing(expected: np.ndarray, got: np.ndarray,
             <= NOISE_PSI ** 2] if out else out
 
 
-REFERENCE_CASES = [(m, s, ref, o, src) for m in MODES for s in STATES for ref in REFERENCES
+REFERENCE_CASES = [(m, s, new, o, src) for m in MODES for s in STATES for new in NEW_MODES
                    for o in OUTPUTS for src in IMU_SOURCES]
 
 
 def _reference_id(case: tuple) -> str:
-    m, s, ref, o, src = case
-    return f'{_mode_id(m)}-{s}-sensor_{ref}-{o}-from_{src}'
+    m, s, new, o, src = case
+    return f'{_mode_id(m)}-{s}-{new}-{o}-from_{src}'
 
 
 @pytest.mark.parametrize('case', REFERENCE_CASES, ids=[_reference_id(c) for c in REFERENCE_CASES])
