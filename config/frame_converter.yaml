@@ -41,3 +41,11 @@
     # What spins the node (read-only: set at start): events (rclpy's EventsExecutor: a
     # third of the CPU per message of rclpy.spin) or single_threaded (rclpy.spin).
     executor: events
+    # A sensor-framed Imu (REP 145): its orientation relative to the local-level enu or ned
+    # axes at the body (or ecef); what its linear_acceleration holds (auto: a_eb^e when
+    # ECEF-framed, the specific force f_ib^b when sensor-framed); and whether its outputs
+    # keep the sensor's rate and acceleration (raw) or carry the body's relative to each
+    # output frame, gravity and the Earth rate removed (kinematic).
+    imu_orientation_reference: enu
+    imu_acceleration: auto
+    imu_outputs: raw
