@@ -16,6 +16,7 @@ import dataclasses
 import math
 from typing import Any, Mapping, NamedTuple
 
+from . import _pipeline
 from .conversions import from_cdr, MESSAGE_TYPES, RAW, to_cdr
 from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
 from .frames import ned_dcm
@@ -31,7 +32,10 @@ ORIGIN_KEYS = ('latitude', 'longitude', 'altitude')
 _FLOATS = ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_age',
            'quaternion_tolerance', 'dut1', 'polar_motion_x', 'polar_motion_y')
 _WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id',
-          'ned_frame_id', 'enu_frame_id')
+          'ned_frame_id', 'enu_frame_id', 'imu_orientation_reference', 'imu_acceleration',
+          'imu_outputs')
+# The notes of a converted Imu (Stream.notes), counted under their names in `noted`.
+NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical'}
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:
@@ -99,9 +103,11 @@ class Pipeline:
     altitude) or 'first_fix' (the first converted Odometry, and the next after each
     reset_origin), guarded by origin_max_std (m; 0 takes any fix). Counters, by key:
     received (odom, imu, gnss), published (eci/odom, ...; fix_published apart), dropped
-    (reason), skipped (output, an Imu without a fix), waiting_for_origin (ned/odom, ...).
-    publish_tf (the node's parameter, settable): whether each Fed says its TF (Fed.tf,
-    Fed.tf_static); `static_transforms` gives /tf_static's at any time.
+    (reason), skipped (output, an Imu without a fix), waiting_for_origin (ned/odom, ...),
+    noted (NOTES: an Imu converted with the origin's local-level axes for its orientation's
+    reference, no fix being within max_odom_age). publish_tf (the node's parameter,
+    settable): whether each Fed says its TF (Fed.tf, Fed.tf_static); `static_transforms`
+    gives /tf_static's at any time.
     """
 
     def __init__(self, settings: Settings, origin: str = 'parameters',
@@ -121,6 +127,7 @@ class Pipeline:
         self.waiting_for_origin: Counter[str] = Counter()
         # NavSatFix `fix` outputs made, apart from `published` (the frames' outputs).
         self.fix_published = 0
+        self.noted: Counter[str] = Counter()
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
@@ -255,6 +262,10 @@ class Pipeline:
         if kind == 'imu':
             return self.imu(msg)
         raise ValueError(f"feed: kind 'odom' or 'imu', not {kind!r} ({type(msg).__name__})")
+    def _note(self, notes: int) -> None:
+        for bit, name in NOTES.items():
+            if notes & bit:
+                self.noted[name] += 1
 
     def odometry(self, msg: Any) -> Fed:
         """Decide one ECEF Odometry (CDR bytes or nav_msgs/Odometry)."""
@@ -312,6 +323,8 @@ class Pipeline:
                 return self._refused(refusal(result, self._stream, self._settings, False))
         except Exception as exc:  # noqa: B902
             return self._failed(exc)
+        if self._stream.notes:
+            self._note(self._stream.notes)
         skipped: tuple[str, ...] = ()
         if None in result:
             skipped = tuple(o for o, out in zip(self._outputs, result) if out is None)
