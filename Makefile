@@ -32,12 +32,7 @@ $(TF2_MSGS): $(STAMP) interfaces/install_tf2_msgs.sh interfaces/tf2_msgs/package
 	sh interfaces/install_tf2_msgs.sh $(PY)
 	touch $@
 
-$(CORE) &: $(STAMP) setup.py frame_converter/_core.pyx frame_converter/_pipeline.pyx \
-		frame_converter/_linalg.pxd \
-		frame_converter/_ellipsoid.pxd frame_converter/_rotation.pxd \
-		frame_converter/_inertial.pxd frame_converter/_local_level.pxd \
-		frame_converter/_message.pxd frame_converter/_cdr.pyx frame_converter/_cdr.pxd \
-		frame_converter/_layout.pxd frame_converter/_gravity.pxd
+$(CORE) &: $(STAMP) setup.py $(wildcard frame_converter/*.pyx frame_converter/*.pxd)
 	$(PY) setup.py --quiet build_ext --inplace
 
 lint: $(STAMP) $(TF2_MSGS) $(CORE)

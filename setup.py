@@ -43,11 +43,8 @@ setup(
     packages=find_packages(exclude=['test']),
     ext_modules=extensions,
     cmdclass={'build_ext': BuildCore},
-    package_data={package_name: ['_core.pyx', '_core.pyi', '_pipeline.pyx', '_pipeline.pyi',
-                                 '_linalg.pxd', '_ellipsoid.pxd',
-                                 '_rotation.pxd', '_inertial.pxd', '_local_level.pxd',
-                                 '_message.pxd', '_layout.pxd', '_gravity.pxd', '_cdr.pyx',
-                                 '_cdr.pxd', '_cdr.pyi']},
+    # The core's sources beside it: its kernels (.pxd) for whoever cimports them.
+    package_data={package_name: ['*.pyx', '*.pxd', '*.pyi']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -37,7 +37,6 @@ from ._linalg cimport add3, block_diag, congruence, copy, dot3, finite_all, firs
     mat3_mul, mat3_mult, mat3_vec, mat3t_vec, nan_sum, skew3, sub3, transpose3
 from ._local_level cimport ned2ecef_rate_1, ned_dcm_1, ned_enu_dcm, ned_rate_1, \
     transport_rate_1
-from ._message cimport ConfigC, imu_1, odometry_1
 from ._rotation cimport dcm2quat_1, elementary_1, normalize_1, quat2dcm_1
 
 import numpy as np

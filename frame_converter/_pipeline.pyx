@@ -23,7 +23,8 @@ from ._inertial cimport ClockNode, Motion, clock_motion_1, groves_motion_1, pack
 from ._layout cimport *
 from ._linalg cimport block_diag, copy, finite_all
 from ._local_level cimport ned_dcm_1, ned_enu_dcm
-from ._message cimport ConfigC, imu_1, odometry_1
+from ._imu cimport imu_1
+from ._message cimport ConfigC, odometry_1
 from ._linalg cimport mat3_mul, transpose3
 from ._rotation cimport dcm2quat_1
 from ._gravity cimport gravity_model_1
