@@ -113,6 +113,7 @@ class EciMotion:
 
 class Stream:
     fix: Fix
+    gnss_fix: Fix
     missing: int
     notes: int
     drop_field: int
@@ -131,4 +132,5 @@ class Stream:
     navsatfix_out: bytes | None
     gnss_status: int
     def gnss(self, h_min: float, h_max: float, fix_out: bool) -> None: ...
+    def navsatfix_position(self) -> tuple[float, float, float]: ...
     def navsatfix(self, data: object) -> tuple[bytes, ...] | int: ...

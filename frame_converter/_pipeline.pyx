@@ -159,7 +159,9 @@ cdef class Fix:
     cross-covariance (ECEF axes; zero where not provided); with a local-level NED the body's
     geodetic latitude, longitude (rad) and height (m). In child twist axes v_eb^e = C_b^e v^b
     carries the attitude's error too, so the velocity's covariance holds the pose's share.
-    Written by `Stream` on each converted Odometry; `valid` is False until the first.
+    Written by `Stream` on each converted Odometry, and by a NavSatFix (no velocity) when no
+    Odometry's is within max_odom_age; `valid` is False until the first. A fix made here
+    without v_e has no velocity: nothing that needs one takes it for zero.
     """
 
     cdef double buf[F_SIZE]
@@ -188,6 +190,8 @@ cdef class Fix:
             for k in range(size):
                 self.buf[start + k] = flat[k]
             self.flags |= bit
+        if v_e is None:
+            self.flags |= F_NO_V
         self.valid = True
 
     cdef object _part(self, int start, int size, int bit):
@@ -205,8 +209,8 @@ cdef class Fix:
 
     @property
     def v_e(self):
-        """v_eb^e, m/s, ECEF axes."""
-        return self._part(F_V, 3, 0)
+        """v_eb^e, m/s, ECEF axes; None where the fix has no velocity (a NavSatFix's)."""
+        return None if self.flags & F_NO_V else self._part(F_V, 3, 0)
 
     @property
     def r_cov(self):
@@ -335,6 +339,8 @@ cdef class Stream:
     cdef int64_t max_age_ns
     cdef EciMotion motion
     cdef readonly Fix fix
+    # The last NavSatFix's own fix, whether or not it took the shared fix's place.
+    cdef readonly Fix gnss_fix
     cdef double inp[O_SIZE]
     cdef double out[3 * O_SIZE]
     cdef double no_fix[F_SIZE]
@@ -370,6 +376,7 @@ cdef class Stream:
             self.frame_p[k] = PyBytes_AS_STRING(self.frames[k])
             self.frame_n[k] = PyBytes_GET_SIZE(self.frames[k])
         self.max_age_ns, self.motion, self.fix = max_age_ns, motion, fix
+        self.gnss_fix = Fix()
         for k in range(F_SIZE):
             self.no_fix[k] = 0.0
         for k in range(9):
@@ -478,11 +485,11 @@ cdef class Stream:
             copy(self.out + k * size, &out[k, 0], size)
         return 0
 
-    cdef int read(self, int kind, bytes raw, Header* hdr) except -1:
-        # The message's numbers into self.inp, its stamp and strings into hdr; or why the
+    cdef int read(self, int kind, bytes raw, Header* hdr, double* numbers) except -1:
+        # The message's numbers into `numbers`, its stamp and strings into hdr; or why the
         # bytes are no such message.
         cdef int code = read_message(kind, <const unsigned char*>PyBytes_AS_STRING(raw),
-                                     PyBytes_GET_SIZE(raw), self.inp, hdr)
+                                     PyBytes_GET_SIZE(raw), numbers, hdr)
         return CDR_OK if code == CDR_OK else self.refuse(code, -1, NULL, 0)
     def eci_quaternion(self):
         """q_e^i (w, x, y, z) of the C_e^i the last decided Odometry used (its stamp's; the
@@ -529,7 +536,7 @@ cdef class Stream:
         cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef Header hdr
         cdef int k
-        cdef int code = self.read(KIND_ODOMETRY, raw, &hdr)
+        cdef int code = self.read(KIND_ODOMETRY, raw, &hdr, self.inp)
         if code:
             return code
         code = self.decide_odometry(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
@@ -561,7 +568,7 @@ cdef class Stream:
         cdef Header hdr
         cdef int k
         cdef bint ecef
-        cdef int code = self.read(KIND_IMU, raw, &hdr)
+        cdef int code = self.read(KIND_IMU, raw, &hdr, self.inp)
         if code:
             return code
         code = self.decide_imu(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
@@ -612,6 +619,7 @@ cdef class Stream:
         cdef double ignored[F_SIZE]
         cdef double detail = 0.0
         cdef int code, k, flags = 0, ignored_flags = 0, field = -1
+        cdef int64_t stamp_ns
         if nf == 0:
             return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, NULL, 0)
         code = self.stamp_refused(nanosec)
@@ -636,30 +644,34 @@ cdef class Stream:
             return self.number_refused(code, O_SIZE, detail)
         for k in range(3):
             not_provided_1(self.out + k * O_SIZE)
-        copy(fix, self.fix.buf, F_SIZE)
-        self.fix.flags, self.fix.valid = flags, True
-        self.fix.stamp_ns = <int64_t>sec * _NS + nanosec
+        stamp_ns = <int64_t>sec * _NS + nanosec
+        copy(fix, self.gnss_fix.buf, F_SIZE)
+        self.gnss_fix.flags, self.gnss_fix.valid, self.gnss_fix.stamp_ns = flags, True, stamp_ns
+        # An Odometry's fix within max_odom_age keeps its place: it has the velocity (and
+        # the attitude's share of its covariance) that a NavSatFix has not.
+        if not (self.fix.valid and not self.fix.flags & F_NO_V
+                and self.fix.fresh(stamp_ns, self.max_age_ns)):
+            copy(fix, self.fix.buf, F_SIZE)
+            self.fix.flags, self.fix.valid, self.fix.stamp_ns = flags, True, stamp_ns
         return C_OK
+
+    def navsatfix_position(self):
+        """(latitude, longitude, altitude) of the last decided NavSatFix, as it held them
+        (degrees, degrees, metres above the ellipsoid).
+        """
+        return self.nav[N_LAT], self.nav[N_LON], self.nav[N_ALT]
 
     def navsatfix(self, data):
         """Decide one serialized NavSatFix: a tuple of the outputs' position-only Odometry
         CDR bytes (child_frame_id the fix's frame id), or the reason code.
         """
-        cdef const unsigned char[::1] view
-        cdef const unsigned char* p
-        cdef Py_ssize_t size
+        cdef bytes raw = _raw(data)
+        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef Header hdr
-        cdef int k, code
-        if type(data) is bytes:
-            p = <const unsigned char*>PyBytes_AS_STRING(data)
-            size = PyBytes_GET_SIZE(data)
-        else:
-            view = data
-            size = view.shape[0]
-            p = &view[0] if size else NULL
-        code = read_message(KIND_NAVSATFIX, p, size, self.nav, &hdr)
-        if code != CDR_OK:
-            return self.refuse(code, -1, NULL, 0)
+        cdef int k
+        cdef int code = self.read(KIND_NAVSATFIX, raw, &hdr, self.nav)
+        if code:
+            return code
         code = self.decide_navsatfix(hdr.sec, hdr.nanosec, hdr.frame_id_len)
         if code:
             return code

@@ -18,7 +18,7 @@ from typing import Any
 
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import Imu, NavSatFix
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 try:
     from tf2_msgs.msg import TFMessage
@@ -34,14 +34,17 @@ _STAMP = struct.Struct('<iI')
 _TRANSFORM = struct.Struct('<7d')
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
-           'NOT_PROVIDED', 'RAW', 'MESSAGE_TYPES', 'to_cdr', 'from_cdr', 'TF_MESSAGE',
-           'tf_cdr']
+           'NOT_PROVIDED', 'RAW', 'MESSAGE_TYPES', 'INPUT_TYPES', 'origin_fix', 'to_cdr',
+           'from_cdr', 'TF_MESSAGE', 'tf_cdr']
 
 # nav_msgs / sensor_msgs: a covariance whose element 0 is -1 marks its field as absent.
 NOT_PROVIDED = -1.0
 # What the core reads as CDR bytes as it is.
 RAW = (bytes, bytearray, memoryview)
+# By kind: the outputs' types (a NavSatFix gives position-only Odometry, an Odometry `fix`)
+# and the inputs'.
 MESSAGE_TYPES = {'odom': Odometry, 'imu': Imu, 'gnss': Odometry, 'fix': NavSatFix}
+INPUT_TYPES = {'odom': Odometry, 'imu': Imu, 'gnss': NavSatFix}
 
 
 def quaternion_from_msg(q: Any) -> tuple[float, float, float, float]:
@@ -95,3 +98,20 @@ def tf_cdr(transforms: Sequence[Any]) -> bytes:
                   _TRANSFORM.pack(*t.translation, x, y, z, w)]
         pos += -pos % 8 + _TRANSFORM.size
     return b''.join(parts)
+
+
+def origin_fix(settings: Any, stamp: tuple[int, int]) -> NavSatFix:
+    """Return the origin of `settings` (converter.Settings) as the `origin` topic's message.
+
+    A NavSatFix framed by the NED frame whose origin it is, status STATUS_FIX, covariance
+    UNKNOWN: latitude, longitude (degrees) and altitude (m above the ellipsoid) as the
+    parameters hold them.
+    """
+    msg = NavSatFix()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+    msg.header.frame_id = settings.ned_frame_id
+    msg.status.status = NavSatStatus.STATUS_FIX
+    msg.latitude, msg.longitude = settings.latitude, settings.longitude
+    msg.altitude = settings.altitude
+    msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
+    return msg

@@ -8,25 +8,22 @@ frame_converter` or `ros2 launch frame_converter frame_converter.launch.xml`.
 
 from __future__ import annotations
 
-from collections import Counter
 from functools import partial
-import math
 import sys
-import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
+from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
-from .conversions import tf_cdr, TF_MESSAGE
-from .converter import INTERNAL_ERROR, REASONS
+from .conversions import origin_fix, tf_cdr, TF_MESSAGE
+from .diagnostics import Reporter
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, INPUT_DEPTH, latched_qos, \
@@ -35,10 +32,7 @@ from .spinning import run
 
 __all__ = ['FrameConverterNode', 'main']
 
-# A dropped message is warned about at most this often per reason, seconds.
-WARN_PERIOD = 5.0
 DIAGNOSTICS_PERIOD = 1.0
-WAITING_FOR_ORIGIN = 'waiting_for_origin'
 
 
 class FrameConverterNode(Node):
@@ -54,11 +48,10 @@ class FrameConverterNode(Node):
         values = parameter_values(self)
         self.pipeline = Pipeline.from_values(values)
         self._executor_choice = str(values['executor'])
-        self._last_warning: dict[str, float] = {}
-        self._drops_since_report = 0
         self._mirroring_origin = False
+        self._reporter = Reporter(self.get_logger(), self.pipeline)
         # Incompatible-QoS peers seen, per fully resolved topic.
-        self.incompatible_qos: Counter[str] = Counter()
+        self.incompatible_qos = self._reporter.incompatible_qos
 
         overrides = overriding_options()
         self._qos_handler = partial(incompatible_qos_handler, self.get_logger(),
@@ -67,17 +60,8 @@ class FrameConverterNode(Node):
         self._odom_pubs = tuple(self._output(Odometry, f'{o}/odom', overrides) for o in outputs)
         self._imu_pubs = tuple(self._output(Imu, f'{o}/imu', overrides) for o in outputs)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        # Raw: the callbacks take the CDR bytes, and publish bytes, with no message objects.
-        self.create_subscription(
-            Odometry, 'ecef/odom', self._on_odom, reliable_qos(INPUT_DEPTH), raw=True,
-            qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
-                incompatible_qos=self._qos_handler(
-                    'subscription', self.resolve_topic_name('ecef/odom'))))
-        self.create_subscription(
-            Imu, 'ecef/imu', self._on_imu, imu_input_qos(), raw=True,
-            qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
-                incompatible_qos=self._qos_handler(
-                    'subscription', self.resolve_topic_name('ecef/imu'))))
+        self._input(Odometry, 'ecef/odom', self._on_odom, reliable_qos(INPUT_DEPTH), overrides)
+        self._input(Imu, 'ecef/imu', self._on_imu, imu_input_qos(), overrides)
         self._init_gnss(overrides)
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
@@ -89,6 +73,14 @@ class FrameConverterNode(Node):
         self._static_sent: tuple[Transform, ...] = ()
         self._refresh_tf()
         warn_unknown_overrides(self)
+
+    def _input(self, msg_type: Any, topic: str, callback: Any, qos: Any,
+               overrides: QoSOverridingOptions) -> None:
+        # Raw: the callbacks take the CDR bytes, and publish bytes, with no message objects.
+        self.create_subscription(
+            msg_type, topic, callback, qos, raw=True, qos_overriding_options=overrides,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._qos_handler(
+                'subscription', self.resolve_topic_name(topic))))
 
     def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
         return self.create_publisher(
@@ -140,7 +132,7 @@ class FrameConverterNode(Node):
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
-    def _mirror_origin(self, fed: Fed, stamp: tuple[int, int]) -> None:
+    def _mirror_origin(self, fed: Fed, kind: str, stamp: tuple[int, int]) -> None:
         # The origin a fix became, written into the node's own parameters (one event).
         settings = fed.origin
         assert settings is not None
@@ -156,7 +148,7 @@ class FrameConverterNode(Node):
             self.get_logger().error(f'the origin from a fix is in use, but the parameters '
                                     f'refused it: {result.reason}')
         self.get_logger().info(
-            f'NED/ENU origin from the Odometry stamped {stamp[0]}.{stamp[1]:09d}: '
+            f'NED/ENU origin from the {kind} stamped {stamp[0]}.{stamp[1]:09d}: '
             f'latitude {settings.latitude} deg, longitude {settings.longitude} deg, '
             f'altitude {settings.altitude} m')
         self._publish_origin(stamp)
@@ -197,34 +189,18 @@ class FrameConverterNode(Node):
 
     # --- messages -----------------------------------------------------------------------
 
-    def _warn_throttled(self, key: str, message: str) -> None:
-        # rclpy's own throttling is per call site; this is per reason.
-        now = time.monotonic()
-        if now - self._last_warning.get(key, -math.inf) >= WARN_PERIOD:
-            self._last_warning[key] = now
-            self.get_logger().warning(message)
-
-    def _report(self, kind: str, fed: Fed) -> None:
-        # Everything but a plain conversion: a drop, outputs skipped or held, the origin.
-        pipeline = self.pipeline
-        if fed.dropped is not None:
-            reason = fed.dropped.reason
-            if reason == INTERNAL_ERROR:
-                self.get_logger().error(f'{kind} conversion failed: {fed.dropped.detail}')
-            self._drops_since_report += 1
-            self._warn_throttled(reason, f'dropped an {kind} message ({fed.dropped}); '
-                                 f'{pipeline.dropped[reason]} dropped for this reason so far')
-        for output in fed.skipped:
-            self._warn_throttled(
-                f'skipped:{output}', f'no {output}/imu output: no Odometry within '
-                f'max_odom_age of the Imu stamp ({pipeline.skipped[output]} so far)')
-        if fed.refused_origin is not None:
-            self._warn_throttled('origin', f'an Odometry cannot be the origin: '
-                                 f'{fed.refused_origin}')
-
     def _on_odom(self, msg: bytes) -> None:
-        fed = self.pipeline.odometry(msg)
-        for publisher, out in zip(self._odom_pubs, fed.outputs):
+        self._publish(self._odom_pubs, self.pipeline.odometry(msg), 'Odometry')
+
+    def _on_imu(self, msg: bytes) -> None:
+        self._publish(self._imu_pubs, self.pipeline.imu(msg), 'Imu')
+
+    def _on_gnss(self, msg: bytes) -> None:
+        self._publish(self._gnss_pubs, self.pipeline.navsatfix(msg), 'NavSatFix')
+
+    def _publish(self, publishers: tuple[Any, ...], fed: Fed, kind: str) -> None:
+        # What one message became: its outputs, `fix`, TF, and the words for the rest.
+        for publisher, out in zip(publishers, fed.outputs):
             if out is not None:
                 publisher.publish(out)
         if fed.fix is not None and self._fix_pub is not None:
@@ -234,18 +210,9 @@ class FrameConverterNode(Node):
         if fed.tf_static:
             self._send_static(fed.tf_static)
         if fed.origin is not None:
-            fix = self.pipeline.fix.stamp_ns
-            self._mirror_origin(fed, divmod(fix, 1_000_000_000))
-        elif fed.dropped is not None or fed.refused_origin is not None:
-            self._report('Odometry', fed)
-
-    def _on_imu(self, msg: bytes) -> None:
-        fed = self.pipeline.imu(msg)
-        for publisher, out in zip(self._imu_pubs, fed.outputs):
-            if out is not None:
-                publisher.publish(out)
-        if fed.dropped is not None or fed.skipped:
-            self._report('Imu', fed)
+            self._mirror_origin(fed, kind, divmod(self.pipeline.fix.stamp_ns, 1_000_000_000))
+        elif fed.dropped is not None or fed.skipped or fed.refused_origin is not None:
+            self._reporter.report(kind, fed)
 
     # --- GNSS ---------------------------------------------------------------------------
 
@@ -257,81 +224,27 @@ class FrameConverterNode(Node):
         self._fix_pub = self._output(NavSatFix, 'fix', overrides) \
             if self.pipeline.settings.fix_output else None
         self._origin_pub = self.create_publisher(NavSatFix, 'origin', latched_qos())
-        self.create_subscription(
-            NavSatFix, 'gnss/fix', self._on_gnss, imu_input_qos(), raw=True,
-            qos_overriding_options=overrides, event_callbacks=SubscriptionEventCallbacks(
-                incompatible_qos=self._qos_handler(
-                    'subscription', self.resolve_topic_name('gnss/fix'))))
+        self._input(NavSatFix, 'gnss/fix', self._on_gnss, imu_input_qos(), overrides)
         if not self.pipeline.awaiting_origin:
             self._publish_origin()
 
     def _publish_origin(self, stamp: tuple[int, int] | None = None) -> None:
-        # The origin in use, as a NavSatFix framed by the NED frame whose origin it is.
-        settings = self.pipeline.settings
-        msg = NavSatFix()
+        # The origin in use, stamped now or with the fix it came from.
         if stamp is None:
-            msg.header.stamp = self.get_clock().now().to_msg()
-        else:
-            msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
-        msg.header.frame_id = settings.ned_frame_id
-        msg.status.status = NavSatStatus.STATUS_FIX
-        msg.latitude, msg.longitude = settings.latitude, settings.longitude
-        msg.altitude = settings.altitude
-        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
-        self._origin_pub.publish(msg)
-
-    def _on_gnss(self, msg: bytes) -> None:
-        fed = self.pipeline.navsatfix(msg)
-        for publisher, out in zip(self._gnss_pubs, fed.outputs):
-            if out is not None:
-                publisher.publish(out)
-        if fed.origin is not None:
-            self._mirror_origin(fed, divmod(self.pipeline.fix.stamp_ns, 1_000_000_000))
-        elif fed.dropped is not None or fed.refused_origin is not None:
-            self._report('NavSatFix', fed)
+            stamp = self.get_clock().now().seconds_nanoseconds()
+        self._origin_pub.publish(origin_fix(self.pipeline.settings, stamp))
 
     # --- diagnostics --------------------------------------------------------------------
 
     def diagnostic_status(self) -> DiagnosticStatus:
         """Return the counters as one DiagnosticStatus, WARN while messages are dropped."""
-        pipeline = self.pipeline
-        status = DiagnosticStatus()
-        status.name = f'{self.get_name()}: conversion'
-        status.hardware_id = self.get_fully_qualified_name()
-        problems = []
-        if self._drops_since_report:
-            problems.append('dropping messages: ' + ', '.join(
-                f'{reason} ({count})' for reason, count in sorted(pipeline.dropped.items())))
-        if self.incompatible_qos:
-            problems.append('incompatible QoS on ' + ', '.join(sorted(self.incompatible_qos)))
-        if problems:
-            status.level = DiagnosticStatus.WARN
-            status.message = '; '.join(problems)
-        else:
-            status.level = DiagnosticStatus.OK
-            status.message = 'converting'
-        if pipeline.awaiting_origin:
-            status.message += '; NED/ENU waiting for the first valid Odometry (origin)'
-        values = [(f'received {k}', v) for k, v in sorted(pipeline.received.items())]
-        values += [(f'published {k}', v) for k, v in sorted(pipeline.published.items())]
-        if pipeline.fix_published:
-            values.append(('published fix', pipeline.fix_published))
-        values += [(f'dropped {k}', pipeline.dropped[k]) for k in [*REASONS, INTERNAL_ERROR]]
-        values += [(f'imu without odometry {k}', v)
-                   for k, v in sorted(pipeline.skipped.items())]
-        values += [(f'{WAITING_FOR_ORIGIN} {k}', v)
-                   for k, v in sorted(pipeline.waiting_for_origin.items())]
-        values += [(f'incompatible qos {k}', v) for k, v in sorted(self.incompatible_qos.items())]
-        # An Imu whose orientation's local-level reference took the origin's axes.
-        values += [(k.replace('_', ' '), v) for k, v in sorted(pipeline.noted.items())]
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
-        return status
+        return self._reporter.status(self.get_name(), self.get_fully_qualified_name())
 
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [self.diagnostic_status()]
-        self._drops_since_report = 0
+        array.status = [self._reporter.status(self.get_name(),
+                                              self.get_fully_qualified_name(), reported=True)]
         self._diagnostics.publish(array)
 
 

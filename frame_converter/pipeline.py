@@ -17,7 +17,7 @@ import math
 from typing import Any, Mapping, NamedTuple
 
 from . import _pipeline
-from .conversions import from_cdr, MESSAGE_TYPES, RAW, to_cdr
+from .conversions import from_cdr, INPUT_TYPES, RAW, to_cdr
 from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
 from .frames import ned_dcm
 from .wgs84 import ecef2geodetic
@@ -252,16 +252,20 @@ class Pipeline:
                      for o, out in zip(self._outputs, outputs)), held
 
     def feed(self, msg: Any, kind: str | None = None) -> Fed:
-        """Decide one message: kind 'odom' or 'imu' (for an object, its type says which)."""
+        """Decide one message of kind 'odom', 'imu' or 'gnss' (an object's type says which).
+
+        Odometry, Imu and NavSatFix; CDR bytes name their kind.
+        """
         if kind is None:
             if isinstance(msg, RAW):
-                raise ValueError("feed: CDR bytes need their kind, 'odom' or 'imu'")
-            kind = next((k for k, t in MESSAGE_TYPES.items() if isinstance(msg, t)), None)
-        if kind == 'odom':
-            return self.odometry(msg)
-        if kind == 'imu':
-            return self.imu(msg)
-        raise ValueError(f"feed: kind 'odom' or 'imu', not {kind!r} ({type(msg).__name__})")
+                raise ValueError("feed: CDR bytes need their kind, 'odom', 'imu' or 'gnss'")
+            kind = next((k for k, t in INPUT_TYPES.items() if isinstance(msg, t)), None)
+        feeds = {'odom': self.odometry, 'imu': self.imu, 'gnss': self.navsatfix}
+        if kind not in feeds:
+            raise ValueError(f"feed: kind 'odom', 'imu' or 'gnss', not {kind!r} "
+                             f'({type(msg).__name__})')
+        return feeds[kind](msg)
+
     def _note(self, notes: int) -> None:
         for bit, name in NOTES.items():
             if notes & bit:
@@ -300,9 +304,13 @@ class Pipeline:
         # parameters hold, and the message is converted again with it (NED zero).
         try:
             self._check_origin_fix(kind)
-            lat, lon, h = (float(c) for c in ecef2geodetic(self._fix.r))
-            candidate = dataclasses.replace(self._settings, latitude=math.degrees(lat),
-                                            longitude=math.degrees(lon), altitude=h)
+            if kind == 'gnss':   # the receiver's own numbers, not a round trip through ECEF
+                lat_deg, lon_deg, h = self._stream.navsatfix_position()
+            else:
+                lat, lon, h = (float(c) for c in ecef2geodetic(self._fix.r))
+                lat_deg, lon_deg = math.degrees(lat), math.degrees(lon)
+            candidate = dataclasses.replace(self._settings, latitude=lat_deg,
+                                            longitude=lon_deg, altitude=h)
         except ValueError as exc:   # near the Earth's centre, or out of the origin's range
             outputs, held = self._hold(kind, result)
             return Fed(self._published(kind, outputs, obj), waiting=held,
@@ -359,10 +367,12 @@ class Pipeline:
                              f'STATUS_FIX) is no origin')
         if not self._origin_max_std:
             return
-        if self._fix.r_cov is None:
+        fix = self._stream.gnss_fix if kind == 'gnss' else self._fix
+        r_cov = fix.r_cov
+        if r_cov is None:
             raise ValueError('a fix without a position covariance is no origin while '
                              f'origin_max_std is {self._origin_max_std:g} m')
-        std = horizontal_std(self._fix.r, self._fix.r_cov)
+        std = horizontal_std(fix.r, r_cov)
         if not std <= self._origin_max_std:
             raise ValueError(f"the fix's horizontal standard deviation {std:.3g} m exceeds "
                              f'origin_max_std {self._origin_max_std:g} m')

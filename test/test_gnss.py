@@ -19,7 +19,6 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 import frame_converter as fc
-from frame_converter import _pipeline
 from frame_converter.frames import C_NED_ENU
 from frame_converter.pipeline import horizontal_std, Pipeline
 from messages import make_imu, make_odom, stamp, vec
@@ -109,7 +108,7 @@ def test_a_fix_becomes_the_pipeline_fix_without_velocity():
     np.testing.assert_allclose(fix.r, ecef(*FIX_AT), rtol=0, atol=POSITION_TOL)
     c = c_enu_e(*FIX_AT[:2])
     np.testing.assert_allclose(fix.r_cov, c @ ENU_COV @ c.T, rtol=0, atol=COV_TOL)
-    assert fix.v_cov is None and fix.flags & _pipeline.NO_VELOCITY
+    assert fix.v_cov is None and fix.v_e is None   # no velocity
     assert fix.geodetic == pytest.approx((math.radians(FIX_AT[0]), math.radians(FIX_AT[1]),
                                           FIX_AT[2]), abs=0.0)
     assert fix.stamp_ns == 10 * 10**9

@@ -293,8 +293,26 @@ def test_feed_takes_either_kind_and_refuses_what_it_cannot_tell():
     assert pipeline.feed(serialize_message(imu), 'imu').dropped is None
     with pytest.raises(ValueError, match='need their kind'):
         pipeline.feed(serialize_message(odom))
+    from sensor_msgs.msg import NavSatFix
+    assert pipeline.feed(NavSatFix()).dropped.reason == 'wrong_frame_id'   # a frame-less fix
     with pytest.raises(ValueError, match="not 'gps'"):
         pipeline.feed(serialize_message(odom), 'gps')
     with pytest.raises(ValueError, match='str'):
         pipeline.feed('odom')
-    assert pipeline.received == Counter(odom=1, imu=2)
+    assert pipeline.received == Counter(odom=1, imu=2, gnss=1)
+
+
+def test_a_navsatfix_leaves_a_fresh_odometry_its_velocity():
+    from sensor_msgs.msg import NavSatFix
+    pipeline = make()
+    pipeline.odometry(make_odom(R, v=[1.0, 2.0, 3.0], t=1.0))
+    imu = make_imu(a=[0.1, 0.2, 0.3], t=1.1)   # ECEF-framed: its ECI output needs v
+    assert pipeline.imu(imu).skipped == ()
+    fix = NavSatFix()
+    fix.header.frame_id, fix.header.stamp.sec, fix.latitude, fix.longitude = 'gps', 1, 35.0, 139.0
+    assert pipeline.navsatfix(fix).dropped is None
+    assert pipeline.imu(imu).skipped == ()              # the Odometry's fix is still the fix
+    np.testing.assert_array_equal(pipeline.fix.v_e, [1.0, 2.0, 3.0])
+    fix.header.stamp.sec = 5                            # no Odometry within max_odom_age
+    assert pipeline.navsatfix(fix).dropped is None
+    assert pipeline.fix.v_e is None and pipeline.imu(make_imu(a=[0.1, 0.2, 0.3], t=5.0)).skipped

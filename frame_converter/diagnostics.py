@@ -1,0 +1,106 @@
+"""What the node says about its stream: throttled warnings and the /diagnostics status.
+
+The counts are the Pipeline's; this module only puts them, and what one message became (a
+`pipeline.Fed`), into words: a warning per reason at most every WARN_PERIOD seconds (rclpy's
+own throttling is per call site), and one DiagnosticStatus, WARN while messages are dropped
+or a peer's QoS cannot match.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+import math
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+from .converter import INTERNAL_ERROR, REASONS
+from .pipeline import Fed, Pipeline
+
+__all__ = ['WARN_PERIOD', 'WAITING_FOR_ORIGIN', 'Reporter']
+
+# A dropped message is warned about at most this often per reason, seconds.
+WARN_PERIOD = 5.0
+WAITING_FOR_ORIGIN = 'waiting_for_origin'
+
+
+class Reporter:
+    """The node's words about its pipeline: `logger` is the node's, `pipeline` its stream.
+
+    incompatible_qos counts the peers whose QoS cannot match, per resolved topic (the QoS
+    event handlers write it).
+    """
+
+    def __init__(self, logger: Any, pipeline: Pipeline) -> None:
+        self.logger = logger
+        self.pipeline = pipeline
+        self.incompatible_qos: Counter[str] = Counter()
+        self._last_warning: dict[str, float] = {}
+        self._drops_since_status = 0
+
+    def warn_throttled(self, key: str, message: str) -> None:
+        """Log `message` unless one of the same key was logged within WARN_PERIOD."""
+        now = time.monotonic()
+        if now - self._last_warning.get(key, -math.inf) >= WARN_PERIOD:
+            self._last_warning[key] = now
+            self.logger.warning(message)
+
+    def report(self, kind: str, fed: Fed) -> None:
+        """Say what one message of `kind` (Odometry, Imu, NavSatFix) became, if anything."""
+        pipeline = self.pipeline
+        if fed.dropped is not None:
+            reason = fed.dropped.reason
+            if reason == INTERNAL_ERROR:
+                self.logger.error(f'{kind} conversion failed: {fed.dropped.detail}')
+            self._drops_since_status += 1
+            article = 'a' if kind == 'NavSatFix' else 'an'
+            self.warn_throttled(reason, f'dropped {article} {kind} message ({fed.dropped}); '
+                                f'{pipeline.dropped[reason]} dropped for this reason so far')
+        for output in fed.skipped:
+            self.warn_throttled(
+                f'skipped:{output}', f'no {output}/imu output: no Odometry within '
+                f'max_odom_age of the Imu stamp ({pipeline.skipped[output]} so far)')
+        if fed.refused_origin is not None:
+            self.warn_throttled('origin', f'this {kind} cannot be the origin: '
+                                f'{fed.refused_origin}')
+
+    def status(self, name: str, hardware_id: str, reported: bool = False) -> DiagnosticStatus:
+        """Return the counters as one DiagnosticStatus.
+
+        reported: it is published, so that the next one is WARN only for new drops.
+        """
+        pipeline = self.pipeline
+        status = DiagnosticStatus()
+        status.name = f'{name}: conversion'
+        status.hardware_id = hardware_id
+        problems = []
+        if self._drops_since_status:
+            problems.append('dropping messages: ' + ', '.join(
+                f'{reason} ({count})' for reason, count in sorted(pipeline.dropped.items())))
+        if self.incompatible_qos:
+            problems.append('incompatible QoS on ' + ', '.join(sorted(self.incompatible_qos)))
+        if problems:
+            status.level = DiagnosticStatus.WARN
+            status.message = '; '.join(problems)
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'converting'
+        if pipeline.awaiting_origin:
+            status.message += '; NED/ENU waiting for the first valid Odometry (origin)'
+        values = [(f'received {k}', v) for k, v in sorted(pipeline.received.items())]
+        values += [(f'published {k}', v) for k, v in sorted(pipeline.published.items())]
+        if pipeline.fix_published:
+            values.append(('published fix', pipeline.fix_published))
+        values += [(f'dropped {k}', pipeline.dropped[k]) for k in [*REASONS, INTERNAL_ERROR]]
+        values += [(f'imu without odometry {k}', v)
+                   for k, v in sorted(pipeline.skipped.items())]
+        values += [(f'{WAITING_FOR_ORIGIN} {k}', v)
+                   for k, v in sorted(pipeline.waiting_for_origin.items())]
+        values += [(f'incompatible qos {k}', v) for k, v in sorted(self.incompatible_qos.items())]
+        # An Imu whose orientation's local-level reference took the origin's axes.
+        values += [(k.replace('_', ' '), v) for k, v in sorted(pipeline.noted.items())]
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
+        if reported:
+            self._drops_since_status = 0
+        return status
