@@ -8,6 +8,13 @@ executable converts it, and a recorder node collects the outputs. The same input
 recorded to an MCAP bag and converted offline by the installed `convert_bag`. Both NED
 outputs must equal the seed's analytic track to 1 mm.
 
+Beside the ECEF-framed Imu, a simulated IMU driver on the tracking frame publishes what a
+real one does (REP 145): a sensor-framed Imu (frame_id `imu_link`) whose orientation is
+relative to the local ENU axes at the body, whose angular velocity is the gyros' omega_ib^b
+and whose linear acceleration is the specific force f_ib^b (Groves eq. 5.36, through the
+package's gravity model). The node's enu/imu output of it must be the track's attitude
+relative to the origin's ENU axes (ned_mode fixed), C_b^enu0, to 1e-9 rad.
+
 Run: python -m frame_converter.demo [--output DIR]
 """
 
@@ -32,7 +39,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 import yaml
 
-from . import frames, rotations, wgs84
+from . import frames, gravity, rotations, wgs84
 from .demo_tracking import tracking_dcm_enu
 from .conversions import quaternion_from_msg, quaternion_to_msg, vector_from_msg, \
     vector_to_msg
@@ -52,6 +59,9 @@ TABLE_TIMES = (0.0, 30.0, 60.0)
 STEP_TIMEOUT = 10.0      # s of wall time for one sample's outputs
 CONNECT_TIMEOUT = 30.0   # s of wall time for discovery
 IMU_LOG_DELAY_NS = 1000  # the recorded Imu is logged this long after its Odometry
+# The simulated driver's sensor frame (REP 145: the Imu's frame_id is the sensor's).
+DRIVER_FRAME = 'imu_link'
+ATTITUDE_TOLERANCE = 1e-9   # rad, the driver's enu/imu orientation against C_b^enu0
 DEG = math.pi / 180.0
 
 
@@ -156,6 +166,24 @@ class TrackingMessages:
         self.q_b_e = rotations.dcm2quat(self.c_b_e)
         self.w_b = track.w_b
         self.t = track.t
+        self.c_b_enu0 = track.c_b_enu
+        # The driver's orientation reference: the ENU axes at the body (the satellite's own
+        # geodetic latitude and longitude, far from the station's).
+        lat, lon, _ = wgs84.ecef2geodetic(self.r_e)
+        self.c_e_enu = frames.C_NED_ENU @ frames.ned_dcm(lat, lon)
+        self.c_b_enu_body = self.c_e_enu @ self.c_b_e
+        self.q_b_enu_body = rotations.dcm2quat(self.c_b_enu_body)
+        # What the gyros and accelerometers measure: omega_ib^b = omega_eb^b + C_e^b omega_ie^e
+        # and f_ib^b = C_e^b (a_eb^e + 2 Omega_ie^e v_eb^e - g^e) (Groves eq. 5.36). The gravity
+        # model is for the atmosphere (gravity.py): at the satellite's 5000 to 8500 km height
+        # it gives 13 to 36 m/s^2 where the true field is 1 to 3, against a track whose a_eb^e
+        # is 7 to 8 km/s^2, so f_ib^b is the model's. Only the orientation is checked
+        # (imu_outputs raw passes both vectors through unchanged).
+        w_ie_e = np.array([0.0, 0.0, wgs84.WGS84.omega_ie])
+        c_e_b = np.swapaxes(self.c_b_e, -1, -2)
+        self.w_ib_b = self.w_b + c_e_b @ w_ie_e
+        specific = self.a_e + 2.0 * np.cross(w_ie_e, self.v_e) - gravity.gravity_ecef(self.r_e)
+        self.f_ib_b = (c_e_b @ specific[..., None])[..., 0]
 
     def stamp_ns(self, k: int) -> int:
         """Return sample k's stamp, ns (simulated time from 0)."""
@@ -198,6 +226,16 @@ class TrackingMessages:
         vector_to_msg(self.a_e[k], msg.linear_acceleration)
         return msg
 
+    def driver_imu(self, k: int) -> Imu:
+        """Return sample k as a REP 145 driver's Imu: q_b^enu at the body, omega_ib^b, f_ib^b."""
+        msg = Imu()
+        self._stamp(msg, k)
+        msg.header.frame_id = DRIVER_FRAME
+        quaternion_to_msg(self.q_b_enu_body[k], msg.orientation)
+        vector_to_msg(self.w_ib_b[k], msg.angular_velocity)
+        vector_to_msg(self.f_ib_b[k], msg.linear_acceleration)
+        return msg
+
 
 class TrackingSource(Node):
     """Publish the track's TrackingMessages on ecef/odom and ecef/imu."""
@@ -211,16 +249,33 @@ class TrackingSource(Node):
 
 
 class Recorder(Node):
-    """Collect every converted message, by topic, in arrival order."""
+    """Collect every converted message, by topic, in arrival order.
+
+    The driver's Imu outputs (frame_id kept, DRIVER_FRAME) go to `driver`, by topic.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         self.inbox: dict[str, list[Any]] = {topic: [] for topic in OUTPUT_TOPICS}
+        self.driver: dict[str, list[Imu]] = {topic: [] for topic in OUTPUT_TOPICS[3:]}
         for topic in OUTPUT_TOPICS:
-            msg_type = Odometry if topic.endswith('odom') else Imu
-            self.create_subscription(msg_type, topic, self.inbox[topic].append, RELIABLE)
+            if topic.endswith('odom'):
+                self.create_subscription(Odometry, topic, self.inbox[topic].append, RELIABLE)
+            else:
+                self.create_subscription(Imu, topic, self._imu_sorter(topic), RELIABLE)
         self.inbox[GNSS_TOPIC] = []
         self.create_subscription(Odometry, GNSS_TOPIC, self.inbox[GNSS_TOPIC].append, RELIABLE)
+
+    def _imu_sorter(self, topic: str) -> Callable[[Imu], None]:
+        def sort(msg: Imu) -> None:
+            box = self.driver if msg.header.frame_id == DRIVER_FRAME else self.inbox
+            box[topic].append(msg)
+        return sort
+
+    def count(self) -> int:
+        """Return how many messages came in, every topic."""
+        return sum(len(v) for v in self.inbox.values()) + \
+            sum(len(v) for v in self.driver.values())
 
 
 # --- the installed node ---------------------------------------------------------------------
@@ -239,6 +294,10 @@ def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool],
 
 def _have(recorder: Recorder, topics: list[str], count: int) -> Callable[[], bool]:
     return lambda: all(len(recorder.inbox[t]) >= count for t in topics)
+
+
+def _have_driver(recorder: Recorder, count: int) -> Callable[[], bool]:
+    return lambda: all(len(v) >= count for v in recorder.driver.values())
 
 
 def exchange(track: Track, station: Station, proc: subprocess.Popen[str]) -> Recorder:
@@ -267,9 +326,12 @@ def exchange(track: Track, station: Station, proc: subprocess.Popen[str]) -> Rec
                                STEP_TIMEOUT):
                 raise RuntimeError(f'no Odometry outputs for sample {k}')
             source.imu_pub.publish(source.messages.imu(k))
+            source.imu_pub.publish(source.messages.driver_imu(k))
             if not _spin_until(executor, _have(recorder, OUTPUT_TOPICS[3:], k + 1),
                                STEP_TIMEOUT):
                 raise RuntimeError(f'no Imu outputs for sample {k}')
+            if not _spin_until(executor, _have_driver(recorder, k + 1), STEP_TIMEOUT):
+                raise RuntimeError(f"no outputs of the driver's Imu for sample {k}")
             source.gnss_pub.publish(source.messages.navsatfix(k))
             if not _spin_until(executor, _have(recorder, [GNSS_TOPIC], k + 1), STEP_TIMEOUT):
                 raise RuntimeError(f'no NavSatFix output for sample {k}')
@@ -342,12 +404,30 @@ def track_error(ned: np.ndarray, t: np.ndarray) -> float:
     return float(np.abs(ned - expected).max())
 
 
+def rotation_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Return the rotation angles between DCMs a and b, (N, 3, 3) each, rad, 0 to pi."""
+    d = a @ np.swapaxes(b, -1, -2)
+    sin = np.linalg.norm(rotations.unskew(d - np.swapaxes(d, -1, -2)), axis=-1) / 2.0
+    return np.arctan2(sin, (np.trace(d, axis1=-2, axis2=-1) - 1.0) / 2.0)
+
+
+def driver_attitude_errors(msgs: list[Imu], c_b_enu0: np.ndarray) -> np.ndarray:
+    """Return each enu/imu orientation's angle from the track's C_b^enu0, rad.
+
+    One infinite entry if the count is not one per sample (a lost or a stray message).
+    """
+    if len(msgs) != len(c_b_enu0):
+        return np.array([math.inf])
+    got = rotations.quat2dcm([quaternion_from_msg(m.orientation) for m in msgs])
+    return rotation_angles(got, c_b_enu0)
+
+
 def positions(msgs: list[Odometry]) -> np.ndarray:
     """Return the pose positions of a list of Odometry, (N, 3)."""
     return np.array([vector_from_msg(m.pose.pose.position) for m in msgs])
 
 
-def print_table(track: Track, source_r: np.ndarray, rec: Recorder) -> None:
+def print_table(track: Track, source_r: np.ndarray, rec: Recorder, station: Station) -> None:
     """Print inputs and converted outputs at a few instants, km."""
     enu = positions(rec.inbox['enu/odom']) / 1e3
     ned = positions(rec.inbox['ned/odom']) / 1e3
@@ -367,6 +447,30 @@ def print_table(track: Track, source_r: np.ndarray, rec: Recorder) -> None:
     print(f'\n  t = {track.t[k]:.1f} s: ECI Imu linear acceleration '
           f'{np.round(vector_from_msg(imu[k].linear_acceleration), 3)} m/s^2, '
           f'orientation (w, x, y, z) {np.round(q, 6)}')
+    print_driver_table(track, TrackingMessages(track, station), rec)
+
+
+def _row(v: Any, width: int = 9, digits: int = 6) -> str:
+    return '(' + ', '.join(f'{x:{width}.{digits}f}' for x in v) + ')'
+
+
+def print_driver_table(track: Track, messages: TrackingMessages, rec: Recorder) -> None:
+    """Print the driver's REP 145 Imu and the node's enu/imu of it at a few instants."""
+    print(f"\n  the simulated driver's Imu ({DRIVER_FRAME}, orientation relative to ENU at the "
+          "body) and the node's enu/imu of it (relative to ENU at the origin):")
+    print('   t    driver q_b^enu(body) (w, x, y, z)           omega_ib^b (mrad/s)'
+          '              f_ib^b (m/s^2)                   node enu/imu (w, x, y, z)'
+          '              track C_b^enu0 (w, x, y, z)')
+    enu = rec.driver['enu/imu']
+    for t in TABLE_TIMES:
+        k = int(round(t / STEP))
+        msg = messages.driver_imu(k)
+        cols = [_row(quaternion_from_msg(msg.orientation)),
+                _row(np.array(vector_from_msg(msg.angular_velocity)) * 1e3, 8, 4),
+                _row(vector_from_msg(msg.linear_acceleration), 9, 4),
+                _row(quaternion_from_msg(enu[k].orientation)),
+                _row(rotations.dcm2quat(track.c_b_enu[k]))]
+        print(f'{t:5.1f}  ' + '  '.join(cols))
 
 
 def plot(path: Path, track: Track, rec: Recorder, station: Station) -> None:
@@ -378,8 +482,8 @@ def plot(path: Path, track: Track, rec: Recorder, station: Station) -> None:
     enu = positions(rec.inbox['enu/odom']) / 1e3
     ned = positions(rec.inbox['ned/odom']) / 1e3
     eci = positions(rec.inbox['eci/odom']) / 1e3
-    fig = plt.figure(figsize=(16, 5))
-    ax = fig.add_subplot(1, 3, 1)
+    fig = plt.figure(figsize=(21, 5))
+    ax = fig.add_subplot(1, 4, 1)
     for i, (name, colour) in enumerate([('E', 'k'), ('N', 'g'), ('U', 'r')]):
         ax.plot(track.t, enu[:, i], colour, label=f'{name} (node, enu/odom)')
     seed = seed_track_enu(track.t) / 1e3
@@ -388,12 +492,12 @@ def plot(path: Path, track: Track, rec: Recorder, station: Station) -> None:
     ax.set(title='E, N, U components of the satellite position', xlabel='t, seconds',
            ylabel='km')
     ax.legend(fontsize=8)
-    ax = fig.add_subplot(1, 3, 2)
+    ax = fig.add_subplot(1, 4, 2)
     for i, (name, colour) in enumerate([('N', 'g'), ('E', 'k'), ('D', 'b')]):
         ax.plot(track.t, ned[:, i], colour, label=f'{name} (node, ned/odom)')
     ax.set(title='N, E, D components', xlabel='t, seconds', ylabel='km')
     ax.legend(fontsize=8)
-    ax3 = fig.add_subplot(1, 3, 3, projection='3d')
+    ax3 = fig.add_subplot(1, 4, 3, projection='3d')
     ax3.plot(eci[:, 0], eci[:, 1], eci[:, 2], 'm', label='satellite, eci/odom')
     s = station.r_e / 1e3
     ax3.scatter([s[0]], [s[1]], [s[2]], color='k', label='station (ECEF at t0)')
@@ -401,6 +505,19 @@ def plot(path: Path, track: Track, rec: Recorder, station: Station) -> None:
     ax3.set(title=f'ECI track (t0 = 0, station at {station.latitude:g} N, '
             f'{station.longitude:g} E)', xlabel='x, km', ylabel='y, km', zlabel='z, km')
     ax3.legend(fontsize=8)
+    ax = fig.add_subplot(1, 4, 4)
+    messages = TrackingMessages(track, station)
+    errors = driver_attitude_errors(rec.driver['enu/imu'], track.c_b_enu)
+    if len(errors) == len(track.t):
+        # Zero (exact) errors drawn at the floor, for the log axis.
+        ax.semilogy(track.t, np.maximum(errors, 1e-18), 'b.', ms=3,
+                    label='node enu/imu vs track C_b^enu0 (0 drawn at 1e-18)')
+    ax.semilogy(track.t, rotation_angles(messages.c_b_enu_body, track.c_b_enu), 'r',
+                label="driver's reference (ENU at the body) vs ENU at the origin")
+    ax.axhline(ATTITUDE_TOLERANCE, color='k', ls='--', label='tolerance')
+    ax.set(title=f"the driver's REP 145 Imu ({DRIVER_FRAME}) through the node",
+           xlabel='t, seconds', ylabel='angle, rad')
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -444,9 +561,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f'demo FAILED: the node exited with status {code}\n{output}')
         return 1
 
-    print_table(track, ecef_inputs(track, station)['r'], recorder)
+    print_table(track, ecef_inputs(track, station)['r'], recorder, station)
     error = track_error(positions(recorder.inbox['ned/odom']), t)
     gnss_error = track_error(positions(recorder.inbox[GNSS_TOPIC]), t)
+    attitude_error = float(driver_attitude_errors(recorder.driver['enu/imu'],
+                                                  track.c_b_enu).max())
     print('\n  the same input recorded to a bag, '
           f'{out_dir / "scenario_bag"} (MCAP) ...', flush=True)
     try:
@@ -464,8 +583,11 @@ def main(argv: list[str] | None = None) -> int:
           f'(tolerance {TOLERANCE * 1e3:g} mm)')
     print(f'  {GNSS_TOPIC} (the NavSatFix of the same track) against it: max error '
           f'{gnss_error * 1e3:.2e} mm (tolerance {TOLERANCE * 1e3:g} mm)')
-    print(f'  {len(t)} Odometry, {len(t)} Imu and {len(t)} NavSatFix messages in, '
-          f'{sum(len(v) for v in recorder.inbox.values())} out, '
+    print(f"  the driver's Imu ({DRIVER_FRAME}, REP 145) through enu/imu against the track's "
+          f'C_b^enu0: max attitude error {attitude_error:.2e} rad '
+          f'(tolerance {ATTITUDE_TOLERANCE:g} rad)')
+    print(f"  {len(t)} Odometry, {2 * len(t)} Imu (ECEF-framed and the driver's) and {len(t)} "
+          f'NavSatFix messages in, {recorder.count()} out, '
           f'in {time.monotonic() - started:.1f} s')
     print(f"  convert_bag's NED output against the same track: {len(bag_ned)} messages, max "
           f'error {bag_error * 1e3:.2e} mm (tolerance {TOLERANCE * 1e3:g} mm)')
@@ -474,6 +596,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     if not gnss_error <= TOLERANCE:
         print(f'demo FAILED: the {GNSS_TOPIC} output does not follow the analytic track')
+        return 1
+    if not attitude_error <= ATTITUDE_TOLERANCE:
+        print("demo FAILED: the driver's enu/imu orientation does not follow the track")
         return 1
     if not bag_error <= TOLERANCE:
         print("demo FAILED: the converted bag's NED output does not follow the analytic track")
