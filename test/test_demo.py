@@ -54,3 +54,28 @@ def test_demo_bag_check_can_fail(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(demo, 'convert_recorded', off_by_2_mm)
     assert demo.main(['--output', str(tmp_path)]) == 1
     assert "FAILED: the converted bag's NED output" in capsys.readouterr().out
+
+
+def test_driver_imu_through_the_pipeline_is_the_track_attitude():
+    # The simulated REP 145 driver's Imu, in process: enu/imu (ned_mode fixed) is C_b^enu0,
+    # and the demo's check sees a 1e-8 rad turn of it.
+    from frame_converter.pipeline import Pipeline
+    t = np.linspace(0.0, 60.0, 7)
+    track = demo.tracking_track(t)
+    messages = demo.TrackingMessages(track, demo.Station(45.0, 45.0, 0.0))
+    pipeline = Pipeline.from_values({'latitude': 45.0, 'longitude': 45.0, 'altitude': 0.0,
+                                     'outputs': ['enu']})
+    enu = []
+    for k in range(len(t)):
+        pipeline.odometry(messages.odometry(k))
+        fed = pipeline.imu(messages.driver_imu(k))
+        assert fed.dropped is None and not fed.skipped
+        assert fed.outputs[0].header.frame_id == demo.DRIVER_FRAME
+        enu.append(fed.outputs[0])
+    # The driver's reference is not the origin's (but at t = 50 s, phi = 0: the satellite at
+    # the station's zenith): the conversion is not a no-op.
+    assert demo.rotation_angles(messages.c_b_enu_body, track.c_b_enu).max() > 1.0   # rad
+    assert demo.driver_attitude_errors(enu, track.c_b_enu).max() <= demo.ATTITUDE_TOLERANCE
+    turned = track.c_b_enu @ fc.rot3(1e-8)
+    assert demo.driver_attitude_errors(enu, turned).min() > demo.ATTITUDE_TOLERANCE
+    assert demo.driver_attitude_errors(enu[1:], track.c_b_enu).max() == np.inf
