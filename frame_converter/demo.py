@@ -524,7 +524,7 @@ def plot(path: Path, track: Track, rec: Recorder, station: Station) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the demo; return 0 if the NED output matches the analytic track to 1 mm."""
+    """Run the demo; 0 if the NED outputs match the track to 1 mm, the driver's attitude too."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--output', type=Path, default=Path('demo_output'),
                         help='folder for the workspace and the plot (default demo_output)')
