@@ -117,8 +117,9 @@ class Settings:
     of the ECEF inputs (REP 105 earth) and of each output; imu_orientation_reference: what
     a sensor-framed Imu's orientation is relative to (IMU_ORIENTATION_REFERENCES);
     imu_acceleration, imu_outputs: what an Imu's acceleration holds (IMU_ACCELERATIONS) and
-    a sensor-framed one's outputs carry (IMU_OUTPUTS). Raises ValueError naming the first
-    bad value or the combination that cannot be honoured.
+    a sensor-framed one's outputs carry (IMU_OUTPUTS); fix_output: whether each Odometry
+    also gives its NavSatFix (`fix`). Raises ValueError naming the first bad value or the
+    combination that cannot be honoured.
     """
 
     latitude: float = 0.0
@@ -429,8 +430,8 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
 
     ECEF-framed (`ecef_framed`): orientation q_b^e, angular rate omega_eb^e and acceleration
     a_eb^e, converted with eqs 2.148/2.149 (ECI) and 2.152/2.153 (NED). Otherwise (REP 145
-    sensor frame) only the orientation and its covariance are converted, the orientation
-    read as relative to settings.imu_orientation_reference (the local-level ENU or NED axes
+    sensor frame), with imu_outputs 'raw', only the orientation and its covariance are
+    converted, the orientation read as relative to settings.imu_orientation_reference (the local-level ENU or NED axes
     at the fix's position, or the origin's without a fix). `fix` is the latest Odometry's,
     used where it is within max_odom_age of the stamp: the ECI acceleration needs its r and
     v, and the local-level NED axes its position; outputs that need it and lack it are
