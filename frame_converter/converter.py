@@ -431,16 +431,16 @@ def convert_imu(settings: Settings, stamp: tuple[int, int], imu: ImuState, ecef_
     ECEF-framed (`ecef_framed`): orientation q_b^e, angular rate omega_eb^e and acceleration
     a_eb^e, converted with eqs 2.148/2.149 (ECI) and 2.152/2.153 (NED). Otherwise (REP 145
     sensor frame), with imu_outputs 'raw', only the orientation and its covariance are
-    converted, the orientation read as relative to settings.imu_orientation_reference (the local-level ENU or NED axes
-    at the fix's position, or the origin's without a fix). `fix` is the latest Odometry's,
-    used where it is within max_odom_age of the stamp: the ECI acceleration needs its r and
-    v, and the local-level NED axes its position; outputs that need it and lack it are
-    listed. settings.imu_acceleration 'specific_force' makes an ECEF-framed f_ib^e the
-    a_eb^e = f + g - 2 Omega_ie v (eq. 5.36, r and v from the fix); imu_outputs
-    'kinematic' makes a sensor-framed Imu's rate and specific force the body's relative to
-    each output's frame, in its axes (ECI: omega_ib^b, f + gamma^b; NED/ENU: omega_eb^b or
-    omega_nb^b, f + g^b - 2 C_e^b Omega_ie v). Fields that are None stay None. Raises
-    ConversionError.
+    converted, the orientation read as relative to settings.imu_orientation_reference (the
+    local-level ENU or NED axes at the fix's position, or the origin's without a fix). `fix` is
+    the latest Odometry's, used where it is within max_odom_age of the stamp: the ECI
+    acceleration needs its r and v, and the local-level NED axes its position; outputs that
+    need it and lack it are listed. settings.imu_acceleration 'specific_force' makes an ECEF-
+    framed f_ib^e the a_eb^e = f + g - 2 Omega_ie v (eq. 5.36, r and v from the fix);
+    imu_outputs 'kinematic' makes a sensor-framed Imu's rate and specific force the body's
+    relative to each output's frame, in its axes (ECI: omega_ib^b, f + gamma^b; NED/ENU:
+    omega_eb^b or omega_nb^b, f + g^b - 2 C_e^b Omega_ie v). Fields that are None stay None.
+    Raises ConversionError.
     """
     inp = np.zeros(_pipeline.IMU_SIZE)
     parts = (('orientation', imu.q, 'orientation covariance', imu.q_cov),
