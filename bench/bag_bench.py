@@ -4,9 +4,9 @@ The bag: half ECEF Odometry, half ECEF-framed Imu (100 Hz each, with covariances
 (or SQLite with --storage sqlite3). Timed, alternately and repeated, each in a process of its
 own: (a) `convert_bag` on it (outputs eci, ned; the output in the input's storage), (b) a
 plain copy with rosbags into the same storage (read, deserialize_cdr, serialize_cdr, write;
-no conversion). Reports messages read per second for both, their ratio (target >= 0.5; the
-serialized path's target, issue 13, >= 2.0) and each process's peak RSS (target < 500 MB for
-convert_bag).
+no conversion). Reports messages read per second for both, their ratio (target >= 3.0 for
+MCAP, issue 18's; >= 2.0 for SQLite, issue 13's, where SQLite's own inserts bound it) and
+each process's peak RSS (target < 500 MB for convert_bag).
 
 Run: python bench/bag_bench.py [--messages N] [--repeats R] [--storage mcap|sqlite3]
 [--output DIR]
@@ -35,8 +35,8 @@ from rosbags.typesys import get_typestore, Stores  # noqa: E402
 
 MESSAGES = 1_000_000
 REPEATS = 3
-TARGET_RATIO = 0.5
-TARGET_RATIO_SERIALIZED = 2.0   # issue 13
+# convert_bag's messages per second over the plain copy's, per storage.
+TARGET_RATIO = {'mcap': 3.0, 'sqlite3': 2.0}
 PLUGINS = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 TARGET_RSS_MB = 500.0
 STEP_NS = 10_000_000    # 100 Hz of Odometry, and as many Imu, 1 ms after each
@@ -146,10 +146,8 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS,
         'messages': messages, 'repeats': repeats, 'storage': storage, 'bag_made_s': made,
         'convert_bag_per_s': summary(rates['convert_bag']),
         'rosbags_copy_per_s': summary(rates['rosbags_copy']),
-        'ratio': ratio, 'ratio_target': TARGET_RATIO, 'ratio_met': ratio >= TARGET_RATIO,
-        'ratio_per_repeat': ratios,
-        'ratio_target_serialized': TARGET_RATIO_SERIALIZED,
-        'ratio_met_serialized': ratio >= TARGET_RATIO_SERIALIZED,
+        'ratio': ratio, 'ratio_target': TARGET_RATIO[storage],
+        'ratio_met': ratio >= TARGET_RATIO[storage], 'ratio_per_repeat': ratios,
         'convert_bag_peak_rss_mb': peak_rss, 'rosbags_copy_peak_rss_mb': max(
             rss['rosbags_copy']),
         'rss_target_mb': TARGET_RSS_MB, 'rss_met': peak_rss < TARGET_RSS_MB,

@@ -4,7 +4,10 @@ It subscribes to ecef/odom and ecef/imu exactly as frame_converter does (the sam
 the same qos_overrides parameters) and republishes each message unchanged on as many output
 topics as the node publishes, so that the difference between the two is frame_converter's
 own work. `--raw`: the floor, a relay that never builds message objects (subscribes with
-raw=True and publishes the received serialized bytes).
+raw=True and publishes the received serialized bytes). `--executor`: what spins it, as the
+node's `executor` parameter chooses (frame_converter.spinning's own spin): `single_threaded`
+(rclpy.spin, the default: the baseline users know) or `events` (rclpy's EventsExecutor, what
+the node spins on; with --raw, the floor of any rclpy node spun as the node is).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu
 
 from frame_converter.qos import imu_input_qos, INPUT_DEPTH, reliable_qos
-from frame_converter.spinning import spin_until_shutdown
+from frame_converter.spinning import EXECUTORS, spin_until_shutdown
 
 
 class Relay(Node):
@@ -54,11 +57,13 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument('--outputs', default='eci,ned')
     parser.add_argument('--raw', action='store_true', help='pass serialized bytes through')
+    parser.add_argument('--executor', choices=EXECUTORS, default='single_threaded',
+                        help='what spins the relay (default: rclpy.spin)')
     args, ros_args = parser.parse_known_args()
     rclpy.init(args=[sys.argv[0], *ros_args])
     node = Relay(args.outputs.split(','), args.raw)
     try:
-        spin_until_shutdown(node)
+        spin_until_shutdown(node, events=args.executor == 'events')
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -7,9 +7,10 @@ whether it is met. bench_output/results.json keeps every number.
 
 The processes, each in a session of its own, all stopped when this one ends or is killed:
 the targets, each in a namespace of its own and running for the whole benchmark (the node,
-the message-object relay, the raw-bytes relay, the node with its conversion timed, groves
-and gcrs, all with queues 20,000 deep on every hop; the node and the relay at their default
-depth, for the loss-free rate search); one publisher (serialized messages, stamped at
+the message-object relay and the raw-bytes relay on rclpy.spin, the raw-bytes relay on the
+node's EventsExecutor, the node with its conversion timed, groves and gcrs, all with queues
+20,000 deep on every hop; the node and the relay at their default depth, for the loss-free
+rate search); one publisher (serialized messages, stamped at
 send); and a subscriber per target (raw, draining its queues at each wake-up, so that the
 instrument costs a fraction of what it measures and never falls behind). Every hop is
 matched, then warmed up with messages that are not counted, before the first trial.
@@ -49,17 +50,32 @@ OUTPUTS = ['eci', 'ned']
 KINDS = ['odom', 'imu']
 DEEP = 20_000           # queue depth on every hop for the burst and the fixed-rate trials
 FIXED_RATE = 300.0      # messages/s: the fixed rate for CPU and latency (issue 13's)
+# The node's targets (issue 18's "what must not move"): the conversion inside the running
+# node as a share of rclpy's per-message cost (the message-object relay's CPU), the node's
+# CPU per message over the message-object relay's, over the raw-bytes relay's on rclpy.spin
+# (issue 13's floor) and over the raw-bytes relay's on the same EventsExecutor with the same
+# topics (the floor of any rclpy node spun as the node is).
+CONVERSION_SHARE = 0.035
+OVER_RELAY = 0.35
+OVER_RAW = 1.10
+OVER_RAW_EVENTS = 1.10
 NODE_ARGS = ['-p', f'outputs:=[{", ".join(OUTPUTS)}]', '-p', 'max_odom_age:=3600.0']
 # name: (namespace, kind of process, deep queues, extra node parameters)
 TARGETS = {
     'relay': ('relay', 'relay', True, []),
     'raw': ('raw', 'raw', True, []),
+    'raw_events': ('raw_events', 'raw_events', True, []),
     'node': ('node', 'node', True, []),
     'timed': ('timed', 'timed', True, []),
     'gcrs': ('gcrs', 'timed', True, ['-p', 'eci_model:=gcrs']),
     'relay_default': ('relay_default', 'relay', False, []),
     'node_default': ('node_default', 'node', False, []),
 }
+# bench/relay.py's arguments for each kind of relay: every relay has the node's topics for
+# the measured stream (ecef/odom and ecef/imu in, <output>/odom and <output>/imu out for each
+# of OUTPUTS), its QoS and qos_overrides. The raw relay on the EventsExecutor, spun by
+# frame_converter.spinning as the node is, is the floor of any rclpy node spun like it.
+RELAY_ARGS = {'relay': [], 'raw': ['--raw'], 'raw_events': ['--raw', '--executor', 'events']}
 
 
 @dataclass(frozen=True)
@@ -255,8 +271,8 @@ class Bench:
             else:
                 proc = CHILDREN.spawn(
                     [sys.executable, str(ROOT / 'bench' / 'relay.py'), '--outputs',
-                     ','.join(OUTPUTS), *(['--raw'] if what == 'raw' else []),
-                     '--ros-args', *ros], stdout=log, stderr=subprocess.STDOUT)
+                     ','.join(OUTPUTS), *RELAY_ARGS[what], '--ros-args', *ros],
+                    stdout=log, stderr=subprocess.STDOUT)
             if pin is not None:
                 # Before rclpy starts its threads (they inherit the main thread's mask).
                 os.sched_setaffinity(proc.pid, {pin})
@@ -416,9 +432,9 @@ def node_figures(install: Path, output: Path, plan: Plan,
             if repeat == 0:
                 slowest = min(min(raw[f'saturation_{n}_{k}']) for n in pair for k in KINDS)
                 rate = min(FIXED_RATE, round(0.5 * slowest))
-            trio = ['relay', 'raw', 'node'] if forward else ['node', 'raw', 'relay']
+            group = ['relay', 'raw', 'raw_events', 'node']
             for kind in KINDS:
-                for name in trio:
+                for name in group if forward else reversed(group):
                     t = bench.trial(name, kind, rate, plan.fixed_messages, quiet=2.0)
                     if not t['complete']:
                         print(f'    note: {name} lost {kind} messages at {rate:.0f}/s')
@@ -654,7 +670,8 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
               plan: Plan) -> dict[str, Any]:
     fig: dict[str, Any] = {}
     rate = raw['fixed_rate']
-    for model, name, target in (('groves', 'timed', 0.10), ('gcrs', 'gcrs', 0.15)):
+    for model, name, target in (('groves', 'timed', CONVERSION_SHARE),
+                                ('gcrs', 'gcrs', CONVERSION_SHARE)):
         for kind in KINDS:
             s = ratios(raw, f'conversion_{name}', 'cpu_us_per_msg_relay', kind)
             fig[f'conversion_over_rclpy_{model}_{kind}'] = s
@@ -664,8 +681,10 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
             table.add(f'conversion in the running node / rclpy per-message cost, {kind}, '
                       f'{model} ({conv:.0f} / {rclpy_us:.0f} us{extra})', s, '.3f',
                       f'<= {target}', s['median'] <= target)
-    for over, label, target in (('relay', 'message-object relay', 1.15),
-                                ('raw', 'raw-bytes relay (the floor, issue 13)', 1.10)):
+    for over, label, target in (
+            ('relay', 'message-object relay', OVER_RELAY),
+            ('raw', 'raw-bytes relay, rclpy.spin (issue 13)', OVER_RAW),
+            ('raw_events', 'raw relay (events, same topics)', OVER_RAW_EVENTS)):
         for kind in KINDS:
             s = ratios(raw, 'cpu_us_per_msg_node', f'cpu_us_per_msg_{over}', kind)
             fig[f'cpu_node_over_{over}_{kind}'] = s
@@ -673,10 +692,6 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
             table.add(f'node CPU per message / {label}, {kind} at {rate:.0f}/s '
                       f'({us[0]:.0f} / {us[1]:.0f} us)', s, '.2f', f'<= {target}',
                       s['median'] <= target)
-    for kind in KINDS:
-        s = ratios(raw, 'cpu_us_per_msg_node', 'cpu_us_per_msg_relay', kind)
-        table.add(f"  the same against the message-object relay, issue 13's target, {kind}",
-                  s, '.2f', '<= 0.80 (13)', s['median'] <= 0.80)
     for kind in KINDS:
         s = ratios(raw, 'saturation_node', 'saturation_relay', kind)
         fig[f'saturation_node_over_relay_{kind}'] = s
@@ -745,8 +760,6 @@ def bag_rows(table: Table, result: dict[str, Any], storage: str) -> None:
     table.add(f"bag conversion / a plain rosbags copy, {storage}, {result['messages']:,} "
               f'messages ({rates})', ratio, '.2f', f">= {result['ratio_target']}",
               result['ratio_met'])
-    table.add("  the same against issue 13's target", ratio, '.2f',
-              f">= {result['ratio_target_serialized']} (13)", result['ratio_met_serialized'])
     table.add(f'convert_bag peak RSS, {storage}, MB', float(result['convert_bag_peak_rss_mb']),
               '.0f', f"< {result['rss_target_mb']:.0f}", result['rss_met'])
 
