@@ -426,7 +426,7 @@ def node_figures(install: Path, output: Path, plan: Plan,
                     record(f'burst_cpu_us_per_msg_{name}_{kind}', t['cpu_us_per_msg'])
                     record(f'burst_subscriber_cpu_us_per_msg_{name}_{kind}',
                            t['subscriber_cpu_us_per_msg'])
-                    print(f'    burst of {plan.burst} {kind:4s} {name:6s} '
+                    print(f'    burst of {plan.burst} {kind:4s} {name:10s} '
                           f'{t["rate_per_s"]:7.0f}/s (CPU {t["cpu_us_per_msg"]:4.0f} us/message,'
                           f' subscriber {t["subscriber_cpu_us_per_msg"]:4.0f})', flush=True)
             if repeat == 0:
@@ -440,7 +440,7 @@ def node_figures(install: Path, output: Path, plan: Plan,
                         print(f'    note: {name} lost {kind} messages at {rate:.0f}/s')
                     for field in ('cpu_us_per_msg', 'p50_us', 'p99_us'):
                         record(f'{field}_{name}_{kind}', t[field])
-                    print(f'    {kind:4s} {name:6s} at {rate:.0f}/s: CPU '
+                    print(f'    {kind:4s} {name:10s} at {rate:.0f}/s: CPU '
                           f'{t["cpu_us_per_msg"]:6.0f} us/message, p50 {t["p50_us"]:6.0f} us, '
                           f'p99 {t["p99_us"]:6.0f} us', flush=True)
                 for name in ('timed', 'gcrs'):
@@ -453,7 +453,7 @@ def node_figures(install: Path, output: Path, plan: Plan,
                     ceiling = max(raw[f'saturation_{name}_{kind}'][-1], 100.0)
                     found = bench.loss_free_rate(f'{name}_default', kind, ceiling, plan)
                     record(f'loss_free_{name}_{kind}', found)
-                    print(f'    loss-free at default depth {kind:4s} {name:6s} '
+                    print(f'    loss-free at default depth {kind:4s} {name:10s} '
                           f'{found:7.0f}/s (of {ceiling:.0f})', flush=True)
         raw['fixed_rate'] = rate
         raw['peak_rss_kb'] = {name: peak_rss_kb(proc.pid)
@@ -690,7 +690,7 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
             fig[f'cpu_node_over_{over}_{kind}'] = s
             us = [statistics.median(raw[f'cpu_us_per_msg_{t}_{kind}']) for t in ('node', over)]
             table.add(f'node CPU per message / {label}, {kind} at {rate:.0f}/s '
-                      f'({us[0]:.0f} / {us[1]:.0f} us)', s, '.2f', f'<= {target}',
+                      f'({us[0]:.0f} / {us[1]:.0f} us)', s, '.2f', f'<= {target:.2f}',
                       s['median'] <= target)
     for kind in KINDS:
         s = ratios(raw, 'saturation_node', 'saturation_relay', kind)
