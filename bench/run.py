@@ -219,11 +219,37 @@ def ask(proc: subprocess.Popen[str], command: str, answer: str) -> str:
             return line[len(answer):].strip()
 
 
+SCHEDSTAT = Path('/proc/self/schedstat').exists()
+
+
+def process_cpu_seconds(entry: Path, fields: list[str]) -> float:
+    """Return the CPU time of a process, s: its threads' schedstat run times where it has them.
+
+    /proc's utime and stime count clock ticks (10 ms): over a trial of 900 messages that is
+    11 us per message of rounding, half the node's margin over the floor (1.10 of about
+    200 us). schedstat's first field is each thread's time on a CPU in nanoseconds. (The
+    targets' threads live as long as they do: a thread that ended would take its time with
+    it.)
+    """
+    if not SCHEDSTAT:
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    total = 0
+    try:
+        tasks = list((entry / 'task').iterdir())
+    except OSError:   # the process has ended
+        return 0.0
+    for task in tasks:
+        try:
+            total += int((task / 'schedstat').read_text().split()[0])
+        except OSError:   # the thread has ended
+            continue
+    return total / 1e9
+
+
 def cpu_seconds(session: int) -> float:
-    """Return utime + stime of every process of a session (the target and any wrapper)."""
-    total = sum(int(fields[11]) + int(fields[12]) for _, fields in proc_stats()
-                if int(fields[3]) == session)
-    return total / os.sysconf('SC_CLK_TCK')
+    """Return the CPU time of every process of a session (the target and any wrapper), s."""
+    return sum(process_cpu_seconds(entry, fields) for entry, fields in proc_stats()
+               if int(fields[3]) == session)
 
 
 def peak_rss_kb(session: int) -> int:
