@@ -24,9 +24,9 @@ class BuildCore(build_ext):
             super().run()
         except Exception as exc:   # distutils' CompileError, LinkError, or no compiler
             sys.exit(f'frame_converter: compiling the core (frame_converter/_core.pyx, '
-                     f'_pipeline.pyx, _cdr.pyx) failed: {exc}. It needs a C compiler (gcc or '
-                     f'clang: apt install build-essential) and the Python headers '
-                     f'(python3-dev).')
+                     f'_state.pyx, _pipeline.pyx, _cdr.pyx) failed: {exc}. It needs a C '
+                     f'compiler (gcc or clang: apt install build-essential) and the Python '
+                     f'headers (python3-dev).')
 
 
 # -fno-math-errno: errno is never read, so sqrt and friends compile to one instruction.
@@ -34,7 +34,8 @@ COMPILE_ARGS = ['-O3', '-fno-math-errno']
 
 extensions = cythonize(
     [Extension(f'{package_name}.{name}', [f'{package_name}/{name}.pyx'],
-               extra_compile_args=COMPILE_ARGS) for name in ('_core', '_pipeline', '_cdr')],
+               extra_compile_args=COMPILE_ARGS)
+     for name in ('_core', '_state', '_pipeline', '_cdr')],
     compiler_directives={'language_level': 3}, quiet=True)
 
 setup(

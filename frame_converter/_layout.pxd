@@ -9,6 +9,8 @@ reasons), a line there per group.
 """
 
 cdef enum:
+    # Nanoseconds in a second, for stamps (sec, nanosec).
+    NS = 1000000000
     # Odometry, input and each output row: r (3), q (w, x, y, z), v, w, pose and twist
     # covariances (36 each, row-major), as the message holds them.
     O_R = 0

@@ -20,9 +20,9 @@ import math
 
 import numpy as np
 
-from . import _cdr, _pipeline
+from . import _cdr, _pipeline, _state
 from ._arrays import FloatArray
-from ._pipeline import Fix
+from ._state import Fix
 from .frames import split_seconds
 from .gcrs import EarthOrientation, ERA_RATE, GcrsClock
 from .wgs84 import MIN_GEOCENTRIC_RADIUS, NEAR_CENTRE, WGS84
@@ -144,9 +144,9 @@ class Settings:
     imu_orientation_reference: str = 'enu'
     imu_acceleration: str = 'auto'
     imu_outputs: str = 'raw'
-    core: _pipeline.Config = field(init=False, repr=False, compare=False)
+    core: _state.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
-    motion: _pipeline.EciMotion = field(init=False, repr=False, compare=False)
+    motion: _state.EciMotion = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_age',
@@ -186,7 +186,7 @@ class Settings:
             raise ValueError('max_odom_age must not be negative')
         if not 0.0 <= self.quaternion_tolerance < 1.0:
             raise ValueError('quaternion_tolerance must be within [0, 1)')
-        core = _pipeline.Config(
+        core = _state.Config(
             self.twist_frame == 'child', self.ned_mode == 'local_level',
             self.eci_model == 'gcrs', sum(OUTPUT_BITS[o] for o in self.outputs),
             self.quaternion_tolerance, self.earth_rate, WGS84.R0, WGS84.e2, self.lat0,
@@ -201,7 +201,7 @@ class Settings:
         if abs(t0_sec) > T0_LIMIT:
             raise ValueError(f't0 {self.t0} s is beyond +-2^62 s')
         # Per-message GCRS motion from minute nodes, kept with the settings it belongs to.
-        object.__setattr__(self, 'motion', _pipeline.EciMotion(
+        object.__setattr__(self, 'motion', _state.EciMotion(
             self.eci_model == 'gcrs' and 'eci' in self.outputs, self.earth_rate, t0_sec,
             t0_nanosec, GcrsClock(self.eop), ERA_RATE))
         names = [self.ecef_frame_id, *self.frame_ids.values()]

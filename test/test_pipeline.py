@@ -19,7 +19,7 @@ from rclpy.serialization import serialize_message
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu
 
-from frame_converter import _cdr, _pipeline
+from frame_converter import _cdr, _pipeline, _state
 from frame_converter.converter import Fix, Settings
 from frame_converter.pipeline import Pipeline
 from messages import make_imu, make_odom
@@ -281,7 +281,7 @@ def test_the_decision_refuses_a_wrong_construction():
     with pytest.raises(ValueError, match='not an output'):
         _pipeline.Stream(cfg, b'earth', (b'eci', b'enu'), (0, 2), 0, motion, Fix())
     with pytest.raises(ValueError, match='needs its clock'):
-        _pipeline.EciMotion(True, 0.0, 0, 0, None, 0.0)
+        _state.EciMotion(True, 0.0, 0, 0, None, 0.0)
     with pytest.raises(ValueError, match='9 numbers where 8'):
         Fix(r=np.zeros(3), v_e=np.zeros(3), r_cov=np.zeros(8))
 
