@@ -11,20 +11,17 @@ hold a conversion or why not.
 from libc.math cimport fabs, M_PI
 
 from ._ellipsoid cimport ecef2geodetic_1
-from ._inertial cimport Motion, inertial_a_1, inertial_attitude_1, inertial_r_1, \
-    inertial_rate_1, inertial_v_1
-from ._layout cimport B_ECI, B_ENU, B_NED, C_BAD_QUATERNION, C_DEGENERATE_CENTRE, \
-    C_DEGENERATE_POLE, C_NON_FINITE, C_NON_FINITE_RESULT, C_OK, F_GEO, F_HAS_GEO, \
-    F_HAS_R_COV, F_HAS_V_COV, F_NO_V, F_R, F_R_COV, F_RV_COV, F_V, F_V_COV, I_A, I_A_COV, \
-    I_ECEF, I_HAS_A, I_HAS_Q, I_HAS_W, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, O_POSE, O_Q, O_R, \
-    O_SIZE, O_TWIST, O_V, O_W
-from ._layout cimport R_ECEF, R_ENU, V_ORIGIN_VERTICAL
-from ._layout cimport A_SPECIFIC_FORCE, C_NO_ORIENTATION, X_KINEMATIC
-from ._gravity cimport Gravity, gravity_ecef_1
-from ._linalg cimport block_diag, congruence, copy, eye3, finite_all, get_block, mat3_mul, \
-    mat3_mult, mat3_vec, mat3t_mul, mat3t_vec, set_block, skew3, sub3, transpose3
-from ._local_level cimport local_level_turn_1, local_rate_dr_1, local_rate_turn_1, \
-    ned_dcm_1, ned_enu_dcm, ned_rate_1, transport_rate_1
+from ._gravity cimport gravity_ecef_1
+from ._inertial cimport Motion, inertial_a_1, inertial_attitude_1, inertial_rate_1
+from ._layout cimport A_SPECIFIC_FORCE, B_ECI, B_ENU, B_NED, C_BAD_QUATERNION, \
+    C_DEGENERATE_CENTRE, C_DEGENERATE_POLE, C_NON_FINITE, C_NON_FINITE_RESULT, \
+    C_NO_ORIENTATION, C_OK, F_GEO, F_HAS_GEO, F_NO_V, F_R, F_RV_COV, F_R_COV, F_V, F_V_COV, \
+    I_A, I_A_COV, I_ECEF, I_HAS_A, I_HAS_Q, I_HAS_W, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, \
+    R_ECEF, R_ENU, V_ORIGIN_VERTICAL, X_KINEMATIC
+from ._linalg cimport congruence, copy, eye3, finite_all, mat3_mul, mat3_vec, mat3t_mul, \
+    mat3t_vec, set_block, skew3, transpose3
+from ._local_level cimport local_level_turn_1, local_rate_dr_1, ned_dcm_1, ned_enu_dcm, \
+    ned_rate_1, transport_rate_1
 from ._rotation cimport dcm2quat_1, normalize_1, quat2dcm_1
 
 

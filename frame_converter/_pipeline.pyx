@@ -33,7 +33,7 @@ from ._gravity cimport gravity_model_1
 import numpy as np
 
 
-# --- the layout, as Python reads it ----------------------------------------------------------------------------
+# --- the layout, as Python reads it ---------------------------------------------------------
 # The names Python reads the layout of _layout.pxd by.
 ODOM_R, ODOM_Q, ODOM_V, ODOM_W, ODOM_POSE_COV, ODOM_TWIST_COV, ODOM_SIZE = \
     O_R, O_Q, O_V, O_W, O_POSE, O_TWIST, O_SIZE
@@ -301,12 +301,26 @@ cdef class Stream:
             self.rows_out(I_SIZE, out)
         return code
 
+    cdef tuple odometry_outputs(self, const Header* hdr, const char* child,
+                                Py_ssize_t child_len):
+        # Each output's Odometry CDR (self.out's rows), with the input's stamp and `child`.
+        cdef int k
+        result = PyTuple_New(self.n_out)
+        for k in range(self.n_out):
+            item = PyBytes_FromStringAndSize(
+                NULL, message_size(KIND_ODOMETRY, self.frame_n[k], child_len))
+            write_message(KIND_ODOMETRY, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
+                          hdr.nanosec, self.frame_p[k], self.frame_n[k], child, child_len,
+                          self.out + self.rows[k] * O_SIZE)
+            Py_INCREF(item)
+            PyTuple_SET_ITEM(result, k, item)
+        return result
+
     def odometry(self, data):
         """Decide one serialized Odometry: a tuple of the outputs' CDR bytes, or the code."""
         cdef bytes raw = _raw(data)
         cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef Header hdr
-        cdef int k
         cdef int code = self.read(KIND_ODOMETRY, raw, &hdr, self.inp)
         if code:
             return code
@@ -314,16 +328,7 @@ cdef class Stream:
                                     hdr.frame_id_len, <const char*>p + hdr.child, hdr.child_len)
         if code:
             return code
-        result = PyTuple_New(self.n_out)
-        for k in range(self.n_out):
-            item = PyBytes_FromStringAndSize(
-                NULL, message_size(KIND_ODOMETRY, self.frame_n[k], hdr.child_len))
-            write_message(KIND_ODOMETRY, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
-                          hdr.nanosec, self.frame_p[k], self.frame_n[k],
-                          <const char*>p + hdr.child, hdr.child_len,
-                          self.out + self.rows[k] * O_SIZE)
-            Py_INCREF(item)
-            PyTuple_SET_ITEM(result, k, item)
+        result = self.odometry_outputs(&hdr, <const char*>p + hdr.child, hdr.child_len)
         if self.fix_out:
             self.navsatfix_out = self.odometry_navsatfix(hdr, <const char*>p + hdr.child)
         return result
@@ -439,21 +444,11 @@ cdef class Stream:
         cdef bytes raw = _raw(data)
         cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef Header hdr
-        cdef int k
         cdef int code = self.read(KIND_NAVSATFIX, raw, &hdr, self.nav)
         if code:
             return code
         code = self.decide_navsatfix(hdr.sec, hdr.nanosec, hdr.frame_id_len)
         if code:
             return code
-        result = PyTuple_New(self.n_out)
-        for k in range(self.n_out):
-            item = PyBytes_FromStringAndSize(
-                NULL, message_size(KIND_ODOMETRY, self.frame_n[k], hdr.frame_id_len))
-            write_message(KIND_ODOMETRY, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
-                          hdr.nanosec, self.frame_p[k], self.frame_n[k],
-                          <const char*>p + hdr.frame_id, hdr.frame_id_len,
-                          self.out + self.rows[k] * O_SIZE)
-            Py_INCREF(item)
-            PyTuple_SET_ITEM(result, k, item)
-        return result
+        # Position-only Odometry whose child is the receiver's frame.
+        return self.odometry_outputs(&hdr, <const char*>p + hdr.frame_id, hdr.frame_id_len)
