@@ -70,8 +70,12 @@ def _spin(node: Node, events: bool) -> None:
         while node.context.ok():
             executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
     finally:
-        executor.remove_node(node)
-        executor.shutdown(timeout_sec=SHUTDOWN_GRACE)
+        # Shut down even when removing the node fails: an EventsExecutor destroyed with a
+        # node's callbacks still registered aborts the process (seen once, rclpy 7.1.6).
+        try:
+            executor.remove_node(node)
+        finally:
+            executor.shutdown(timeout_sec=SHUTDOWN_GRACE)
 
 
 def spin_until_shutdown(node: Node, events: bool = False) -> None:
