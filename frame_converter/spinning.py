@@ -116,6 +116,11 @@ class _StopSignals:
 
     def __call__(self, signum: int, frame: FrameType | None) -> None:
         self.received.append(signum)
+        # rclpy's handler has already shut the context down (it ran first, then chained
+        # here): a second signal could only race the teardown (an EventsExecutor aborted
+        # on a SIGTERM 50 ms after the SIGINT), so from now on both are ignored.
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
 
 
 def _executor_of(node: Node) -> str:
