@@ -2,7 +2,9 @@
 from numpy.typing import NDArray
 import numpy as np
 
-from ._state import Config, EciMotion, Fix
+from typing import Any
+
+from ._state import Config, Counts, EciMotion, Fix
 
 _F = NDArray[np.float64]
 
@@ -69,28 +71,50 @@ IMU_ACCEL_KINEMATIC: int
 IMU_OUTPUTS_RAW: int
 IMU_OUTPUTS_KINEMATIC: int
 NO_ORIENTATION: int
+ODOMETRY: int
+IMU: int
+NAVSATFIX: int
+
+
+class Fed:
+    outputs: tuple[Any, ...]
+    dropped: Any
+    skipped: tuple[str, ...]
+    waiting: tuple[str, ...]
+    origin: Any
+    refused_origin: str | None
+    fix: Any
+    tf: tuple[Any, ...]
+    tf_static: tuple[Any, ...]
+    def __init__(self, outputs: tuple[Any, ...] = ..., dropped: Any = ...,
+                 skipped: tuple[str, ...] = ..., waiting: tuple[str, ...] = ...,
+                 origin: Any = ..., refused_origin: str | None = ...) -> None: ...
+    @property
+    def plain(self) -> bool: ...
 
 
 class Stream:
     fix: Fix
+    counts: Counts
     gnss_fix: Fix
     missing: int
     notes: int
     drop_field: int
     drop_value: float
     drop_text: bytes
-    def __init__(self, cfg: Config, ecef_frame_id: bytes, frame_ids: tuple[bytes, ...],
-                 rows: tuple[int, ...], max_age_ns: int, motion: EciMotion,
-                 fix: Fix) -> None: ...
+    def __init__(self, cfg: Config, ecef_frame_id: bytes, names: tuple[str, ...],
+                 frame_ids: tuple[bytes, ...], rows: tuple[int, ...], max_age_ns: int,
+                 motion: EciMotion, fix: Fix, counts: Counts | None = ...) -> None: ...
+    def count(self, kind: int, fed: Fed | None = ...) -> None: ...
     def eci_quaternion(self) -> tuple[float, float, float, float]: ...
     def odometry_numbers(self, sec: int, nanosec: int, frame_id: bytes,
                          child_frame_id: bytes, numbers: _F, out: _F) -> int: ...
     def imu_numbers(self, sec: int, nanosec: int, frame_id: bytes, numbers: _F,
                     out: _F) -> int: ...
-    def odometry(self, data: object) -> tuple[bytes, ...] | int: ...
-    def imu(self, data: object) -> tuple[bytes | None, ...] | int: ...
+    def odometry(self, data: object, counted: bool = ...) -> Fed | int: ...
+    def imu(self, data: object, counted: bool = ...) -> Fed | int: ...
     navsatfix_out: bytes | None
     gnss_status: int
     def gnss(self, h_min: float, h_max: float, fix_out: bool) -> None: ...
     def navsatfix_position(self) -> tuple[float, float, float]: ...
-    def navsatfix(self, data: object) -> tuple[bytes, ...] | int: ...
+    def navsatfix(self, data: object, counted: bool = ...) -> Fed | int: ...

@@ -5,8 +5,9 @@
 `Stream` decides each Odometry, Imu and NavSatFix: the frame ids, the stamp, which
 covariances are provided, the fix's age, the motion of ECI at the stamp (_state's
 `EciMotion`), and the conversion (_message.pxd's odometry_1, _imu.pxd's imu_1, _gnss.pxd's
-navsatfix_1), then writes every output's CDR bytes (_cdr.pxd). Python (converter.py,
-pipeline.py) only builds these and puts reason codes into words.
+navsatfix_1), then writes every output's CDR bytes (_cdr.pxd) into a `Fed` and counts the
+message (_state's `Counts`). Python (converter.py, pipeline.py) only builds these and puts
+reason codes into words.
 """
 
 from cpython.bytes cimport PyBytes_AS_STRING, PyBytes_FromStringAndSize, PyBytes_GET_SIZE
@@ -25,7 +26,7 @@ from ._linalg cimport block_diag, copy, finite_all
 from ._local_level cimport ned_dcm_1, ned_enu_dcm
 from ._imu cimport imu_1
 from ._message cimport ConfigC, odometry_1
-from ._state cimport Config, EciMotion, Fix, quaternion_of
+from ._state cimport Config, Counts, EciMotion, Fix, quaternion_of
 from ._linalg cimport mat3_mul, transpose3
 from ._rotation cimport dcm2quat_1
 from ._gravity cimport gravity_model_1
@@ -68,6 +69,54 @@ NAVSATFIX_STATUS, NAVSATFIX_SERVICE, NAVSATFIX_LAT, NAVSATFIX_LON, NAVSATFIX_ALT
     NAVSATFIX_COV, NAVSATFIX_COV_TYPE, NAVSATFIX_SIZE = \
     N_STATUS, N_SERVICE, N_LAT, N_LON, N_ALT, N_COV, N_COV_TYPE, N_SIZE
 FRAME_ID, CHILD_FRAME_ID = FIELD_FRAME_ID, FIELD_CHILD_FRAME_ID
+# The kinds of input, as Counts counts them.
+ODOMETRY, IMU, NAVSATFIX = KIND_ODOMETRY, KIND_IMU, KIND_NAVSATFIX
+
+
+cdef class Fed:
+    """What one message became.
+
+    outputs: per output of the stream (Pipeline.outputs), the message to publish (CDR
+    bytes, or an object for an object fed) or None; dropped: why the message was refused,
+    or None; skipped: Imu outputs without a fix within max_odom_age; waiting: outputs held
+    until the origin is set; origin: the settings whose origin this Odometry became;
+    refused_origin: why this Odometry could not become the origin; fix: the NavSatFix of a
+    converted Odometry (output `fix`), or None. With publish_tf: tf, the transforms of this
+    message for /tf (eci -> earth at a converted Odometry's stamp); tf_static, the static
+    transforms for /tf_static when this message changed them (its origin).
+    """
+
+    cdef public tuple outputs
+    cdef public object dropped
+    cdef public tuple skipped
+    cdef public tuple waiting
+    cdef public object origin
+    cdef public object refused_origin
+    cdef public object fix
+    cdef public tuple tf
+    cdef public tuple tf_static
+
+    def __init__(self, tuple outputs=(), dropped=None, tuple skipped=(), tuple waiting=(),
+                 origin=None, refused_origin=None):
+        self.outputs, self.dropped, self.skipped, self.waiting = \
+            outputs, dropped, skipped, waiting
+        self.origin, self.refused_origin = origin, refused_origin
+        self.fix, self.tf, self.tf_static = None, (), ()
+
+    @property
+    def plain(self):
+        """True when the outputs are all there is: nothing to report, no fix, TF or origin."""
+        return (self.dropped is None and not self.skipped and not self.waiting
+                and self.origin is None and self.refused_origin is None and self.fix is None
+                and not self.tf and not self.tf_static)
+
+
+cdef Fed converted(tuple outputs, object fix):
+    # A converted message's Fed, made without the constructor's Python call.
+    cdef Fed fed = Fed.__new__(Fed)
+    fed.outputs, fed.skipped, fed.waiting, fed.fix, fed.tf, fed.tf_static = \
+        outputs, (), (), fix, (), ()
+    return fed
 
 
 cdef bytes _raw(data):
@@ -89,20 +138,24 @@ cdef class Stream:
     body other than it; an Imu's frame id is the ECEF one or a sensor frame, REP 145), the
     stamp (nanosec < 1e9), which covariances are provided (element 0 not -1), the fix's age
     (integer nanoseconds), the motion of ECI at the stamp, and the conversion (odometry_1,
-    imu_1). On a drop the call returns the code and sets `drop_field` (the number's index in
-    the input buffer, or FRAME_ID / CHILD_FRAME_ID), `drop_value` (| |q| - 1 |, or the
-    nanosec) and `drop_text` (the refused frame id); Python only puts these into words.
+    imu_1). `odometry`, `imu` and `navsatfix` return the message's `Fed` and count it in
+    `counts` (`counted`, or later with `count`). On a drop the call returns the code and
+    sets `drop_field` (the number's index in the input buffer, or FRAME_ID /
+    CHILD_FRAME_ID), `drop_value` (| |q| - 1 |, or the nanosec) and `drop_text` (the refused
+    frame id); Python only puts these into words.
 
-    cfg: the core's configuration; ecef_frame_id: the inputs' frame id; frame_ids and rows:
-    per output, its frame id (UTF-8, NUL-free) and its row in the core's buffers (0 ECI, 1
-    NED, 2 ENU); max_age_ns: max_odom_age floored to nanoseconds; motion: the motion of ECI
+    cfg: the core's configuration; ecef_frame_id: the inputs' frame id; names, frame_ids and
+    rows: per output, its name (Fed.skipped's), its frame id (UTF-8, NUL-free) and its row
+    in the core's buffers (0 ECI, 1 NED, 2 ENU); max_age_ns: max_odom_age floored to nanoseconds; motion: the motion of ECI
     at a stamp; fix: the latest Odometry's fix, written by each converted Odometry and read
-    by each Imu (shared by the streams of successive configurations).
+    by each Imu; counts: what was received and published (fix and counts shared by the
+    streams of successive configurations; new ones if None).
     """
 
     cdef ConfigC c
     cdef bytes ecef
     cdef tuple frames
+    cdef tuple names
     cdef const char* frame_p[3]
     cdef Py_ssize_t frame_n[3]
     cdef int rows[3]
@@ -110,6 +163,7 @@ cdef class Stream:
     cdef int64_t max_age_ns
     cdef EciMotion motion
     cdef readonly Fix fix
+    cdef readonly Counts counts
     # The last NavSatFix's own fix, whether or not it took the shared fix's place.
     cdef readonly Fix gnss_fix
     cdef double inp[O_SIZE]
@@ -131,15 +185,17 @@ cdef class Stream:
     cdef double c_e_i[9]
 
     def __init__(self, Config cfg not None, bytes ecef_frame_id not None,
-                 tuple frame_ids not None, tuple rows not None, int64_t max_age_ns,
-                 EciMotion motion not None, Fix fix not None):
+                 tuple names not None, tuple frame_ids not None, tuple rows not None,
+                 int64_t max_age_ns,
+                 EciMotion motion not None, Fix fix not None, Counts counts=None):
         cdef int k
-        if len(frame_ids) != len(rows) or not 0 < len(rows) <= 3:
-            raise ValueError('Stream: one frame id per output row, 1 to 3 of them')
+        if not len(names) == len(frame_ids) == len(rows) or not 0 < len(rows) <= 3:
+            raise ValueError('Stream: one name, frame id and row per output, 1 to 3 of them')
         if not all(type(f) is bytes for f in frame_ids):
             raise ValueError('Stream: frame ids are bytes')
         self.c = cfg.c
-        self.ecef, self.frames, self.n_out = ecef_frame_id, frame_ids, len(rows)
+        self.ecef, self.names, self.frames, self.n_out = \
+            ecef_frame_id, names, frame_ids, len(rows)
         for k in range(self.n_out):
             self.rows[k] = rows[k]
             if not 0 <= self.rows[k] < 3 or not cfg.c.outputs & (1 << self.rows[k]):
@@ -147,6 +203,7 @@ cdef class Stream:
             self.frame_p[k] = PyBytes_AS_STRING(self.frames[k])
             self.frame_n[k] = PyBytes_GET_SIZE(self.frames[k])
         self.max_age_ns, self.motion, self.fix = max_age_ns, motion, fix
+        self.counts = Counts() if counts is None else counts
         self.gnss_fix = Fix()
         for k in range(F_SIZE):
             self.no_fix[k] = 0.0
@@ -316,8 +373,56 @@ cdef class Stream:
             PyTuple_SET_ITEM(result, k, item)
         return result
 
-    def odometry(self, data):
-        """Decide one serialized Odometry: a tuple of the outputs' CDR bytes, or the code."""
+    cdef int add(self, int kind, Fed fed) except -1:
+        # One message of `kind` received; of its Fed (None: dropped) the outputs and fix
+        # published, and for an Imu the outputs skipped and the notes.
+        cdef int k
+        self.counts.received[kind] += 1
+        if fed is None:
+            return 0
+        for k in range(min(self.n_out, len(fed.outputs))):
+            if fed.outputs[k] is not None:
+                self.counts.published[kind * 3 + self.rows[k]] += 1
+        if fed.fix is not None:
+            self.counts.fix_published += 1
+        if kind == KIND_IMU:
+            for k in range(3):
+                if self.missing & (1 << k):
+                    self.counts.skipped[k] += 1
+            for k in range(8):
+                if self.notes & (1 << k):
+                    self.counts.noted[k] += 1
+        return 0
+
+    def count(self, int kind, Fed fed=None):
+        """Count this stream's last message, of `kind` (ODOMETRY, IMU, NAVSATFIX), decided
+        with counted=False: received, and what its Fed (None: dropped) publishes.
+        """
+        if not KIND_ODOMETRY <= kind <= KIND_NAVSATFIX:
+            raise ValueError(f'Stream.count: kind {kind} is not ODOMETRY, IMU or NAVSATFIX')
+        self.add(kind, fed)
+
+    cdef object decided(self, int kind, object result, object fix, bint counted):
+        # A decision's Fed (or its code), counted if asked; an Imu's outputs without a fix
+        # are its `skipped`.
+        cdef Fed fed = None if type(result) is int else converted(<tuple>result, fix)
+        cdef int k
+        if fed is not None and kind == KIND_IMU and self.missing:
+            fed.skipped = tuple([self.names[k] for k in range(self.n_out)
+                                 if self.missing & (1 << self.rows[k])])
+        if counted:
+            self.add(kind, fed)
+        return result if fed is None else fed
+
+    def odometry(self, data, bint counted=True):
+        """Decide one serialized Odometry: its Fed (the outputs' CDR bytes, and the fix's
+        with fix output on), or the reason code.
+        """
+        result = self.odometry_bytes(data)
+        return self.decided(KIND_ODOMETRY, result, self.navsatfix_out if self.fix_out
+                            and type(result) is not int else None, counted)
+
+    cdef object odometry_bytes(self, data):
         cdef bytes raw = _raw(data)
         cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef Header hdr
@@ -333,10 +438,13 @@ cdef class Stream:
             self.navsatfix_out = self.odometry_navsatfix(hdr, <const char*>p + hdr.child)
         return result
 
-    def imu(self, data):
-        """Decide one serialized Imu: per output its CDR bytes, or None where it needs a
-        fix and has none within max_odom_age; or the reason code.
+    def imu(self, data, bint counted=True):
+        """Decide one serialized Imu: its Fed (per output its CDR bytes, or None where it
+        needs a fix and has none within max_odom_age: `missing`), or the reason code.
         """
+        return self.decided(KIND_IMU, self.imu_bytes(data), None, counted)
+
+    cdef object imu_bytes(self, data):
         cdef bytes raw = _raw(data)
         cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef const char* frame
@@ -437,10 +545,13 @@ cdef class Stream:
         """
         return self.nav[N_LAT], self.nav[N_LON], self.nav[N_ALT]
 
-    def navsatfix(self, data):
-        """Decide one serialized NavSatFix: a tuple of the outputs' position-only Odometry
-        CDR bytes (child_frame_id the fix's frame id), or the reason code.
+    def navsatfix(self, data, bint counted=True):
+        """Decide one serialized NavSatFix: its Fed (the outputs' position-only Odometry CDR
+        bytes, child_frame_id the fix's frame id), or the reason code.
         """
+        return self.decided(KIND_NAVSATFIX, self.navsatfix_bytes(data), None, counted)
+
+    cdef object navsatfix_bytes(self, data):
         cdef bytes raw = _raw(data)
         cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef Header hdr

@@ -21,6 +21,15 @@ cdef class Fix:
     cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept
 
 
+cdef class Counts:
+    cdef int64_t received[3]
+    # [kind * 3 + row]
+    cdef int64_t published[9]
+    cdef int64_t skipped[3]
+    cdef int64_t noted[8]
+    cdef readonly int64_t fix_published
+
+
 cdef class EciMotion:
     cdef bint gcrs
     cdef double omega, era_rate

@@ -41,6 +41,13 @@ class Fix:
     def geodetic(self) -> tuple[float, float, float] | None: ...
 
 
+class Counts:
+    fix_published: int
+    def __init__(self) -> None: ...
+    def totals(self) -> tuple[tuple[int, ...], tuple[tuple[int, ...], ...], tuple[int, ...],
+                              tuple[int, ...], int]: ...
+
+
 class EciMotion:
     def __init__(self, gcrs: bool, omega: float, t0_sec: int, t0_nanosec: int,
                  clock: object, era_rate: float) -> None: ...

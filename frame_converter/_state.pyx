@@ -4,7 +4,8 @@
 
 `Config` holds a configuration's constants (ConfigC, _message.pxd), `Fix` the latest
 Odometry's (or NavSatFix's) state that the Imus borrow, `EciMotion` the motion of ECI at a
-stamp. _pipeline.pyx's Stream reads them through _state.pxd.
+stamp, `Counts` what a stream received and published. _pipeline.pyx's Stream reads and
+writes them through _state.pxd.
 """
 
 from libc.stdint cimport int64_t, uint32_t
@@ -187,6 +188,38 @@ cdef class Fix:
         # floored), so that no float of the stamps rounds the comparison.
         cdef int64_t age = stamp_ns - self.stamp_ns
         return self.valid and (age if age >= 0 else -age) <= max_age_ns
+
+
+cdef class Counts:
+    """What a stream's messages became, counted in C on every message (Stream).
+
+    received: per input kind (KIND_ODOMETRY, KIND_IMU, KIND_NAVSATFIX, _cdr.pxd);
+    published: per kind and output row (0 ECI, 1 NED, 2 ENU); skipped: per row, the Imu
+    outputs without a fix; noted: per bit of a converted Imu's notes (V_*); fix_published:
+    the NavSatFix `fix` outputs of Odometry. Shared by the streams of successive
+    configurations, as the fix is; Python reads them when it reports.
+    """
+
+
+    def __init__(self):
+        cdef int k
+        for k in range(3):
+            self.received[k] = 0
+            self.skipped[k] = 0
+        for k in range(9):
+            self.published[k] = 0
+        for k in range(8):
+            self.noted[k] = 0
+        self.fix_published = 0
+
+    def totals(self):
+        """(received per kind, published per kind and row, skipped per row, noted per bit,
+        fix_published).
+        """
+        cdef list published = self.published
+        return (tuple(self.received), tuple([tuple(published[3 * k:3 * k + 3])
+                                             for k in range(3)]),
+                tuple(self.skipped), tuple(self.noted), self.fix_published)
 
 
 cdef class EciMotion:

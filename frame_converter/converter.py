@@ -215,14 +215,17 @@ class Settings:
         """The frame id of each output frame (eci, ned, enu)."""
         return {'eci': self.eci_frame_id, 'ned': self.ned_frame_id, 'enu': self.enu_frame_id}
 
-    def stream(self, fix: Fix) -> _pipeline.Stream:
-        """Return the compiled decision per message for these settings, sharing `fix`."""
+    def stream(self, fix: Fix, counts: _state.Counts | None = None) -> _pipeline.Stream:
+        """Return the compiled decision per message for these settings.
+
+        It shares `fix` and `counts` (new counts if None) with the streams of other settings.
+        """
         frame_ids = self.frame_ids
         stream = _pipeline.Stream(
-            self.core, self.ecef_frame_id.encode(),
+            self.core, self.ecef_frame_id.encode(), self.outputs,
             tuple(frame_ids[o].encode() for o in self.outputs),
             tuple(OUTPUT_ROWS[o] for o in self.outputs), math.floor(self.max_odom_age * 1e9),
-            self.motion, fix)
+            self.motion, fix, counts)
         # A NavSatFix's height takes the origin altitude's range.
         stream.gnss(*ALTITUDE_RANGE, self.fix_output)
         return stream

@@ -60,8 +60,12 @@ class FrameConverterNode(Node):
         self._odom_pubs = tuple(self._output(Odometry, f'{o}/odom', overrides) for o in outputs)
         self._imu_pubs = tuple(self._output(Imu, f'{o}/imu', overrides) for o in outputs)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._input(Odometry, 'ecef/odom', self._on_odom, reliable_qos(INPUT_DEPTH), overrides)
-        self._input(Imu, 'ecef/imu', self._on_imu, imu_input_qos(), overrides)
+        self._input(Odometry, 'ecef/odom', partial(
+            self._on_message, self._odom_pubs, self.pipeline.odometry, 'Odometry'),
+            reliable_qos(INPUT_DEPTH), overrides)
+        self._input(Imu, 'ecef/imu', partial(
+            self._on_message, self._imu_pubs, self.pipeline.imu, 'Imu'), imu_input_qos(),
+            overrides)
         self._init_gnss(overrides)
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
@@ -189,20 +193,17 @@ class FrameConverterNode(Node):
 
     # --- messages -----------------------------------------------------------------------
 
-    def _on_odom(self, msg: bytes) -> None:
-        self._publish(self._odom_pubs, self.pipeline.odometry(msg), 'Odometry')
-
-    def _on_imu(self, msg: bytes) -> None:
-        self._publish(self._imu_pubs, self.pipeline.imu(msg), 'Imu')
-
-    def _on_gnss(self, msg: bytes) -> None:
-        self._publish(self._gnss_pubs, self.pipeline.navsatfix(msg), 'NavSatFix')
-
-    def _publish(self, publishers: tuple[Any, ...], fed: Fed, kind: str) -> None:
-        # What one message became: its outputs, `fix`, TF, and the words for the rest.
+    def _on_message(self, publishers: tuple[Any, ...], feed: Any, kind: str,
+                    msg: bytes) -> None:
+        # What one message became: its outputs, and `fix`, TF and the words for the rest.
+        fed = feed(msg)
         for publisher, out in zip(publishers, fed.outputs):
             if out is not None:
                 publisher.publish(out)
+        if not fed.plain:
+            self._publish_rest(fed, kind)
+
+    def _publish_rest(self, fed: Fed, kind: str) -> None:
         if fed.fix is not None and self._fix_pub is not None:
             self._fix_pub.publish(fed.fix)
         if fed.tf:
@@ -224,7 +225,9 @@ class FrameConverterNode(Node):
         self._fix_pub = self._output(NavSatFix, 'fix', overrides) \
             if self.pipeline.settings.fix_output else None
         self._origin_pub = self.create_publisher(NavSatFix, 'origin', latched_qos())
-        self._input(NavSatFix, 'gnss/fix', self._on_gnss, imu_input_qos(), overrides)
+        self._input(NavSatFix, 'gnss/fix', partial(
+            self._on_message, self._gnss_pubs, self.pipeline.navsatfix, 'NavSatFix'),
+            imu_input_qos(), overrides)
         if not self.pipeline.awaiting_origin:
             self._publish_origin()
 

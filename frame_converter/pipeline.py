@@ -4,9 +4,10 @@ A `Pipeline` holds what a stream needs: the settings (built from the node's vali
 parameter values), the latest fix, the origin's state (`origin: first_fix` waits for a
 converted Odometry and after each `reset_origin`) and the counters. `odometry` and `imu`
 take a message, as CDR bytes or an object, make the one compiled decision
-(`_pipeline.Stream`) and return a `Fed`: what to publish, per output, or why the message was
-dropped, which outputs wait for the origin or lack a fix, and an origin taken from this
-message. The node publishes what it says; `convert_bag` writes it.
+(`_pipeline.Stream`, which also counts what was received and published) and return a `Fed`:
+what to publish, per output, or why the message was dropped, which outputs wait for the
+origin or lack a fix, and an origin taken from this message. The node publishes what it
+says; `convert_bag` writes it.
 """
 
 from __future__ import annotations
@@ -17,8 +18,10 @@ import math
 from typing import Any, Mapping, NamedTuple
 
 from . import _pipeline
+from ._pipeline import Fed
+from ._state import Counts
 from .conversions import from_cdr, INPUT_TYPES, RAW, to_cdr
-from .converter import ConversionError, Fix, INTERNAL_ERROR, refusal, Settings
+from .converter import ConversionError, Fix, INTERNAL_ERROR, OUTPUT_ROWS, refusal, Settings
 from .frames import ned_dcm
 from .wgs84 import ecef2geodetic
 
@@ -36,6 +39,10 @@ _WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id
           'imu_outputs')
 # The notes of a converted Imu (Stream.notes), counted under their names in `noted`.
 NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical'}
+# The kinds of message, as the counters name them and as the Stream counts them.
+KINDS = {'odom': _pipeline.ODOMETRY, 'imu': _pipeline.IMU, 'gnss': _pipeline.NAVSATFIX}
+# The outputs in the order of the Stream's rows.
+_ROW_OUTPUTS = sorted(OUTPUT_ROWS, key=OUTPUT_ROWS.__getitem__)
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:
@@ -70,32 +77,6 @@ class Transform(NamedTuple):
 _IDENTITY = (0.0, 0.0, 0.0)
 
 
-class Fed:
-    """What one message became.
-
-    outputs: per output of `Pipeline.outputs`, the message to publish (CDR bytes, or an
-    object for an object fed) or None; dropped: why the message was refused, or None;
-    skipped: Imu outputs without a fix within max_odom_age; waiting: outputs held until the
-    origin is set; origin: the settings whose origin this Odometry became; refused_origin:
-    why this Odometry could not become the origin; fix: the NavSatFix of a converted
-    Odometry (output `fix`), or None. With publish_tf: tf, the transforms of this message
-    for /tf (eci -> earth at a converted Odometry's stamp); tf_static, the static
-    transforms for /tf_static when this message changed them (its origin).
-    """
-
-    __slots__ = ('outputs', 'dropped', 'skipped', 'waiting', 'origin', 'refused_origin', 'fix',
-                 'tf', 'tf_static')
-
-    def __init__(self, outputs: tuple[Any, ...] = (), dropped: ConversionError | None = None,
-                 skipped: tuple[str, ...] = (), waiting: tuple[str, ...] = (),
-                 origin: Settings | None = None, refused_origin: str | None = None) -> None:
-        self.outputs, self.dropped, self.skipped = outputs, dropped, skipped
-        self.waiting, self.origin, self.refused_origin = waiting, origin, refused_origin
-        self.fix: Any = None
-        self.tf: tuple[Transform, ...] = ()
-        self.tf_static: tuple[Transform, ...] = ()
-
-
 class Pipeline:
     """Settings, latest fix, origin and counters of one stream of Odometry and Imu messages.
 
@@ -105,7 +86,8 @@ class Pipeline:
     received (odom, imu, gnss), published (eci/odom, ...; fix_published apart), dropped
     (reason), skipped (output, an Imu without a fix), waiting_for_origin (ned/odom, ...),
     noted (NOTES: an Imu converted with the origin's local-level axes for its orientation's
-    reference, no fix being within max_odom_age). publish_tf (the node's parameter,
+    reference, no fix being within max_odom_age); the compiled Stream counts all but dropped
+    and waiting_for_origin, and these properties read its counts. publish_tf (the node's parameter,
     settable): whether each Fed says its TF (Fed.tf, Fed.tf_static); `static_transforms`
     gives /tf_static's at any time.
     """
@@ -116,18 +98,13 @@ class Pipeline:
             raise ValueError(f'origin must be one of {ORIGINS}, got {origin!r}')
         self.origin_max_std = origin_max_std
         self._fix = Fix()
+        self._counts = Counts()
         self._origin = origin
-        self._awaiting = origin == 'first_fix'
         self.publish_tf = False
+        self._awaiting = origin == 'first_fix'
         self._use(settings)
-        self.received: Counter[str] = Counter()
-        self.published: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()
-        self.skipped: Counter[str] = Counter()
         self.waiting_for_origin: Counter[str] = Counter()
-        # NavSatFix `fix` outputs made, apart from `published` (the frames' outputs).
-        self.fix_published = 0
-        self.noted: Counter[str] = Counter()
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Pipeline:
@@ -140,13 +117,20 @@ class Pipeline:
     def _use(self, settings: Settings) -> None:
         # One assignment of everything a message reads: it sees the old settings or the new.
         self._settings = settings
-        self._stream = settings.stream(self._fix)
+        self._stream = settings.stream(self._fix, self._counts)
         self._outputs = settings.outputs
-        self._keys = {kind: tuple(f'{o}/{kind}' for o in settings.outputs)
-                      for kind in ('odom', 'imu', 'gnss')}
         # TF's eci -> earth exists where ECI is an output (the motion is GCRS's only then).
         self._eci_tf = (settings.eci_frame_id, settings.ecef_frame_id) \
             if 'eci' in settings.outputs else None
+
+    @property
+    def _awaiting(self) -> bool:
+        return self._await
+
+    @_awaiting.setter
+    def _awaiting(self, value: bool) -> None:
+        # CDR bytes take the Stream's Fed as it is (`_direct`) unless the origin is awaited.
+        self._await, self._direct = value, not value
 
     @property
     def settings(self) -> Settings:
@@ -173,6 +157,34 @@ class Pipeline:
         """The latest converted Odometry's fix (valid once there is one)."""
         return self._fix
 
+    @property
+    def received(self) -> Counter[str]:
+        """Messages received, by kind (odom, imu, gnss)."""
+        return Counter({kind: n for kind, n in zip(KINDS, self._counts.totals()[0]) if n})
+
+    @property
+    def published(self) -> Counter[str]:
+        """Messages published, by output and kind (eci/odom, ...; fix_published apart)."""
+        return Counter({f'{o}/{kind}': n for kind, row in zip(KINDS, self._counts.totals()[1])
+                        for o, n in zip(_ROW_OUTPUTS, row) if n})
+
+    @property
+    def skipped(self) -> Counter[str]:
+        """Imu outputs skipped, by output, for want of a fix within max_odom_age."""
+        return Counter({o: n for o, n in zip(_ROW_OUTPUTS, self._counts.totals()[2]) if n})
+
+    @property
+    def noted(self) -> Counter[str]:
+        """Imus converted with a note (NOTES), by the note's name."""
+        noted = self._counts.totals()[3]
+        return Counter({name: noted[bit.bit_length() - 1] for bit, name in NOTES.items()
+                        if noted[bit.bit_length() - 1]})
+
+    @property
+    def fix_published(self) -> int:
+        """NavSatFix `fix` outputs made, apart from `published` (the frames' outputs)."""
+        return self._counts.fix_published
+
     def static_transforms(self, sec: int = 0, nanosec: int = 0) -> tuple[Transform, ...]:
         """Return /tf_static's transforms stamped (sec, nanosec): earth -> ned and -> enu.
 
@@ -187,18 +199,6 @@ class Pipeline:
                           s.core.ned_quaternion),
                 Transform(s.ecef_frame_id, s.enu_frame_id, sec, nanosec, (x, y, z),
                           s.core.enu_quaternion))
-
-    def _with_tf(self, fed: Fed) -> Fed:
-        # The converted Odometry's eci -> earth, at its stamp, with the C_e^i its ECI output
-        # used; and, when it became the origin, the static transforms of that origin.
-        if self._eci_tf is not None:
-            sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
-            fed.tf = (Transform(*self._eci_tf, sec, nanosec, _IDENTITY,
-                                self._stream.eci_quaternion()),)
-        if fed.origin is not None:
-            sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
-            fed.tf_static = self.static_transforms(sec, nanosec)
-        return fed
 
     def configure(self, settings: Settings, origin: str | None = None,
                   origin_set: bool = False) -> None:
@@ -227,30 +227,6 @@ class Pipeline:
 
     # --- messages -----------------------------------------------------------------------
 
-    def _refused(self, exc: ConversionError) -> Fed:
-        self.dropped[exc.reason] += 1
-        return Fed(dropped=exc)
-
-    def _failed(self, exc: Exception) -> Fed:
-        # A conversion must never raise out of a callback: an exception is a counted drop.
-        return self._refused(ConversionError(INTERNAL_ERROR, repr(exc)))
-
-    def _published(self, kind: str, outputs: tuple[Any, ...], obj: bool) -> tuple[Any, ...]:
-        for key, out in zip(self._keys[kind], outputs):
-            if out is not None:
-                self.published[key] += 1
-        return tuple(from_cdr(kind, o) for o in outputs) if obj else outputs
-
-    def _hold(self, kind: str, outputs: tuple[Any, ...]) -> tuple[tuple[Any, ...],
-                                                               tuple[str, ...]]:
-        # Waiting for the origin: NED/ENU outputs are not published, only counted.
-        held = tuple(o for o, out in zip(self._outputs, outputs)
-                     if o in LOCAL_OUTPUTS and out is not None)
-        for o in held:
-            self.waiting_for_origin[f'{o}/{kind}'] += 1
-        return tuple(None if o in held else out
-                     for o, out in zip(self._outputs, outputs)), held
-
     def feed(self, msg: Any, kind: str | None = None) -> Fed:
         """Decide one message of kind 'odom', 'imu' or 'gnss' (an object's type says which).
 
@@ -266,42 +242,82 @@ class Pipeline:
                              f'({type(msg).__name__})')
         return feeds[kind](msg)
 
-    def _note(self, notes: int) -> None:
-        for bit, name in NOTES.items():
-            if notes & bit:
-                self.noted[name] += 1
-
     def odometry(self, msg: Any) -> Fed:
         """Decide one ECEF Odometry (CDR bytes or nav_msgs/Odometry)."""
-        self.received['odom'] += 1
+        return self._decide('odom', self._stream.odometry, msg)
+
+    def imu(self, msg: Any) -> Fed:
+        """Decide one Imu (CDR bytes or sensor_msgs/Imu), ECEF-framed or REP 145."""
+        return self._decide('imu', self._stream.imu, msg)
+
+    def navsatfix(self, msg: Any) -> Fed:
+        """Decide one NavSatFix (CDR bytes or sensor_msgs/NavSatFix).
+
+        Its position becomes the fix, and position-only Odometry per output (kind 'gnss').
+        """
+        return self._decide('gnss', self._stream.navsatfix, msg)
+
+    def _decide(self, kind: str, decide: Any, msg: Any) -> Fed:
+        # CDR bytes, no origin awaited: the Stream's Fed (it has counted it) as it is.
+        if self._direct and type(msg) is bytes:
+            try:
+                fed = decide(msg)
+            except Exception as exc:  # noqa: B902
+                self._stream.count(KINDS[kind])
+                return self._failed(exc)
+            if type(fed) is not Fed:
+                return self._refused(kind, fed)
+            return self._with_tf(kind, fed) if self.publish_tf else fed
+        return self._decided(kind, msg)
+
+    def _decided(self, kind: str, msg: Any) -> Fed:
+        # An object, or the origin awaited: decided uncounted, counted once its Fed is final.
         obj = not isinstance(msg, RAW)
         try:
-            data = to_cdr(msg)
-            result = self._stream.odometry(data)
-            if isinstance(result, int):
-                return self._refused(refusal(result, self._stream, self._settings, True))
-            if self._awaiting:
-                fed = self._navsatfix_out(self._first_fix(data, result, obj), obj)
-                return self._with_tf(fed) if self.publish_tf else fed
+            data = to_cdr(msg) if obj else msg
+            fed = {'odom': self._stream.odometry, 'imu': self._stream.imu,
+                   'gnss': self._stream.navsatfix}[kind](data, False)
+            if isinstance(fed, int):
+                self._stream.count(KINDS[kind])
+                return self._refused(kind, fed)
+            if self._awaiting:   # an Imu never sets the origin
+                fed = self._hold(kind, fed) if kind == 'imu' else \
+                    self._first_fix(kind, data, fed)
         except Exception as exc:  # noqa: B902
+            self._stream.count(KINDS[kind])
             return self._failed(exc)
-        fed = self._navsatfix_out(Fed(self._published('odom', result, obj)), obj)
-        return self._with_tf(fed) if self.publish_tf else fed
+        self._stream.count(KINDS[kind], fed)
+        if obj:
+            fed.outputs = tuple(from_cdr(kind, o) for o in fed.outputs)
+            fed.fix = from_cdr('fix', fed.fix)
+        return self._with_tf(kind, fed) if self.publish_tf else fed
 
-    def _navsatfix_out(self, fed: Fed, obj: bool) -> Fed:
-        # The converted Odometry's NavSatFix (output `fix`), when the settings make one.
-        if self._settings.fix_output and fed.dropped is None:
-            fed.fix = self._stream.navsatfix_out
-            if fed.fix is not None:
-                self.fix_published += 1
-                if obj:
-                    fed.fix = from_cdr('fix', fed.fix)
+    def _refused(self, kind: str, code: int) -> Fed:
+        return self._dropped(refusal(code, self._stream, self._settings, kind == 'odom',
+                                     navsatfix=kind == 'gnss'))
+
+    def _dropped(self, exc: ConversionError) -> Fed:
+        self.dropped[exc.reason] += 1
+        return Fed(dropped=exc)
+
+    def _failed(self, exc: Exception) -> Fed:
+        # A conversion must never raise out of a callback: an exception is a counted drop.
+        return self._dropped(ConversionError(INTERNAL_ERROR, repr(exc)))
+
+    def _hold(self, kind: str, fed: Fed) -> Fed:
+        # Waiting for the origin: NED/ENU outputs are not published, only counted.
+        fed.waiting = tuple(o for o, out in zip(self._outputs, fed.outputs)
+                            if o in LOCAL_OUTPUTS and out is not None)
+        for o in fed.waiting:
+            self.waiting_for_origin[f'{o}/{kind}'] += 1
+        fed.outputs = tuple(None if o in fed.waiting else out
+                            for o, out in zip(self._outputs, fed.outputs))
         return fed
 
-    def _first_fix(self, data: Any, result: tuple[bytes, ...], obj: bool,
-                   kind: str = 'odom') -> Fed:
-        # The converted Odometry's position becomes the origin, in the degrees the node's
-        # parameters hold, and the message is converted again with it (NED zero).
+    def _first_fix(self, kind: str, data: Any, fed: Fed) -> Fed:
+        # The converted Odometry's (or NavSatFix's) position becomes the origin, in the
+        # degrees the node's parameters hold, and the message is converted again with it
+        # (NED zero).
         try:
             self._check_origin_fix(kind)
             if kind == 'gnss':   # the receiver's own numbers, not a round trip through ECEF
@@ -312,36 +328,28 @@ class Pipeline:
             candidate = dataclasses.replace(self._settings, latitude=lat_deg,
                                             longitude=lon_deg, altitude=h)
         except ValueError as exc:   # near the Earth's centre, or out of the origin's range
-            outputs, held = self._hold(kind, result)
-            return Fed(self._published(kind, outputs, obj), waiting=held,
-                       refused_origin=str(exc))
+            fed = self._hold(kind, fed)
+            fed.refused_origin = str(exc)
+            return fed
         self._use(candidate)
         self._awaiting = False
-        again = (self._stream.odometry if kind == 'odom' else self._stream.navsatfix)(data)
-        assert not isinstance(again, int)   # it converted with the origin it gave
-        return Fed(self._published(kind, again, obj), origin=candidate)
+        again = (self._stream.odometry if kind == 'odom' else self._stream.navsatfix)(
+            data, False)
+        assert type(again) is Fed   # it converted with the origin it gave
+        again.origin = candidate
+        return again
 
-    def imu(self, msg: Any) -> Fed:
-        """Decide one Imu (CDR bytes or sensor_msgs/Imu), ECEF-framed or REP 145."""
-        self.received['imu'] += 1
-        obj = not isinstance(msg, RAW)
-        try:
-            result = self._stream.imu(to_cdr(msg))
-            if isinstance(result, int):
-                return self._refused(refusal(result, self._stream, self._settings, False))
-        except Exception as exc:  # noqa: B902
-            return self._failed(exc)
-        if self._stream.notes:
-            self._note(self._stream.notes)
-        skipped: tuple[str, ...] = ()
-        if None in result:
-            skipped = tuple(o for o, out in zip(self._outputs, result) if out is None)
-            for o in skipped:
-                self.skipped[o] += 1
-        held: tuple[str, ...] = ()
-        if self._awaiting:   # an Imu never sets the origin
-            result, held = self._hold('imu', result)
-        return Fed(self._published('imu', result, obj), skipped=skipped, waiting=held)
+    def _with_tf(self, kind: str, fed: Fed) -> Fed:
+        # A converted Odometry's eci -> earth, at its stamp, with the C_e^i its ECI output
+        # used; and, when an Odometry or NavSatFix became the origin, the static transforms
+        # of that origin.
+        sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
+        if kind == 'odom' and self._eci_tf is not None:
+            fed.tf = (Transform(*self._eci_tf, sec, nanosec, _IDENTITY,
+                                self._stream.eci_quaternion()),)
+        if fed.origin is not None:
+            fed.tf_static = self.static_transforms(sec, nanosec)
+        return fed
 
     # --- GNSS -----------------------------------------------------------------------------
 
@@ -376,29 +384,6 @@ class Pipeline:
         if not std <= self._origin_max_std:
             raise ValueError(f"the fix's horizontal standard deviation {std:.3g} m exceeds "
                              f'origin_max_std {self._origin_max_std:g} m')
-
-    def navsatfix(self, msg: Any) -> Fed:
-        """Decide one NavSatFix (CDR bytes or sensor_msgs/NavSatFix).
-
-        Its position becomes the fix, and position-only Odometry per output (kind 'gnss').
-        """
-        self.received['gnss'] += 1
-        obj = not isinstance(msg, RAW)
-        try:
-            data = to_cdr(msg)
-            result = self._stream.navsatfix(data)
-            if isinstance(result, int):
-                return self._refused(refusal(result, self._stream, self._settings, False,
-                                             navsatfix=True))
-            if self._awaiting:
-                fed = self._first_fix(data, result, obj, 'gnss')
-                if self.publish_tf and fed.origin is not None:   # no eci -> earth here
-                    fed.tf_static = self.static_transforms(
-                        *divmod(self._fix.stamp_ns, 1_000_000_000))
-                return fed
-        except Exception as exc:  # noqa: B902
-            return self._failed(exc)
-        return Fed(self._published('gnss', result, obj))
 
 
 # sensor_msgs/NavSatStatus.STATUS_FIX: a fix's status from which it may be the origin.

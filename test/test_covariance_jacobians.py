@@ -539,7 +539,7 @@ def _gnss_outputs(settings: cv.Settings, row: np.ndarray) -> dict[str, np.ndarra
     stream = settings.stream(cv.Fix())
     result = stream.navsatfix(_cdr.encode_navsatfix(*STAMP, b'gps', row))
     assert not isinstance(result, int), result
-    return {o: _cdr.decode_odometry(data)[5] for o, data in zip(settings.outputs, result)}
+    return {o: _cdr.decode_odometry(data)[5] for o, data in zip(settings.outputs, result.outputs)}
 
 
 def _navsatfix_in_case(mode: tuple[str, str], state_name: str,

@@ -274,12 +274,18 @@ def test_a_frame_id_holding_the_replacement_character_converts():
 def test_the_decision_refuses_a_wrong_construction():
     settings = Settings(outputs=('eci', 'ned'))
     cfg, motion = settings.core, settings.motion
-    with pytest.raises(ValueError, match='one frame id per output'):
-        _pipeline.Stream(cfg, b'earth', (b'eci',), (0, 1), 0, motion, Fix())
+    names = ('eci', 'ned')
+    with pytest.raises(ValueError, match='one name, frame id and row per output'):
+        _pipeline.Stream(cfg, b'earth', names, (b'eci',), (0, 1), 0, motion, Fix())
+    with pytest.raises(ValueError, match='one name, frame id and row per output'):
+        _pipeline.Stream(cfg, b'earth', ('eci',), (b'eci', b'ned'), (0, 1), 0, motion, Fix())
     with pytest.raises(ValueError, match='frame ids are bytes'):
-        _pipeline.Stream(cfg, b'earth', (b'eci', 3), (0, 1), 0, motion, Fix())
+        _pipeline.Stream(cfg, b'earth', names, (b'eci', 3), (0, 1), 0, motion, Fix())
     with pytest.raises(ValueError, match='not an output'):
-        _pipeline.Stream(cfg, b'earth', (b'eci', b'enu'), (0, 2), 0, motion, Fix())
+        _pipeline.Stream(cfg, b'earth', names, (b'eci', b'enu'), (0, 2), 0, motion, Fix())
+    stream = settings.stream(Fix())
+    with pytest.raises(ValueError, match='kind 3 is not'):
+        stream.count(3)
     with pytest.raises(ValueError, match='needs its clock'):
         _state.EciMotion(True, 0.0, 0, 0, None, 0.0)
     with pytest.raises(ValueError, match='9 numbers where 8'):
