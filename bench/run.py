@@ -86,6 +86,12 @@ class Plan:
     burst: int = 20_000             # messages per saturation burst
     fixed_messages: int = 900       # per fixed-rate trial (3 s at 300/s)
     timed_messages: int = 600       # per timed-conversion trial
+    # The node against the floor (the raw relay on the same executor): pairs of fixed-rate
+    # trials per kind and repeat, node and relay alternating. A trial's CPU per message
+    # varies by up to 2x from one trial to the next on a shared 2-core VM; the median of
+    # many short pairs says more than a few long ones.
+    floor_pairs: int = 4
+    floor_messages: int = 450
     trial_messages: int = 500       # per loss-free search trial
     bisections: int = 4
     core_states: int = 1_000_000
@@ -96,7 +102,8 @@ class Plan:
 
 
 QUICK = Plan(repeats=1, burst=2000, fixed_messages=300, timed_messages=200,
-             trial_messages=200, bisections=2, core_states=100_000, core_repeats=3,
+             floor_pairs=1, floor_messages=200, trial_messages=200, bisections=2,
+             core_states=100_000, core_repeats=3,
              gcrs_repeats=2, astropy_states=1000, warm_loop=200)
 
 
@@ -474,6 +481,16 @@ def node_figures(install: Path, output: Path, plan: Plan,
                     record(f'conversion_{name}_{kind}', us)
                     print(f'    {kind:4s} conversion in the running node ({name}): {us:6.1f} us',
                           flush=True)
+                for k in range(plan.floor_pairs):
+                    floor = ['raw_events', 'node'] if (k + repeat) % 2 == 0 \
+                        else ['node', 'raw_events']
+                    t = {name: bench.trial(name, kind, rate, plan.floor_messages, quiet=2.0)
+                         for name in floor}
+                    for name in floor:
+                        record(f'floor_cpu_us_per_msg_{name}_{kind}', t[name]['cpu_us_per_msg'])
+                    print(f'    {kind:4s} floor pair {k + 1}/{plan.floor_pairs}: node '
+                          f'{t["node"]["cpu_us_per_msg"]:6.0f}, raw relay (events) '
+                          f'{t["raw_events"]["cpu_us_per_msg"]:6.0f} us/message', flush=True)
             for kind in KINDS:
                 for name in pair:
                     ceiling = max(raw[f'saturation_{name}_{kind}'][-1], 100.0)
@@ -707,16 +724,18 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
             table.add(f'conversion in the running node / rclpy per-message cost, {kind}, '
                       f'{model} ({conv:.0f} / {rclpy_us:.0f} us{extra})', s, '.3f',
                       f'<= {target}', s['median'] <= target)
-    for over, label, target in (
-            ('relay', 'message-object relay', OVER_RELAY),
-            ('raw', 'raw-bytes relay, rclpy.spin (issue 13)', OVER_RAW),
-            ('raw_events', 'raw relay (events, same topics)', OVER_RAW_EVENTS)):
+    for over, label, target, series in (
+            ('relay', 'message-object relay', OVER_RELAY, 'cpu_us_per_msg'),
+            ('raw', 'raw-bytes relay, rclpy.spin (issue 13)', OVER_RAW, 'cpu_us_per_msg'),
+            ('raw_events', 'raw relay (events, same topics)', OVER_RAW_EVENTS,
+             'floor_cpu_us_per_msg')):
         for kind in KINDS:
-            s = ratios(raw, 'cpu_us_per_msg_node', f'cpu_us_per_msg_{over}', kind)
+            s = ratios(raw, f'{series}_node', f'{series}_{over}', kind)
             fig[f'cpu_node_over_{over}_{kind}'] = s
-            us = [statistics.median(raw[f'cpu_us_per_msg_{t}_{kind}']) for t in ('node', over)]
+            us = [statistics.median(raw[f'{series}_{t}_{kind}']) for t in ('node', over)]
+            pairs = f', {len(s["values"])} pairs' if series != 'cpu_us_per_msg' else ''
             table.add(f'node CPU per message / {label}, {kind} at {rate:.0f}/s '
-                      f'({us[0]:.0f} / {us[1]:.0f} us)', s, '.2f', f'<= {target:.2f}',
+                      f'({us[0]:.0f} / {us[1]:.0f} us{pairs})', s, '.2f', f'<= {target:.2f}',
                       s['median'] <= target)
     for kind in KINDS:
         s = ratios(raw, 'saturation_node', 'saturation_relay', kind)

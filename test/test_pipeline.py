@@ -10,6 +10,7 @@ little-endian; each class of bad input its reason and detail.
 from __future__ import annotations
 
 from collections import Counter
+import dataclasses
 from typing import Any
 
 from nav_msgs.msg import Odometry
@@ -59,9 +60,9 @@ def feed(pipeline: Pipeline, messages: list[Any]) -> list[tuple[Any, ...]]:
     return sent
 
 
-def counters(pipeline: Pipeline) -> tuple[Counter[str], ...]:
+def counters(pipeline: Pipeline) -> tuple[Any, ...]:
     return (pipeline.received, pipeline.published, pipeline.dropped, pipeline.skipped,
-            pipeline.waiting_for_origin)
+            pipeline.waiting_for_origin, pipeline.noted, pipeline.fix_published)
 
 
 @pytest.mark.parametrize('values', MODES)
@@ -241,6 +242,49 @@ def test_first_fix_becomes_the_origin_and_reset_waits_again():
         True, 'the next valid Odometry becomes the NED/ENU origin')
     assert pipeline.awaiting_origin
     assert pipeline.waiting_for_origin == Counter({'ned/imu': 1})
+
+
+@pytest.mark.parametrize('serialized', [False, True])
+def test_what_waits_for_the_origin_is_counted_once(serialized):
+    # The origin awaited takes the Python path, which counts each message once its Fed is
+    # final: held outputs as waiting, the others and the refeed after the origin published.
+    pipeline = make(origin='first_fix', outputs=['eci', 'ned'], fix_output=True)
+    wrap = serialize_message if serialized else (lambda m: m)
+    pipeline.imu(wrap(make_imu(w=[0.0, 0.0, 0.1], t=1.0, frame_id='imu_link')))
+    bad = make_odom(R, t=1.5)
+    bad.header.frame_id = 'map'
+    assert pipeline.odometry(wrap(bad)).dropped.reason == 'wrong_frame_id'
+    fed = pipeline.odometry(wrap(make_odom(R, t=2.0)))
+    assert fed.origin is not None and fed.fix is not None and not fed.plain
+    assert pipeline.received == Counter(odom=2, imu=1)
+    assert pipeline.published == Counter({'eci/imu': 1, 'eci/odom': 1, 'ned/odom': 1})
+    assert pipeline.waiting_for_origin == Counter({'ned/imu': 1})
+    assert pipeline.fix_published == 1 and pipeline.dropped == Counter(wrong_frame_id=1)
+
+
+def test_the_counts_carry_on_across_configurations():
+    pipeline = make(outputs=['eci', 'ned'])
+    odom = serialize_message(make_odom(R, t=1.0))
+    fed = pipeline.odometry(odom)
+    assert fed.plain and fed.dropped is None and len(fed.outputs) == 2
+    pipeline.configure(dataclasses.replace(pipeline.settings, outputs=('ned', 'enu')))
+    pipeline.odometry(odom)
+    pipeline.imu(serialize_message(make_imu(w=[0.0, 0.0, 0.1], t=1.0)))
+    assert pipeline.received == Counter(odom=2, imu=1)
+    assert pipeline.published == Counter({'eci/odom': 1, 'ned/odom': 2, 'enu/odom': 1,
+                                          'ned/imu': 1, 'enu/imu': 1})
+
+
+def test_a_drop_and_a_skip_are_not_plain():
+    pipeline = make(outputs=['eci', 'ned'])
+    imu = pipeline.imu(serialize_message(make_imu(a=[0.1, 0.2, 0.3], t=1.0)))
+    assert imu.skipped == ('eci',) and not imu.plain   # ECI's acceleration needs a fix
+    assert pipeline.skipped == Counter(eci=1) and pipeline.published == Counter({'ned/imu': 1})
+    bad = make_odom(R, t=1.0)
+    bad.header.stamp.nanosec = 10 ** 9 - 1
+    bad.pose.pose.orientation.w = 2.0
+    fed = pipeline.odometry(serialize_message(bad))
+    assert fed.dropped.reason == 'bad_quaternion' and not fed.plain and fed.outputs == ()
 
 
 def test_reset_origin_in_parameters_mode_is_refused():
