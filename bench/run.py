@@ -448,9 +448,15 @@ def node_figures(install: Path, output: Path, plan: Plan,
         for repeat in range(plan.repeats):
             forward = repeat % 2 == 0
             pair = ['relay', 'node'] if forward else ['node', 'relay']
+            # The floor relay takes the bursts too: they fill the publishers' histories
+            # (KEEP_LAST, 20,000 deep), after which each publish also drops the oldest
+            # sample; without them the node paid for that and the floor did not (5-10% of
+            # a message, measured).
+            bursts = ['relay', 'raw_events', 'node'] if forward else \
+                ['node', 'raw_events', 'relay']
             print(f'  repeat {repeat + 1}/{plan.repeats}', flush=True)
             for kind in KINDS:
-                for name in pair:
+                for name in bursts:
                     t = bench.trial(name, kind, 0.0, plan.burst, quiet=3.0)
                     if not t['complete']:
                         print(f'    note: {name} {kind} burst delivered {t["delivered"]} of '
@@ -744,6 +750,13 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
         table.add(f'saturation rate node / relay, burst of {plan.burst:,} {kind}, queues deep '
                   f'({per_s[0]:.0f} / {per_s[1]:.0f} per s)', s, '.2f', '>= 0.90',
                   s['median'] >= 0.90)
+    for kind in KINDS:
+        s = ratios(raw, 'saturation_node', 'saturation_raw_events', kind)
+        fig[f'saturation_node_over_raw_events_{kind}'] = s
+        per_s = [statistics.median(raw[f'saturation_{t}_{kind}'])
+                 for t in ('node', 'raw_events')]
+        table.add(f'saturation rate node / raw relay (events), burst of {plan.burst:,} {kind} '
+                  f'({per_s[0]:.0f} / {per_s[1]:.0f} per s)', s, '.2f', '(reported)')
     for kind in KINDS:
         s = ratios(raw, 'p99_us_node', 'p99_us_relay', kind)
         fig[f'p99_node_over_relay_{kind}'] = s
