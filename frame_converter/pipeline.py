@@ -41,6 +41,8 @@ _WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id
 NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical'}
 # The kinds of message, as the counters name them and as the Stream counts them.
 KINDS = {'odom': _pipeline.ODOMETRY, 'imu': _pipeline.IMU, 'gnss': _pipeline.NAVSATFIX}
+# The Stream's decision of each kind.
+_DECISIONS = {'odom': 'odometry', 'imu': 'imu', 'gnss': 'navsatfix'}
 # The outputs in the order of the Stream's rows.
 _ROW_OUTPUTS = sorted(OUTPUT_ROWS, key=OUTPUT_ROWS.__getitem__)
 
@@ -87,9 +89,9 @@ class Pipeline:
     (reason), skipped (output, an Imu without a fix), waiting_for_origin (ned/odom, ...),
     noted (NOTES: an Imu converted with the origin's local-level axes for its orientation's
     reference, no fix being within max_odom_age); the compiled Stream counts all but dropped
-    and waiting_for_origin, and these properties read its counts. publish_tf (the node's parameter,
-    settable): whether each Fed says its TF (Fed.tf, Fed.tf_static); `static_transforms`
-    gives /tf_static's at any time.
+    and waiting_for_origin, and these properties read its counts. publish_tf (the node's
+    parameter, settable): whether each Fed says its TF (Fed.tf, Fed.tf_static);
+    `static_transforms` gives /tf_static's at any time.
     """
 
     def __init__(self, settings: Settings, origin: str = 'parameters',
@@ -100,8 +102,8 @@ class Pipeline:
         self._fix = Fix()
         self._counts = Counts()
         self._origin = origin
-        self.publish_tf = False
         self._awaiting = origin == 'first_fix'
+        self.publish_tf = False
         self._use(settings)
         self.dropped: Counter[str] = Counter()
         self.waiting_for_origin: Counter[str] = Counter()
@@ -122,15 +124,6 @@ class Pipeline:
         # TF's eci -> earth exists where ECI is an output (the motion is GCRS's only then).
         self._eci_tf = (settings.eci_frame_id, settings.ecef_frame_id) \
             if 'eci' in settings.outputs else None
-
-    @property
-    def _awaiting(self) -> bool:
-        return self._await
-
-    @_awaiting.setter
-    def _awaiting(self, value: bool) -> None:
-        # CDR bytes take the Stream's Fed as it is (`_direct`) unless the origin is awaited.
-        self._await, self._direct = value, not value
 
     @property
     def settings(self) -> Settings:
@@ -259,7 +252,7 @@ class Pipeline:
 
     def _decide(self, kind: str, decide: Any, msg: Any) -> Fed:
         # CDR bytes, no origin awaited: the Stream's Fed (it has counted it) as it is.
-        if self._direct and type(msg) is bytes:
+        if not self._awaiting and type(msg) is bytes:
             try:
                 fed = decide(msg)
             except Exception as exc:  # noqa: B902
@@ -275,8 +268,7 @@ class Pipeline:
         obj = not isinstance(msg, RAW)
         try:
             data = to_cdr(msg) if obj else msg
-            fed = {'odom': self._stream.odometry, 'imu': self._stream.imu,
-                   'gnss': self._stream.navsatfix}[kind](data, False)
+            fed = getattr(self._stream, _DECISIONS[kind])(data, False)
             if isinstance(fed, int):
                 self._stream.count(KINDS[kind])
                 return self._refused(kind, fed)
@@ -333,8 +325,7 @@ class Pipeline:
             return fed
         self._use(candidate)
         self._awaiting = False
-        again = (self._stream.odometry if kind == 'odom' else self._stream.navsatfix)(
-            data, False)
+        again = getattr(self._stream, _DECISIONS[kind])(data, False)
         assert type(again) is Fed   # it converted with the origin it gave
         again.origin = candidate
         return again
