@@ -11,12 +11,13 @@ from __future__ import annotations
 
 from collections import Counter
 import dataclasses
+import functools
 from typing import Any
 
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import Imu
 
@@ -160,16 +161,23 @@ def test_a_fix_max_odom_age_old_is_used_and_one_nanosecond_more_is_not(age, limi
     assert pipeline.published['eci/imu'] == 2 and pipeline.published['ned/imu'] == 4
 
 
+@functools.cache
+def _valid_messages() -> tuple[tuple[type, bytes], ...]:
+    # 20 valid messages of the corpus, as (type, CDR) to make fresh objects of per test.
+    valid = [c.msg for c in make_cases(np.random.default_rng(19))[:200] if c.reason is None]
+    return tuple((type(m), serialize_message(m)) for m in valid[:20])
+
+
 @pytest.mark.parametrize('values', MODES)
 @pytest.mark.parametrize('sec', [-2**31, -2**31 + 7, -61, -60, -1, 0, 59, 2**31 - 1])
 def test_extreme_stamps_convert_alike_from_bytes_and_objects(values, sec):
     # The GCRS minute of sec = -2^31 lies below the int32 range.
-    valid = [c.msg for c in make_cases(np.random.default_rng(19))[:200] if c.reason is None]
-    for msg in valid[:20]:
+    valid = [deserialize_message(data, t) for t, data in _valid_messages()]
+    for msg in valid:
         msg.header.stamp.sec = sec
     raw, objects = make(**values), make(**values)
-    sent = feed(raw, [serialize_message(m) for m in valid[:20]])
-    assert len(sent) > 10 and sent == feed(objects, valid[:20])
+    sent = feed(raw, [serialize_message(m) for m in valid])
+    assert len(sent) > 10 and sent == feed(objects, valid)
     assert counters(raw) == counters(objects) and not raw.dropped
 
 
