@@ -19,7 +19,7 @@ from ._layout cimport A_SPECIFIC_FORCE, B_ECI, B_ENU, B_NED, C_BAD_QUATERNION, \
     I_A, I_A_COV, I_ECEF, I_HAS_A, I_HAS_Q, I_HAS_W, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, \
     R_ECEF, R_ENU, V_ORIGIN_VERTICAL, X_KINEMATIC
 from ._linalg cimport congruence, copy, eye3, finite_all, mat3_mul, mat3_vec, mat3t_mul, \
-    mat3t_vec, set_block, skew3, transpose3
+    mat3t_vec, mul_3xn, set_block, skew3, transpose3
 from ._local_level cimport local_level_turn_1, local_rate_dr_1, ned_dcm_1, ned_enu_dcm, \
     ned_rate_1, transport_rate_1
 from ._rotation cimport dcm2quat_1, normalize_1, quat2dcm_1
@@ -44,15 +44,6 @@ cdef inline void add_congruence(const double* j_3x6, const double* s6, double* t
     congruence(j_3x6, s6, 3, 6, tmp, add)
     for i in range(9):
         cov[i] = cov[i] + add[i]
-
-
-cdef inline void mul_cols(const double* a, const double* j_3x6, double* out) noexcept nogil:
-    # out = A J for a 3x3 A and a 3x6 J; out must alias neither.
-    cdef int i, j
-    for i in range(3):
-        for j in range(6):
-            out[6 * i + j] = (a[3 * i] * j_3x6[j] + a[3 * i + 1] * j_3x6[6 + j]
-                              + a[3 * i + 2] * j_3x6[12 + j])
 
 
 cdef inline int imu_reference_1(const ConfigC* cfg, const double* fix, int fix_flags,
@@ -201,9 +192,9 @@ cdef inline void kinematic_field_1(const double* c_b_e, const double* d, const d
     skew3(d, skew_d)
     mat3t_mul(c_b_e, skew_d, j_psi)
     transpose3(c_b_e, c_e_b)
-    mul_cols(c_e_b, j_d, j_fix)
+    mul_3xn(c_e_b, j_d, 6, j_fix)
     if q_fix:
-        mul_cols(j_psi, j_q_e, j_turn)
+        mul_3xn(j_psi, j_q_e, 6, j_turn)
         for i in range(18):
             j_fix[i] = j_fix[i] + j_turn[i]
     congruence(j_psi, q_cov_e, 3, 3, tmp, add)
@@ -326,7 +317,7 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
                 dcm2quat_1(c_b_i, row + I_Q)
                 congruence(m.c, q_cov_e, 3, 3, tmp, row + I_Q_COV)
                 if q_fix:
-                    mul_cols(m.c, j_q_e, j_q_fix)
+                    mul_3xn(m.c, j_q_e, 6, j_q_fix)
                     add_congruence(j_q_fix, s_fix, tmp, row + I_Q_COV)
             if w_e:
                 inertial_rate_1(m, inp + I_W, row + I_W)
@@ -343,7 +334,7 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
                 set_cols(j_fix, 3, two_c_dot)
                 if a_fix:
                     # and through the model's terms of a_eb^e.
-                    mul_cols(m.c, j_terms + 18, j_a_fix)
+                    mul_3xn(m.c, j_terms + 18, 6, j_a_fix)
                     for i in range(18):
                         j_fix[i] = j_fix[i] + j_a_fix[i]
                 add_congruence(j_fix, s_fix, tmp, row + I_A_COV)
@@ -381,7 +372,7 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
                 if q_fix:
                     # The reference's turn with the fix, and with it the output axes'
                     # (which cancel where both are the axes at the fix).
-                    mul_cols(c_e_n, j_q_e, j_q_fix)
+                    mul_3xn(c_e_n, j_q_e, 6, j_q_fix)
                     if local:
                         for i in range(3):
                             for k in range(3):
@@ -420,12 +411,12 @@ cdef inline int imu_1(const ConfigC* cfg, const double* inp, int flags, const Mo
                     set_cols(j_fix, 0, j_a_r)
                     set_cols(j_fix, 3, zero)
                     if a_fix:
-                        mul_cols(c_e_n, j_terms + 18, j_a_fix)
+                        mul_3xn(c_e_n, j_terms + 18, 6, j_a_fix)
                         for i in range(18):
                             j_fix[i] = j_fix[i] + j_a_fix[i]
                     add_congruence(j_fix, s_fix, tmp, ned + I_A_COV)
                 elif a_fix:
-                    mul_cols(c_e_n, j_terms + 18, j_a_fix)
+                    mul_3xn(c_e_n, j_terms + 18, 6, j_a_fix)
                     add_congruence(j_a_fix, s_fix, tmp, ned + I_A_COV)
             if kin:
                 # Relative to the Earth (and the local-level axes' turn), in sensor axes, the

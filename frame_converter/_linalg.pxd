@@ -66,13 +66,18 @@ cdef inline void mat3t_vec(const double* m, const double* v, double* out) noexce
     out[2] = m[2] * v[0] + m[5] * v[1] + m[8] * v[2]
 
 
-cdef inline void mat3_mul(const double* a, const double* b, double* out) noexcept nogil:
-    # out = A B; out must alias neither.
+cdef inline void mul_3xn(const double* a, const double* b, int n, double* out) noexcept nogil:
+    # out = A B for a 3x3 A and a 3xn B (row-major); out must alias neither.
     cdef int i, j
     for i in range(3):
-        for j in range(3):
-            out[3 * i + j] = (a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j]
-                              + a[3 * i + 2] * b[6 + j])
+        for j in range(n):
+            out[n * i + j] = (a[3 * i] * b[j] + a[3 * i + 1] * b[n + j]
+                              + a[3 * i + 2] * b[2 * n + j])
+
+
+cdef inline void mat3_mul(const double* a, const double* b, double* out) noexcept nogil:
+    # out = A B; out must alias neither.
+    mul_3xn(a, b, 3, out)
 
 
 cdef inline void mat3t_mul(const double* a, const double* b, double* out) noexcept nogil:
