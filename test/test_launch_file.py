@@ -56,7 +56,7 @@ SUBSTITUTIONS = {'var', 'env', 'find-pkg-share', 'find-pkg-prefix', 'find-exec',
                  'and', 'or', 'any', 'all', 'equals', 'not-equals', 'if', 'file-content',
                  'param', 'log_dir', 'launch_log_dir'}
 SUBSTITUTION = re.compile(r'\$\(([^\s()]+)((?:\s+[^\s()]+)*)\)')
-# The arguments the README documents, and what each must default to.
+# The arguments the README documents (docs/running.md), and what each must default to.
 ARGUMENTS = {'namespace': '', 'params_file': f'$(find-pkg-share {PACKAGE})/config/'
              'frame_converter.yaml', 'odom_topic': 'ecef/odom', 'imu_topic': 'ecef/imu',
              'log_level': 'info', 'gnss_topic': 'gnss/fix'}
@@ -107,10 +107,10 @@ def test_the_arguments_the_readme_documents():
     assert {n: a.get('default') for n, a in args.items()} == ARGUMENTS
     levels = [c.get('value') for c in args['log_level'] if c.tag == 'choice']
     assert ARGUMENTS['log_level'] in levels
-    readme = (ROOT / 'README.md').read_text()
+    running = (ROOT / 'docs' / 'running.md').read_text()   # the README links its table
     for name in ARGUMENTS:
-        assert f'`{name}`' in readme, name
-    assert f'ros2 launch {PACKAGE} {LAUNCH.name}' in readme
+        assert f'`{name}`' in running, name
+    assert f'ros2 launch {PACKAGE} {LAUNCH.name}' in (ROOT / 'README.md').read_text()
 
 
 def the_node() -> ET.Element:

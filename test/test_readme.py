@@ -1,4 +1,8 @@
-"""The README's promises: its code runs, its commands exist, its tables match the node."""
+"""The README's and docs' promises: code runs, commands exist, tables match, links resolve.
+
+The README is the short first run; the depth is in docs/, one page a subject, and every
+check reads the file that holds its text.
+"""
 
 from __future__ import annotations
 
@@ -9,14 +13,19 @@ from frame_converter.parameters import PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / 'README.md').read_text()
+DOCS = {path: path.read_text() for path in sorted((ROOT / 'docs').glob('*.md'))}
+PAGES = {ROOT / 'README.md': README, **DOCS}
+LINK = re.compile(r'\[[^\]]*\]\(([^)\s]+)\)')
 
 
 def test_python_example_runs():
-    blocks = re.findall(r'```python\n(.*?)```', README, flags=re.S)
+    blocks = [(path, block) for path, text in PAGES.items()
+              for block in re.findall(r'```python\n(.*?)```', text, flags=re.S)]
     assert len(blocks) == 2
+    assert {path.name for path, _ in blocks} == {'library.md'}
     namespace: dict = {}
-    for block in blocks:   # the second continues the first
-        exec(compile(block, 'README.md', 'exec'), namespace)   # noqa: S102
+    for path, block in blocks:   # the second continues the first
+        exec(compile(block, str(path.relative_to(ROOT)), 'exec'), namespace)   # noqa: S102
     assert namespace['r_i'].shape == (2, 3)
     assert abs(namespace['h2'] - namespace['h']).max() < 1e-6   # m
     assert namespace['v_gcrs'].shape == (2, 3)
@@ -24,12 +33,39 @@ def test_python_example_runs():
 
 def test_make_targets_exist():
     makefile = (ROOT / 'Makefile').read_text()
-    for target in ('test', 'demo'):
+    for target in ('test', 'demo', 'bench'):
         assert f'make {target}' in README
         assert re.search(rf'^{target}:', makefile, flags=re.M)
     assert 'make test' in (ROOT / '.ci' / 'run').read_text()
 
 
 def test_every_parameter_is_in_the_table():
+    table = (ROOT / 'docs' / 'parameters.md').read_text()
     for name in PARAMETERS:
-        assert f'| `{name}` |' in README, name
+        assert f'| `{name}` |' in table, name
+
+
+def anchors(text: str) -> set[str]:
+    """Return the anchors GitHub gives a page's headings."""
+    found = set()
+    for heading in re.findall(r'^#+ (.+)$', re.sub(r'```.*?```', '', text, flags=re.S),
+                              flags=re.M):
+        found.add(re.sub(r'[^\w\- ]', '', heading.strip().lower()).replace(' ', '-'))
+    return found
+
+
+def test_every_page_is_linked_from_the_readme():
+    linked = {(ROOT / target.split('#')[0]).resolve() for target in LINK.findall(README)}
+    assert DOCS and set(DOCS) <= linked, sorted(p.name for p in set(DOCS) - linked)
+
+
+def test_relative_links_resolve():
+    for path, text in PAGES.items():
+        for target in LINK.findall(text):
+            if re.match(r'[a-z]+:', target):   # http:, https:, mailto:
+                continue
+            file, _, anchor = target.partition('#')
+            dest = (path.parent / file).resolve() if file else path
+            assert dest.is_file(), f'{path.name}: {target}'
+            if anchor:
+                assert anchor in anchors(dest.read_text()), f'{path.name}: {target}'
