@@ -1,13 +1,15 @@
-"""`convert_bag`: a recorded rosbag2 (MCAP or SQLite) converted offline, exactly as the node would.
+"""`convert_bag`: a recorded bag converted offline, exactly as the node would convert it.
 
 The node is created on a private Context with discovery off and never spun: its parameters
 (defaults, parameter file, -p, validation), namespace, remaps, topic names and output QoS
 are the node's own, and so is its `pipeline.Pipeline`, which is fed the bag's Odometry and
-Imu in log-time order as the CDR bytes the bag holds. Every topic of the input is copied
-untouched; each output of a converted message is written at the log time of its input. The
-messages are read in batches, exactly as rosbags' Reader yields them (bag_reader: an
-indexed MCAP's chunks directly, anything else through rosbags), and written by
-bag_storage's writers.
+Imu in log-time order as CDR bytes. The input is any rosbag2 rosbags reads (split,
+compressed, with or without definitions) or a ROS 1 bag (bag_input); every topic of it is
+copied untouched (a ROS 1 bag's in CDR, as rosbags-convert writes it); each output of a
+converted message is written at the log time of its input. The messages are read in
+batches (bag_reader: an indexed MCAP's chunks directly, anything else through rosbags), and
+written by bag_storage's writers, to one output file (MCAP unless --storage says otherwise
+for a ROS 1 input; a split input's files become one).
 
 Run: convert_bag INPUT OUTPUT [--params-file FILE] [-p NAME:=VALUE] [-r FROM:=TO]
 [--namespace NS] [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag)
@@ -30,14 +32,14 @@ from typing import Any, Final, Iterator, Literal, Sequence
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
-from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos, QosDurability, \
+from rosbags.interfaces import Qos, QosDurability, \
     QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import Reader, StoragePlugin, WriterError
-from rosbags.rosbag2.storage_mcap import McapReader
-from rosbags.typesys import get_typestore, Stores
+from rosbags.rosbag2 import StoragePlugin, WriterError
 from tqdm import tqdm
 
-from .bag_reader import BagMessages, Batch
+from .bag_input import InputError, JAZZY, one_line as _one_line, open_input, Ros1Input, \
+    Rosbag2Input
+from .bag_reader import Batch
 from .bag_storage import BagWriter
 from .conversions import tf_cdr
 from .converter import INTERNAL_ERROR, REASONS
@@ -54,6 +56,9 @@ TF = 'tf2_msgs/msg/TFMessage'
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
 BAG_VERSION: Final[Literal[8]] = 8
+
+
+Input = Rosbag2Input | Ros1Input
 
 
 class BagError(Exception):
@@ -86,6 +91,8 @@ class Summary:
     inputs: tuple[str, ...] = ()
     dropped: Counter[str] = field(default_factory=Counter)
     skipped: Counter[str] = field(default_factory=Counter)
+    noted: Counter[str] = field(default_factory=Counter)
+    warnings: list[str] = field(default_factory=list)
     seconds: float = 0.0
 
     def text(self) -> str:
@@ -95,18 +102,21 @@ class Summary:
         lines = [f'convert_bag: {self.input} -> {self.output} ({self.storage})',
                  f'  {total} messages read in {self.seconds:.1f} s ({rate:.0f} messages/s)']
         width = max([len(t) for t in self.types] + [5])
-        lines.append(f'  {"topic":<{width}}  {"type":<22} {"read":>9} {"converted":>9} '
-                     f'{"written":>9}')
+        type_width = max([len(t) for t in self.types.values()] + [22])
+        lines.append(f'  {"topic":<{width}}  {"type":<{type_width}} {"read":>9} '
+                     f'{"converted":>9} {"written":>9}')
         for topic, msgtype in self.types.items():
             read = str(self.read[topic]) if topic in self.read else '-'
             converted = str(self.converted[topic]) if topic in self.inputs else '-'
-            lines.append(f'  {topic:<{width}}  {msgtype:<22} {read:>9} {converted:>9} '
-                         f'{self.written[topic]:>9}')
+            lines.append(f'  {topic:<{width}}  {msgtype:<{type_width}} {read:>9} '
+                         f'{converted:>9} {self.written[topic]:>9}')
         reasons = [*REASONS, INTERNAL_ERROR]
         lines.append('  dropped: ' + (', '.join(
             f'{r} {self.dropped[r]}' for r in reasons if self.dropped[r]) or 'none'))
         lines.append('  Imu without Odometry within max_odom_age: ' + (', '.join(
             f'{o}/imu {n}' for o, n in sorted(self.skipped.items())) or 'none'))
+        lines.append('  noted: ' + (', '.join(
+            f"{k.replace('_', ' ')} {n}" for k, n in sorted(self.noted.items())) or 'none'))
         return '\n'.join(lines)
 
 
@@ -147,24 +157,6 @@ def _ros_args(args: argparse.Namespace) -> list[str]:
 
 # --- input and output ----------------------------------------------------------------------
 
-def _open_reader(path: Path) -> Reader:
-    if not path.exists():
-        raise BagError(f'input {path} does not exist')
-    if path.is_dir() and not (path / 'metadata.yaml').exists():
-        raise BagError(f'input {path} is no rosbag2 (a directory without metadata.yaml)')
-    try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as exc:  # noqa: B902 (rosbags, apsw, yaml and OS errors alike)
-        raise BagError(f'input {path} is not a readable rosbag2: {_one_line(exc)}') from None
-    return reader
-
-
-def _storage_of(reader: Reader) -> str:
-    storages = getattr(reader.storage, 'storages', [reader.storage])
-    return 'mcap' if storages and isinstance(storages[0], McapReader) else 'sqlite3'
-
-
 def _check_output(output: Path, source: Path, overwrite: bool) -> None:
     if output.resolve() == source.resolve():
         raise BagError(f'output {output} is the input')
@@ -192,35 +184,14 @@ def _qos(profile: Any) -> Qos:
                avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
-def _copy_connection(writer: BagWriter, conn: Connection, typestore: Any) -> Connection:
-    ext = conn.ext
-    assert isinstance(ext, ConnectionExtRosbag2)
-    msgdef: str | None = conn.msgdef.data
-    digest: str | None = conn.digest
-    if not msgdef or not digest:
-        # An older bag without definitions: take them from Jazzy's, if the type is there.
-        if conn.msgtype not in typestore.fielddefs:
-            raise BagError(f'cannot copy topic {conn.topic}: the bag has no definition of '
-                           f'{conn.msgtype}')
-        msgdef, digest = None, None
-    return writer.add_connection(conn.topic, conn.msgtype, typestore=typestore, msgdef=msgdef,
-                                 rihs01=digest, serialization_format=ext.serialization_format,
-                                 offered_qos_profiles=ext.offered_qos_profiles)
-
-
-def _one_line(exc: BaseException) -> str:
-    text = ' '.join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= 300 else text[:297] + '...'
-
-
-def _batches(reader: Reader, path: Path) -> Iterator[Batch]:
-    # The messages as rosbags' reader yields them, read in batches (bag_reader). Errors of
-    # the reader itself (a truncated or corrupt file found mid-way), not of the conversion,
-    # become the input's error.
+def _batches(source: Input) -> Iterator[Batch]:
+    # The input's messages in batches. Errors of the reader itself (a truncated or corrupt
+    # file, a chunk that does not decompress, found mid-way), not of the conversion, become
+    # the input's error.
     try:
-        yield from BagMessages(reader)
+        yield from source.batches()
     except Exception as exc:  # noqa: B902
-        raise BagError(f'input {path} is damaged: {_one_line(exc)}') from None
+        raise BagError(f'input {source.path} is damaged: {_one_line(exc)}') from None
 
 
 # --- the conversion ------------------------------------------------------------------------
@@ -239,27 +210,25 @@ def _make_node(args: argparse.Namespace, context: rclpy.Context) -> FrameConvert
         raise BagError(f'invalid parameters: {_one_line(exc)}') from None
 
 
-def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
+def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
              summary: Summary) -> None:
-    typestore = get_typestore(Stores.ROS2_JAZZY)
+    typestore = JAZZY
     pipeline = node.pipeline
     kinds = (('odom', ODOMETRY, pipeline.odometry), ('imu', IMU, pipeline.imu),
              ('gnss', NAVSATFIX, pipeline.navsatfix))
     summary.inputs = tuple(node.input_topic(kind) for kind, _, _ in kinds)
     handlers: dict[int, tuple[Any, tuple[int, ...]]] = {}
-    copies: dict[int, Connection] = {}
-    for conn in reader.connections:
-        same = [c for c in writer.connections if c.topic == conn.topic
-                and c.msgtype == conn.msgtype and c.ext == conn.ext]
-        copies[conn.id] = same[0] if same else _copy_connection(writer, conn, typestore)
+    copies, summary.warnings = source.copy_connections(writer)
+    connections = source.connections
+    for conn in connections:
         summary.types.setdefault(conn.topic, conn.msgtype)
         summary.read[conn.topic] += 0   # listed even when it holds no message
-    if not any(conn.topic in summary.inputs for conn in reader.connections):
+    if not any(conn.topic in summary.inputs for conn in connections):
         raise BagError(f'the input has neither {summary.inputs[0]} nor {summary.inputs[1]} '
                        '(remap with -r); its topics: ' + ', '.join(sorted(summary.types)))
     for (kind, msgtype, feed), topic in zip(kinds, summary.inputs):
         outputs = []
-        if kind == 'gnss' and not any(conn.topic == topic for conn in reader.connections):
+        if kind == 'gnss' and not any(conn.topic == topic for conn in connections):
             continue   # no */gnss topics from a bag without NavSatFix
         # The Odometry's NavSatFix (`fix`), as the node publishes it, after the frames'.
         extra = [(node.fix_publisher, NAVSATFIX)] if kind == 'odom' \
@@ -272,7 +241,7 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
                 pub.topic_name, out_type, typestore=typestore,
                 offered_qos_profiles=[_qos(pub.qos_profile)]).id)
             summary.types[pub.topic_name] = out_type
-        for conn in reader.connections:
+        for conn in connections:
             if conn.topic == topic:
                 if conn.msgtype != msgtype:
                     raise BagError(f'input topic {topic} holds {conn.msgtype}, not {msgtype}')
@@ -288,10 +257,10 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
     record = writer.fast.record
     copy_ids = {cid: conn.id for cid, conn in copies.items()}
     converted = dict.fromkeys(handlers, 0)
-    progress = tqdm(total=reader.message_count, unit='msg', file=sys.stderr,
+    progress = tqdm(total=source.message_count, unit='msg', file=sys.stderr,
                     disable=not sys.stderr.isatty())
     try:
-        for ids, times, datas in _batches(reader, summary.input):
+        for ids, times, datas in _batches(source):
             for cid, log_time, data in zip(ids, times, datas):
                 record(copy_ids[cid], log_time, data)
                 handler = handlers.get(cid)
@@ -326,11 +295,12 @@ def _convert(reader: Reader, node: FrameConverterNode, writer: BagWriter,
         summary.read[topics[conn_id]] += storage.counts[conn_id]
     for conn_id, n in storage.counts.items():
         summary.written[topics[conn_id]] += n
-    for conn in reader.connections:
+    for conn in connections:
         if converted.get(conn.id):
             summary.converted[conn.topic] += converted[conn.id]
     summary.dropped.update(pipeline.dropped)
     summary.skipped.update(pipeline.skipped)
+    summary.noted.update(pipeline.noted)
 
 
 def _tf_connections(node: FrameConverterNode, writer: BagWriter, typestore: Any,
@@ -376,12 +346,15 @@ def run(argv: Sequence[str] | None = None) -> Summary:
     # The node must not talk to anything: no discovery, no rosout, no parameter services.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
     output: Path = args.output
-    reader = _open_reader(args.input)
+    try:
+        source = open_input(args.input)
+    except InputError as exc:
+        raise BagError(str(exc)) from None
     context = rclpy.Context()
     node: FrameConverterNode | None = None
     try:
         _check_output(output, args.input, args.overwrite)
-        storage = args.storage or _storage_of(reader)
+        storage = args.storage or source.storage
         summary = Summary(input=args.input, output=output, storage=storage)
         node = _make_node(args, context)
         try:
@@ -395,7 +368,7 @@ def run(argv: Sequence[str] | None = None) -> Summary:
                                storage_plugin=STORAGES[storage])
             try:
                 writer.open()
-                _convert(reader, node, writer, summary)
+                _convert(source, node, writer, summary)
                 writer.close()
             except BaseException:
                 writer.abort()
@@ -409,7 +382,7 @@ def run(argv: Sequence[str] | None = None) -> Summary:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-        reader.close()
+        source.close()
     summary.seconds = time.monotonic() - started
     return summary
 
@@ -432,6 +405,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+    for warning in summary.warnings:
+        print(f'convert_bag: warning: {warning}', file=sys.stderr)
     print(summary.text())
     return 0
 

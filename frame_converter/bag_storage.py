@@ -28,11 +28,13 @@ from operator import itemgetter
 from pathlib import Path
 import struct
 import sys
-from typing import BinaryIO, cast, Final, Mapping, Protocol
+from typing import BinaryIO, cast, Final, Mapping, Protocol, Sequence
 
-from rosbags.interfaces import Connection, ConnectionExtRosbag2, MessageDefinitionFormat
+from rosbags.interfaces import Connection, ConnectionExtRosbag2, MessageDefinition, \
+    MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+from rosbags.rosbag2.metadata import dump_qos_v8
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 
 __all__ = ['BagWriter', 'FastStorage', 'McapStorage', 'Sqlite3Storage', 'CHUNK_SIZE']
@@ -85,6 +87,13 @@ def _string(text: str) -> bytes:
     return _U32.pack(len(data)) + data
 
 
+def _encoding(connection: Connection) -> str:
+    # A definition's encoding as rosbag2 names it; none for a type without one (rosbag2's
+    # MessageDefinition::empty_message_definition_for: an empty text, an empty encoding).
+    return {MessageDefinitionFormat.MSG: 'ros2msg', MessageDefinitionFormat.IDL: 'ros2idl',
+            MessageDefinitionFormat.NONE: ''}[connection.msgdef.format]
+
+
 def _record(opcode: int, body: bytes) -> bytes:
     return _RECORD.pack(opcode, len(body)) + body
 
@@ -122,10 +131,8 @@ class McapStorage:
         """Add the schema of the connection's message type (once per type)."""
         schema_id = len(self._schemas) + 1
         self._schemas[connection.msgtype] = schema_id
-        encoding = 'ros2msg' if connection.msgdef.format == MessageDefinitionFormat.MSG \
-            else 'ros2idl'
         record = _record(OP_SCHEMA, _U16.pack(schema_id) + _string(connection.msgtype)
-                         + _string(encoding) + _string(connection.msgdef.data))
+                         + _string(_encoding(connection)) + _string(connection.msgdef.data))
         self._schema_records.append(record)
         self._file.write(record)
 
@@ -254,6 +261,15 @@ class Sqlite3Storage(Sqlite3Writer):
         self.end_time: int | None = None
         self._rows: list[tuple[int, int, bytes]] = []
 
+    def add_msgtype(self, connection: Connection) -> None:
+        """Add the type's definition row; none for a type without a definition.
+
+        rosbag2 writes such a type a row with an empty encoding, which rosbags (0.11) cannot
+        read back; a type without a row is what both read as one without a definition.
+        """
+        if connection.msgdef.format != MessageDefinitionFormat.NONE:
+            super().add_msgtype(connection)
+
     def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
         """Add the topic (rosbags' row)."""
         super().add_connection(connection, offered_qos_profiles)
@@ -311,6 +327,34 @@ class BagWriter(Writer):
         """Refuse compression: these storages write uncompressed messages only."""
         if mode != CompressionMode.NONE:
             raise WriterError('convert_bag writes uncompressed bags only')
+
+    def add_undefined_connection(self, topic: str, msgtype: str, *,
+                                 serialization_format: str = 'cdr',
+                                 offered_qos_profiles: Sequence[Qos] = ()) -> Connection:
+        """Add a topic whose type has no definition here, as rosbag2 writes one.
+
+        The type has an empty definition of no format and an empty type hash (rosbag2's
+        empty_message_definition_for); its messages are copied as they are. rosbags' own
+        add_connection insists on a definition and a hash, so its steps are taken here.
+        """
+        if self.storage is None:
+            raise WriterError('Bag was not opened.')
+        connection = Connection(
+            id=len(self.connections) + 1, topic=topic, msgtype=msgtype,
+            msgdef=MessageDefinition(MessageDefinitionFormat.NONE, ''), digest='', msgcount=0,
+            ext=ConnectionExtRosbag2(serialization_format=serialization_format,
+                                     offered_qos_profiles=list(offered_qos_profiles)),
+            owner=self)
+        if any(c.topic == topic and c.msgtype == msgtype and c.ext == connection.ext
+               for c in self.connections):
+            raise WriterError(f'Connection can only be added once: {connection!r}.')
+        if msgtype not in self.added_types:
+            self.storage.add_msgtype(connection)
+            self.added_types.add(msgtype)
+        self.storage.add_connection(connection, dump_qos_v8(list(offered_qos_profiles)))
+        self.connections.append(connection)
+        self.counts[connection.id] = 0
+        return connection
 
     @property
     def fast(self) -> FastStorage:

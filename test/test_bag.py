@@ -22,7 +22,7 @@ from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 import yaml
 
 import frame_converter as fc
-from frame_converter import bag, bag_reader, bag_storage
+from frame_converter import bag, bag_input, bag_reader, bag_storage
 from frame_converter.processes import run_installed
 from messages import make_imu, make_odom, wxyz_to_xyzw
 from node_harness import Harness, RELIABLE
@@ -204,7 +204,7 @@ def test_the_bag_converts_as_the_node_publishes(tmp_path, monkeypatch, ned_mode,
     # Inputs of rosbags' Writer (SQLite; MCAP in one chunk, which rosbags' chunk reader
     # reads) and of BagWriter (MCAP in many small chunks, which bag_reader reads itself).
     monkeypatch.setattr(bag_storage, 'CHUNK_SIZE', 2048)
-    monkeypatch.setattr(bag, 'BagMessages', RecordingMessages)
+    monkeypatch.setattr(bag_input, 'BagMessages', RecordingMessages)
     RecordingMessages.made.clear()
     msgs = sequence()
     params = params_file(tmp_path / 'params.yaml', ned_mode, twist_frame, eci_model)
@@ -318,14 +318,15 @@ def test_the_summary_counts_per_topic_and_drops_by_reason(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == f'convert_bag: {source} -> {tmp_path / "out"} (mcap)'
     assert lines[1].startswith('  4 messages read in ')
-    rows = {line.split()[0]: line.split()[1:] for line in lines[3:-2]}
+    rows = {line.split()[0]: line.split()[1:] for line in lines[3:-3]}
     assert rows['/ecef/odom'] == ['nav_msgs/msg/Odometry', '2', '1', '2']
     assert rows['/ecef/imu'] == ['sensor_msgs/msg/Imu', '1', '1', '1']
     assert rows['/ned/odom'] == ['nav_msgs/msg/Odometry', '-', '-', '1']
     assert rows['/eci/imu'] == ['sensor_msgs/msg/Imu', '-', '-', '0']
     assert rows['/chatter'] == ['std_msgs/msg/String', '1', '-', '1']
-    assert lines[-2] == '  dropped: non_finite 1'
-    assert lines[-1] == '  Imu without Odometry within max_odom_age: eci/imu 1'
+    assert lines[-3] == '  dropped: non_finite 1'
+    assert lines[-2] == '  Imu without Odometry within max_odom_age: eci/imu 1'
+    assert lines[-1] == '  noted: none'
 
 
 @pytest.mark.parametrize('key, outputs', [
