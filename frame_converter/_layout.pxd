@@ -92,8 +92,12 @@ cdef enum:
     R_NED = 1
     R_ENU = 2
     # Notes on a converted Imu (Stream.notes), counted, never dropped: its local-level
-    # reference axes are the origin's, no fix being within max_odom_age.
+    # reference axes are the origin's, no fix being within max_odom_age; its orientation
+    # is all zero, which raw IMUs (imu/data_raw) and INSs before alignment publish for
+    # "none", and element 0 of its covariance is not the -1 that says so (sensor_msgs/Imu):
+    # read as if it were.
     V_ORIGIN_VERTICAL = 1
+    V_NO_ORIENTATION = 2
     # What an Imu's linear_acceleration holds (imu_acceleration): by its frame (AUTO: an
     # ECEF-framed one a_eb^e, a sensor-framed one f_ib^b, REP 145), the specific force, or
     # a kinematic acceleration.

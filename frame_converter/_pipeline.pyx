@@ -50,7 +50,7 @@ OK, NON_FINITE, BAD_QUATERNION, DEGENERATE_CENTRE, DEGENERATE_POLE, NON_FINITE_R
     C_NON_FINITE_RESULT
 # imu_orientation_reference's codes and the notes of a converted Imu.
 IMU_REF_ECEF, IMU_REF_NED, IMU_REF_ENU = R_ECEF, R_NED, R_ENU
-ORIGIN_VERTICAL = V_ORIGIN_VERTICAL
+ORIGIN_VERTICAL, NO_ORIENTATION_NOTE = V_ORIGIN_VERTICAL, V_NO_ORIENTATION
 # imu_acceleration's and imu_outputs' codes, and the drop of kinematic outputs without an
 # orientation.
 IMU_ACCEL_AUTO, IMU_ACCEL_SPECIFIC_FORCE, IMU_ACCEL_KINEMATIC = \
@@ -275,7 +275,7 @@ cdef class Stream:
         # self.missing the outputs that need a fix and have none and self.notes the V_*.
         cdef Motion m
         cdef double detail = 0.0
-        cdef int code, flags = 0, missing = 0, notes = 0
+        cdef int code, flags = 0, missing = 0, notes = 0, zero_q = 0
         cdef bint has_fix
         cdef const double* fix
         self.missing = 0
@@ -285,6 +285,13 @@ cdef class Stream:
         code = self.stamp_refused(nanosec)
         if code:
             return code
+        # An all-zero orientation is none: its covariance's element 0 made -1, so that
+        # every output says so as sensor_msgs does, and the Imu noted (unless that -1 is
+        # already there: then nothing was read otherwise than it says).
+        if self.inp[I_Q] == 0.0 and self.inp[I_Q + 1] == 0.0 and self.inp[I_Q + 2] == 0.0 \
+                and self.inp[I_Q + 3] == 0.0 and self.inp[I_Q_COV] != -1.0:
+            self.inp[I_Q_COV] = -1.0
+            zero_q = V_NO_ORIENTATION
         # A covariance whose element 0 is -1 marks its field as not provided (sensor_msgs).
         if self.inp[I_Q_COV] != -1.0:
             flags |= I_HAS_Q
@@ -302,7 +309,7 @@ cdef class Stream:
         if code:
             return self.number_refused(code, I_SIZE, detail)
         self.missing = missing
-        self.notes = notes
+        self.notes = notes | zero_q
         return C_OK
 
     cdef int rows_out(self, int size, double[:, ::1] out) except -1:

@@ -67,7 +67,8 @@ T0_LIMIT = 2 ** 62
 # Why a message is dropped; each is counted under its name in /diagnostics.
 REASONS = {
     'non_finite': 'a NaN or infinite value',
-    'bad_quaternion': 'a zero or non-unit orientation quaternion',
+    'bad_quaternion': "a non-unit orientation quaternion (an Odometry's all-zero one too; "
+                      "an Imu's all-zero one is none)",
     'wrong_frame_id': 'a header.frame_id or child_frame_id that does not fit',
     'bad_stamp': 'a header stamp with nanosec outside [0, 1e9)',
     'degenerate_position': 'a position where the local-level NED frame is undefined',

@@ -38,7 +38,8 @@ _WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id
           'ned_frame_id', 'enu_frame_id', 'imu_orientation_reference', 'imu_acceleration',
           'imu_outputs')
 # The notes of a converted Imu (Stream.notes), counted under their names in `noted`.
-NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical'}
+NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical',
+         _pipeline.NO_ORIENTATION_NOTE: 'imu_without_orientation'}
 # The kinds of message, as the counters name them and as the Stream counts them.
 KINDS = {'odom': _pipeline.ODOMETRY, 'imu': _pipeline.IMU, 'gnss': _pipeline.NAVSATFIX}
 # The Stream's decision of each kind.
@@ -88,7 +89,8 @@ class Pipeline:
     received (odom, imu, gnss), published (eci/odom, ...; fix_published apart), dropped
     (reason), skipped (output, an Imu without a fix), waiting_for_origin (ned/odom, ...),
     noted (NOTES: an Imu converted with the origin's local-level axes for its orientation's
-    reference, no fix being within max_odom_age); the compiled Stream counts all but dropped
+    reference, no fix being within max_odom_age; one whose all-zero orientation was read
+    as none); the compiled Stream counts all but dropped
     and waiting_for_origin, and these properties read its counts. publish_tf (the node's
     parameter, settable): whether each Fed says its TF (Fed.tf, Fed.tf_static);
     `static_transforms` gives /tf_static's at any time.

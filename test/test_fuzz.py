@@ -158,7 +158,9 @@ def corrupt_imu(rng: np.random.Generator, msg: Imu) -> tuple[Imu, str]:
     elif kind == 1:
         msg.angular_velocity.z = float('-inf')
     elif kind == 2:
-        msg.orientation.x = msg.orientation.y = msg.orientation.z = msg.orientation.w = 0.0
+        # Next to zero but not zero (an all-zero orientation is none, and converts).
+        msg.orientation.x = msg.orientation.y = msg.orientation.z = 0.0
+        msg.orientation.w = 1e-9
         msg.orientation_covariance = np.zeros(9)
         return msg, 'bad_quaternion'
     elif kind == 3:

@@ -214,6 +214,26 @@ def test_sensor_framed_imu(make_harness, reference):
         np.testing.assert_array_equal(cov, cov.T)
 
 
+def test_a_raw_imu_without_orientation_converts_and_is_noted(make_harness):
+    # imu/data_raw: the orientation all zero, its covariance's element 0 not -1. Its rate
+    # and specific force come through; the orientation stays zero, marked not provided.
+    h = make_harness(ALL_OUTPUTS, listen=TOPICS[3:])
+    raw = make_imu(q_xyzw=(0.0, 0.0, 0.0, 0.0), w=[0.1, -0.2, 0.3], a=[0.5, 0.1, 9.8],
+                   t=10.1, frame_id='imu_link')
+    got = h.exchange([make_odom(R_24, t=10.0), raw], {'eci/imu': 1, 'ned/imu': 1, 'enu/imu': 1})
+    for topic in ('eci/imu', 'ned/imu', 'enu/imu'):
+        (out,) = got[topic]
+        assert list(vec(out.angular_velocity)) == [0.1, -0.2, 0.3]   # raw: the sensor's own
+        assert list(vec(out.linear_acceleration)) == [0.5, 0.1, 9.8]
+        o = out.orientation
+        assert (o.x, o.y, o.z, o.w) == (0.0, 0.0, 0.0, 0.0)
+        assert out.orientation_covariance[0] == -1.0
+    assert h.node.pipeline.dropped == {}
+    assert h.node.pipeline.noted == Counter({'imu_without_orientation': 1})
+    values = {kv.key: kv.value for kv in h.node.diagnostic_status().values}
+    assert values['imu without orientation'] == '1' and values['dropped bad_quaternion'] == '0'
+
+
 def test_ecef_imu_without_odometry_skips_eci_only(make_harness):
     h = make_harness(ALL_OUTPUTS, listen=TOPICS[3:])
     got = h.exchange([make_imu(w=[0.0, 0.0, 0.1], a=[1.0, 0.0, 0.0], t=10.0)],
@@ -424,7 +444,7 @@ def test_body_at_earth_centre_in_local_level_is_dropped(make_harness):
 @pytest.mark.parametrize('bad, reason', [
     (lambda: make_imu(a=[np.nan, 0.0, 0.0]), 'non_finite'),
     (lambda: make_imu(q_xyzw=(np.nan, 0.0, 0.0, 1.0)), 'non_finite'),
-    (lambda: make_imu(q_xyzw=(0.0, 0.0, 0.0, 0.0)), 'bad_quaternion'),
+    (lambda: make_imu(q_xyzw=(0.0, 0.0, 0.0, 1e-9)), 'bad_quaternion'),
     (lambda: make_imu(q_xyzw=(0.5, 0.0, 0.0, 0.5)), 'bad_quaternion'),
     (lambda: make_imu(frame_id=''), 'wrong_frame_id'),
     (lambda: make_imu(t=(1, 1_000_000_000)), 'bad_stamp'),

@@ -374,3 +374,55 @@ def test_a_navsatfix_leaves_a_fresh_odometry_its_velocity():
     fix.header.stamp.sec = 5                            # no Odometry within max_odom_age
     assert pipeline.navsatfix(fix).dropped is None
     assert pipeline.fix.v_e is None and pipeline.imu(make_imu(a=[0.1, 0.2, 0.3], t=5.0)).skipped
+
+
+@pytest.mark.parametrize('serialized', [True, False])
+@pytest.mark.parametrize('frame_id, values', [
+    ('imu_link', {'imu_orientation_reference': 'enu'}),    # a raw IMU's imu/data_raw
+    ('imu_link', {'imu_orientation_reference': 'enu', 'ned_mode': 'local_level'}),
+    ('earth', {}),                                         # ECEF-framed
+])
+def test_an_all_zero_orientation_is_none_and_noted(serialized, frame_id, values):
+    # Converted as the same Imu whose covariance's element 0 says "none" (-1): every output
+    # bit for bit, its orientation zero and element 0 of its covariance -1; noted once.
+    wrap = serialize_message if serialized else (lambda m: m)
+    q_cov = np.diag([0.01, 0.02, 0.03])
+    odom = make_odom(R, v=[1.0, 2.0, 3.0], t=1.0, pose_cov=np.eye(6), twist_cov=np.eye(6))
+
+    def imu(cov0: float) -> Imu:
+        msg = make_imu(q_xyzw=(0.0, 0.0, 0.0, 0.0), w=[0.01, 0.02, 0.3], a=[0.1, 0.2, 9.8],
+                       t=1.1, frame_id=frame_id, q_cov=q_cov, w_cov=np.eye(3) * 1e-6,
+                       a_cov=np.eye(3) * 1e-4)
+        msg.orientation_covariance[0] = cov0
+        return msg
+
+    zero, none = make(**values), make(**values)
+    for pipeline in (zero, none):
+        pipeline.odometry(wrap(odom))
+    got = zero.imu(wrap(imu(q_cov[0, 0])))
+    want = none.imu(wrap(imu(-1.0)))
+    assert got.dropped is None and len(got.outputs) == 3 and None not in got.outputs
+    assert [fields(f'{o}/imu', x) for o, x in zip(zero.outputs, got.outputs)] == \
+        [fields(f'{o}/imu', x) for o, x in zip(none.outputs, want.outputs)]
+    for out in got.outputs:
+        msg = out if isinstance(out, Imu) else deserialize_message(out, Imu)
+        o = msg.orientation
+        assert (o.x, o.y, o.z, o.w) == (0.0, 0.0, 0.0, 0.0)
+        assert msg.orientation_covariance[0] == -1.0
+        assert list(msg.orientation_covariance[1:]) == list(q_cov.ravel()[1:])
+    assert zero.noted == Counter(imu_without_orientation=1) and none.noted == Counter()
+    assert zero.dropped == none.dropped == Counter()
+
+
+def test_an_all_zero_orientation_under_kinematic_outputs_is_no_orientation():
+    # What needs an orientation follows the rule for an Imu without one; any other
+    # non-unit quaternion stays bad_quaternion.
+    pipeline = make(imu_orientation_reference='enu', imu_outputs='kinematic')
+    pipeline.odometry(make_odom(R, t=1.0))
+    zero = pipeline.imu(make_imu(q_xyzw=(0.0, 0.0, 0.0, 0.0), a=[0.0, 0.0, 9.8], t=1.1,
+                                 frame_id='imu_link'))
+    assert zero.dropped.reason == 'no_orientation'
+    tiny = pipeline.imu(make_imu(q_xyzw=(0.0, 0.0, 0.0, 1e-9), a=[0.0, 0.0, 9.8], t=1.1,
+                                 frame_id='imu_link'))
+    assert tiny.dropped.reason == 'bad_quaternion'
+    assert pipeline.noted == Counter()
