@@ -105,6 +105,34 @@ class FrameConverterNode(Node):
         """Return the publishers of kind 'odom', 'imu' or 'gnss', in the order of Fed.outputs."""
         return {'odom': self._odom_pubs, 'imu': self._imu_pubs, 'gnss': self._gnss_pubs}[kind]
 
+    def describe(self) -> str:
+        """Return the line said at start: the inputs, the outputs, the origin, ECI, the Imu."""
+        settings = self.pipeline.settings
+        inputs = ', '.join(f'{self.input_topic(kind)} ({name})' for kind, name in (
+            ('odom', 'Odometry'), ('imu', 'Imu'), ('gnss', 'NavSatFix')))
+        publishers = [p for kind in ('odom', 'imu', 'gnss') for p in self.output_publishers(kind)]
+        if self._fix_pub is not None:
+            publishers.append(self._fix_pub)
+        outputs = ', '.join(p.topic_name for p in publishers) + (
+            ' and /tf, /tf_static' if self.pipeline.publish_tf else '')
+        if self.pipeline.awaiting_origin:
+            origin = 'the NED/ENU origin waits for the first fix'
+        else:
+            origin = (f'the NED/ENU origin at latitude {settings.latitude} deg, longitude '
+                      f'{settings.longitude} deg, altitude {settings.altitude} m')
+        origin += f' ({settings.ned_mode} axes)'
+        if 'eci' not in settings.outputs:
+            eci = 'no ECI output'
+        elif settings.eci_model == 'gcrs':
+            eci = f'ECI: GCRS (IAU 2006/2000A, stamps UTC, dut1 {settings.dut1} s)'
+        else:
+            eci = (f'ECI: Groves eq. 2.145 from t0 {settings.t0} s at {settings.earth_rate} '
+                   'rad/s')
+        imu = (f"a sensor-framed Imu's orientation relative to "
+               f'{settings.imu_orientation_reference.upper()}, its acceleration '
+               f'{settings.imu_acceleration}, its outputs {settings.imu_outputs}')
+        return f'converting {inputs} into {outputs}; {origin}; {eci}; {imu}'
+
     @property
     def executor_choice(self) -> str:
         """What spins the node: 'events' or 'single_threaded' (read-only parameter)."""
@@ -251,10 +279,17 @@ class FrameConverterNode(Node):
         self._diagnostics.publish(array)
 
 
+def _announced() -> FrameConverterNode:
+    # The node, having said what it converts (before the executor's line).
+    node = FrameConverterNode()
+    node.get_logger().info(node.describe())
+    return node
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; return the process exit status."""
     try:
-        run(FrameConverterNode, args)
+        run(_announced, args)
     except ValueError as exc:
         # An invalid configuration at start-up (ParameterError among them): say why in
         # one line, and fail.

@@ -181,6 +181,14 @@ def test_the_executable_warns_once_per_unknown_override_and_runs(install):
     warnings = [line for line in out.splitlines() if 'lattitude' in line]
     assert len(warnings) == 1 and '[WARN]' in warnings[0] \
         and 'did you mean latitude?' in warnings[0], out
+    # The first line a user sees says what the node converts, before the executor's.
+    (said,) = [line for line in out.splitlines() if 'converting ' in line]
+    assert '[INFO]' in said and out.index(said) < out.index('spinning with'), out
+    assert said.split('converting ', 1)[1] == (
+        '/ecef/odom (Odometry), /ecef/imu (Imu), /gnss/fix (NavSatFix) into /ned/odom, '
+        '/ned/imu, /ned/gnss; the NED/ENU origin at latitude 45.0 deg, longitude 45.0 deg, '
+        "altitude 0.0 m (fixed axes); no ECI output; a sensor-framed Imu's orientation "
+        'relative to ENU, its acceleration auto, its outputs raw')
 
 
 # --- a second stop signal ----------------------------------------------------------------------
