@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 import re
+import subprocess
+import sys
 
 from frame_converter.parameters import PARAMETERS
 
@@ -69,3 +71,19 @@ def test_relative_links_resolve():
             assert dest.is_file(), f'{path.name}: {target}'
             if anchor:
                 assert anchor in anchors(dest.read_text()), f'{path.name}: {target}'
+
+
+def test_the_readme_converts_a_real_recording(tmp_path):
+    # The README's first real recording, run as written (in the checkout), its output put
+    # under tmp_path; the summary says what the README says it shows.
+    (line,) = [' '.join(block.replace('\\\n', ' ').split())
+               for block in re.findall(r'```sh\n(.*?)```', README, flags=re.S)
+               if 'frame_converter.bag test/data/' in block]
+    words = line.split()
+    assert words[:3] == ['.venv/bin/python', '-m', 'frame_converter.bag']
+    words[4] = str(tmp_path / words[4])
+    result = subprocess.run([sys.executable, *words[1:]], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr
+    assert '  noted: imu at origin vertical 764, imu without orientation 2' in result.stdout
+    assert '  dropped: none' in result.stdout
