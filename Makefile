@@ -50,7 +50,15 @@ test: lint typecheck pytest
 demo: $(STAMP) $(TF2_MSGS) $(CORE)
 	$(PY) -m frame_converter.demo --output demo_output
 
-bench: $(STAMP) $(TF2_MSGS) $(CORE)
+# The relay in C on rcl, the benchmark's floor below rclpy (run with the wheels' libraries:
+# bench/run.py starts it from the venv's Python, whose environment has them).
+C_RELAY := bench_output/c_relay
+
+$(C_RELAY): $(STAMP) bench/c_relay.c bench/build_c_relay.sh
+	mkdir -p bench_output
+	sh bench/build_c_relay.sh $(PY) $@
+
+bench: $(STAMP) $(TF2_MSGS) $(CORE) $(C_RELAY)
 	$(PY) bench/run.py --output bench_output $(BENCH_ARGS)
 
 clean:
