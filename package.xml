@@ -12,7 +12,7 @@
   <license>Apache-2.0</license>
 
   <!-- Every key resolves in rosdistro's rosdep database or, for python3-erfa,
-       python3-mcap-pip and build-essential, in rosdep/frame_converter.yaml (see the README for the source line).
+       python3-mcap-pip, python3-dask-pip, python3-distributed-pip and build-essential, in rosdep/frame_converter.yaml (see the README for the source line).
        test/test_dependencies.py checks that every imported module is declared here. -->
   <buildtool_depend>python3-setuptools</buildtool_depend>
   <!-- The compiled core: Cython, the Python headers and a C compiler. -->
@@ -38,6 +38,9 @@
   <!-- convert_bag (frame_converter.bag): recorded bags and the progress bar. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <!-- convert_bag over many bags in parallel (frame_converter.fleet): Dask distributed. -->
+  <exec_depend>python3-dask-pip</exec_depend>
+  <exec_depend>python3-distributed-pip</exec_depend>
   <!-- launch/frame_converter.launch.xml -->
   <exec_depend>launch_xml</exec_depend>
   <exec_depend>launch_ros</exec_depend>

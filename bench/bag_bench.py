@@ -52,8 +52,13 @@ def summary(values: list[float]) -> dict[str, float]:
     return {'median': statistics.median(values), 'min': min(values), 'max': max(values)}
 
 
-def make_bag(path: Path, messages: int, storage: str = 'mcap') -> None:
-    """Write `messages` messages, Odometry and Imu alternating, each at its stamp."""
+def make_bag(path: Path, messages: int, storage: str = 'mcap', first: int = 0,
+             writer_class: type[Writer] = Writer) -> None:
+    """Write `messages` messages, Odometry and Imu alternating, each at its stamp.
+
+    first: the index of the first (a later file of a split bag goes on from the last);
+    writer_class: rosbags' Writer, or convert_bag's faster BagWriter.
+    """
     from rclpy.serialization import serialize_message
 
     sys.path.insert(0, str(ROOT / 'bench'))
@@ -62,10 +67,10 @@ def make_bag(path: Path, messages: int, storage: str = 'mcap') -> None:
     templates = [('/ecef/odom', 'nav_msgs/msg/Odometry', bytearray(serialize_message(odometry()))),
                  ('/ecef/imu', 'sensor_msgs/msg/Imu', bytearray(serialize_message(imu())))]
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    with Writer(path, version=8, storage_plugin=PLUGINS[storage]) as writer:
+    with writer_class(path, version=8, storage_plugin=PLUGINS[storage]) as writer:
         conns = [writer.add_connection(topic, msgtype, typestore=typestore)
                  for topic, msgtype, _ in templates]
-        for k in range(messages):
+        for k in range(first, first + messages):
             data = templates[k % 2][2]
             t = START_NS + (k // 2) * STEP_NS + (k % 2) * 1_000_000
             STAMP.pack_into(data, STAMP_OFFSET, *divmod(t, 10 ** 9))

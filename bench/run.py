@@ -676,6 +676,14 @@ def bag(output: Path, quick: bool, storage: str = 'mcap') -> dict[str, Any] | No
     return result
 
 
+def fleet(output: Path, quick: bool) -> dict[str, Any]:
+    """Run bench/fleet_bench.py's `run(output_dir)`: convert_bag over many bags on Dask."""
+    import fleet_bench
+    kwargs = {'messages': 20_000, 'repeats': 1} if quick else {}
+    result: dict[str, Any] = fleet_bench.run(output, **kwargs)
+    return result
+
+
 # --- the table -------------------------------------------------------------------------
 
 def machine() -> dict[str, str]:
@@ -822,6 +830,25 @@ def bag_rows(table: Table, result: dict[str, Any], storage: str) -> None:
               '.0f', f"< {result['rss_target_mb']:.0f}", result['rss_met'])
 
 
+def fleet_rows(table: Table, result: dict[str, Any]) -> None:
+    n = f"{result['bags']} x {result['messages_per_bag']:,}"
+    rates = result['per_s']
+    for key, what in (('bags_jobs2', f'{n}-message bags, --jobs 2 / --jobs 1'),
+                      ('split_jobs2', f'a split bag of {n}-message files, --jobs 2 / --jobs 1'),
+                      ('bags_scheduler', f'{n}-message bags, a scheduler with 2 workers / '
+                       '--jobs 1')):
+        num = rates[key]['median']
+        den = rates['split_jobs1' if key.startswith('split') else 'bags_jobs1']['median']
+        table.add(f'convert_bag, {what} ({num:,.0f} / {den:,.0f} per s)',
+                  result['ratio'][key], '.2f', f">= {result['ratio_targets'][key]}",
+                  result['ratio_met'][key])
+    table.add('convert_bag worker peak RSS, MB', max(result['worker_peak_rss_mb']), '.0f',
+              f"< {result['rss_target_mb']:.0f}", result['rss_met'])
+    table.add('starting / stopping a 2-worker LocalCluster, s',
+              result['local_cluster_start_s'], '.1f', 'reported',
+              suffix=f" / {result['local_cluster_stop_s']:.1f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     guard_processes()
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -831,6 +858,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--skip-node', action='store_true', help='no node figures')
     parser.add_argument('--skip-core', action='store_true', help='no batch-core figures')
     parser.add_argument('--skip-bag', action='store_true', help='no bag figures')
+    parser.add_argument('--skip-fleet', action='store_true',
+                        help='no figures of convert_bag over many bags (Dask)')
     parser.add_argument('--pin', type=int, metavar='CPU',
                         help='pin every target (node, relays) to this CPU; nothing is pinned '
                         'by default')
@@ -876,6 +905,10 @@ def main(argv: list[str] | None = None) -> int:
                 break
             results[key] = bag_result
             bag_rows(table, bag_result, storage)
+    if not args.skip_fleet:
+        print('convert_bag over many bags, on Dask (bench/fleet_bench.py)', flush=True)
+        results['fleet'] = fleet(args.output, args.quick)
+        fleet_rows(table, results['fleet'])
     results['seconds'] = time.monotonic() - started
     table.print()
     (args.output / 'results.json').write_text(json.dumps(results, indent=2, default=float))

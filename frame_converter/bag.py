@@ -11,8 +11,13 @@ batches (bag_reader: an indexed MCAP's chunks directly, anything else through ro
 written by bag_storage's writers, to one output file (MCAP unless --storage says otherwise
 for a ROS 1 input; a split input's files become one).
 
+A later file of a split bag can be converted on its own (`convert_source(part=k)`): the
+pipeline is first given the state the earlier files leave (`_rebuild`), and the output is
+that file's part of the converted bag; fleet.py runs many inputs and files so, on Dask.
+
 Run: convert_bag INPUT OUTPUT [--params-file FILE] [-p NAME:=VALUE] [-r FROM:=TO]
-[--namespace NS] [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag)
+[--namespace NS] [--storage mcap|sqlite3] [--overwrite]   (or python -m frame_converter.bag);
+convert_bag INPUT... --output-dir DIR [--jobs N | --scheduler ADDRESS] [the same options]
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import sqlite3
 import sys
 import tempfile
 import time
-from typing import Any, Final, Iterator, Literal, Sequence
+from typing import Any, Callable, Final, Iterator, Literal, Sequence
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -44,8 +49,10 @@ from .bag_storage import BagWriter
 from .conversions import tf_cdr
 from .converter import INTERNAL_ERROR, REASONS
 from .node import FrameConverterNode
+from .pipeline import Fed
 
-__all__ = ['BagError', 'Summary', 'run', 'main']
+__all__ = ['BagError', 'Options', 'Summary', 'convert_source', 'open_source', 'run',
+           'main']
 
 ODOMETRY = 'nav_msgs/msg/Odometry'
 IMU = 'sensor_msgs/msg/Imu'
@@ -95,6 +102,23 @@ class Summary:
     warnings: list[str] = field(default_factory=list)
     seconds: float = 0.0
 
+    @property
+    def messages(self) -> int:
+        """Messages read, all topics."""
+        return sum(self.read.values())
+
+    def add(self, other: Summary) -> None:
+        """Add the counts, topics, warnings and time of another file's summary of one bag."""
+        for mine, theirs in ((self.read, other.read), (self.converted, other.converted),
+                             (self.written, other.written), (self.dropped, other.dropped),
+                             (self.skipped, other.skipped), (self.noted, other.noted)):
+            mine.update(theirs)
+        for topic, msgtype in other.types.items():
+            self.types.setdefault(topic, msgtype)
+        self.inputs = self.inputs or other.inputs
+        self.warnings += [w for w in other.warnings if w not in self.warnings]
+        self.seconds += other.seconds
+
     def text(self) -> str:
         """Return the summary as printed at the end of a run."""
         total = sum(self.read.values())
@@ -125,10 +149,19 @@ class Summary:
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """Return the parsed command line (argparse exits with status 2 on a bad one)."""
     parser = argparse.ArgumentParser(
-        prog='convert_bag', description='Convert the ECEF Odometry and Imu of a rosbag2 '
-        '(MCAP or SQLite) offline, exactly as the frame_converter node would.')
-    parser.add_argument('input', type=Path, help='the recorded bag (directory or file)')
-    parser.add_argument('output', type=Path, help='the bag to write (a directory)')
+        prog='convert_bag', description='Convert the ECEF Odometry and Imu of recorded bags '
+        '(rosbag2 MCAP or SQLite, ROS 1) offline, exactly as the frame_converter node would.',
+        usage='%(prog)s INPUT OUTPUT [options] | %(prog)s INPUT... --output-dir DIR [options]')
+    parser.add_argument('paths', type=Path, nargs='+', metavar='INPUT',
+                        help='a bag (directory or file) or a directory holding bags; without '
+                        '--output-dir: INPUT OUTPUT, the bag to write')
+    parser.add_argument('--output-dir', type=Path, metavar='DIR',
+                        help='convert every INPUT into DIR/<its name>_converted')
+    parser.add_argument('--jobs', type=_jobs, metavar='N',
+                        help='parallel conversions, on a local Dask cluster of N worker '
+                        'processes (default with --output-dir: the CPUs this process may use)')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run on this running Dask scheduler (tcp://HOST:8786) instead')
     parser.add_argument('--params-file', type=Path,
                         help="the node's parameter file (keyed /** or by node name)")
     parser.add_argument('-r', '--remap', action='append', default=[], metavar='FROM:=TO',
@@ -138,26 +171,63 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--namespace', default='', help="the node's namespace")
     parser.add_argument('--storage', choices=sorted(STORAGES),
                         help="output storage (default: the input's)")
-    parser.add_argument('--overwrite', action='store_true', help='replace an existing output')
-    return parser.parse_args(argv)
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing output (with --output-dir: convert again '
+                        'the outputs a run completed before, which are skipped otherwise)')
+    args = parser.parse_args(argv)
+    if args.output_dir is None and len(args.paths) != 2:
+        parser.error('give INPUT OUTPUT, or INPUT... --output-dir DIR')
+    return args
 
 
-def _ros_args(args: argparse.Namespace) -> list[str]:
-    ros = ['--ros-args']
-    if args.params_file is not None:
-        if not args.params_file.is_file():
-            raise BagError(f'parameter file {args.params_file} does not exist')
-        ros += ['--params-file', str(args.params_file)]
-    for remap in args.remap:
-        ros += ['-r', remap]
-    for param in args.param:
-        ros += ['-p', param]
-    return ros
+def _jobs(text: str) -> int:
+    try:
+        jobs = int(text)
+    except ValueError:
+        jobs = 0
+    if jobs < 1:
+        raise argparse.ArgumentTypeError(f'--jobs takes a whole number from 1, not {text!r}')
+    return jobs
+
+
+@dataclass(frozen=True)
+class Options:
+    """How every input is converted: the node's parameters, remaps and namespace, the storage.
+
+    Picklable: fleet.py hands it to Dask's workers with each task.
+    """
+
+    params_file: Path | None = None
+    remap: tuple[str, ...] = ()
+    param: tuple[str, ...] = ()
+    namespace: str = ''
+    storage: str | None = None
+    overwrite: bool = False
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> Options:
+        """Return the options of a parsed command line."""
+        return cls(args.params_file, tuple(args.remap), tuple(args.param), args.namespace,
+                   args.storage, args.overwrite)
+
+    def ros_args(self) -> list[str]:
+        """Return the node's --ros-args; BagError if the parameter file does not exist."""
+        ros = ['--ros-args']
+        if self.params_file is not None:
+            if not self.params_file.is_file():
+                raise BagError(f'parameter file {self.params_file} does not exist')
+            ros += ['--params-file', str(self.params_file)]
+        for remap in self.remap:
+            ros += ['-r', remap]
+        for param in self.param:
+            ros += ['-p', param]
+        return ros
 
 
 # --- input and output ----------------------------------------------------------------------
 
-def _check_output(output: Path, source: Path, overwrite: bool) -> None:
+def check_output(output: Path, source: Path, overwrite: bool) -> None:
+    """Raise BagError if `output` may not be written (or replaced, with overwrite)."""
     if output.resolve() == source.resolve():
         raise BagError(f'output {output} is the input')
     if not output.parent.is_dir():
@@ -184,25 +254,35 @@ def _qos(profile: Any) -> Qos:
                avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
 
 
-def _batches(source: Input) -> Iterator[Batch]:
-    # The input's messages in batches. Errors of the reader itself (a truncated or corrupt
-    # file, a chunk that does not decompress, found mid-way), not of the conversion, become
-    # the input's error.
+def open_source(path: Path) -> Input:
+    """Open the input (bag_input.open_input); BagError with its one-line reason."""
     try:
-        yield from source.batches()
+        return open_input(path)
+    except InputError as exc:
+        raise BagError(str(exc)) from None
+
+
+def _batches(source: Input, parts: Sequence[int] | None = None) -> Iterator[Batch]:
+    # The input's messages (of these files) in batches. Errors of the reader itself (a
+    # truncated or corrupt file, a chunk that does not decompress, found mid-way), not of
+    # the conversion, become the input's error.
+    try:
+        yield from source.batches(parts)
     except Exception as exc:  # noqa: B902
         raise BagError(f'input {source.path} is damaged: {_one_line(exc)}') from None
 
 
 # --- the conversion ------------------------------------------------------------------------
 
-def _make_node(args: argparse.Namespace, context: rclpy.Context) -> FrameConverterNode:
+def _make_node(options: Options, context: rclpy.Context) -> FrameConverterNode:
+    # The node must not talk to anything: no discovery, no rosout, no parameter services.
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
     try:
         # No rclpy signal handlers: they would shut the context down and let the loop run
         # on; main() turns SIGINT and SIGTERM into Interrupted, which cleans up.
-        rclpy.init(args=_ros_args(args), context=context,
+        rclpy.init(args=options.ros_args(), context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
-        return FrameConverterNode(context=context, namespace=args.namespace,
+        return FrameConverterNode(context=context, namespace=options.namespace,
                                   enable_rosout=False, start_parameter_services=False)
     except BagError:
         raise
@@ -211,13 +291,17 @@ def _make_node(args: argparse.Namespace, context: rclpy.Context) -> FrameConvert
 
 
 def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
-             summary: Summary) -> None:
+             summary: Summary, part: int | None = None, progress: bool = True) -> None:
+    # The whole input, or its file `part` (then the output is that file's part of the
+    # converted bag: the same connections in every part, each file's messages and outputs).
     typestore = JAZZY
     pipeline = node.pipeline
     kinds = (('odom', ODOMETRY, pipeline.odometry), ('imu', IMU, pipeline.imu),
              ('gnss', NAVSATFIX, pipeline.navsatfix))
     summary.inputs = tuple(node.input_topic(kind) for kind, _, _ in kinds)
     handlers: dict[int, tuple[Any, tuple[int, ...]]] = {}
+    state: dict[int, Callable[[bytes], Fed]] = {}     # Odometry and NavSatFix: the state
+    odometry: set[int] = set()
     copies, summary.warnings = source.copy_connections(writer)
     connections = source.connections
     for conn in connections:
@@ -246,10 +330,20 @@ def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
                 if conn.msgtype != msgtype:
                     raise BagError(f'input topic {topic} holds {conn.msgtype}, not {msgtype}')
                 handlers[conn.id] = (feed, tuple(outputs))
+                if kind != 'imu':
+                    state[conn.id] = feed
+                if kind == 'odom':
+                    odometry.add(conn.id)
     tf_ids = _tf_connections(node, writer, typestore, summary)
     # /tf_static of an origin from the parameters, written before the first converted
     # message (at its log time); one from a fix comes with that Odometry.
     pending = bool(tf_ids)
+    before: tuple[Counter[str], ...] = (Counter(), Counter(), Counter())
+    if part:
+        # What the earlier files leave: the fix, the origin, whether /tf_static was written.
+        seen = _rebuild(source, part, pipeline, state, odometry, set(handlers), pending)
+        pending = pending and not seen
+        before = (Counter(pipeline.dropped), pipeline.skipped, pipeline.noted)
 
     # Per message only what must happen per message: the copy, the pipeline's decision and
     # its outputs, each one append to the storage. Messages come in batches (an MCAP
@@ -257,10 +351,10 @@ def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
     record = writer.fast.record
     copy_ids = {cid: conn.id for cid, conn in copies.items()}
     converted = dict.fromkeys(handlers, 0)
-    progress = tqdm(total=source.message_count, unit='msg', file=sys.stderr,
-                    disable=not sys.stderr.isatty())
+    bar = tqdm(total=source.message_count, unit='msg', file=sys.stderr,
+               disable=not (progress and sys.stderr.isatty()))
     try:
-        for ids, times, datas in _batches(source):
+        for ids, times, datas in _batches(source, None if part is None else [part]):
             for cid, log_time, data in zip(ids, times, datas):
                 record(copy_ids[cid], log_time, data)
                 handler = handlers.get(cid)
@@ -285,9 +379,9 @@ def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
                     record(tf_ids[0], log_time, tf_cdr(fed.tf))
                 if fed.tf_static:
                     record(tf_ids[1], log_time, tf_cdr(fed.tf_static))
-            progress.update(len(ids))
+            bar.update(len(ids))
     finally:
-        progress.close()
+        bar.close()
     storage = writer.fast
     storage.flush()
     topics = {conn.id: conn.topic for conn in writer.connections}
@@ -298,9 +392,84 @@ def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
     for conn in connections:
         if converted.get(conn.id):
             summary.converted[conn.topic] += converted[conn.id]
-    summary.dropped.update(pipeline.dropped)
-    summary.skipped.update(pipeline.skipped)
-    summary.noted.update(pipeline.noted)
+    summary.dropped.update(pipeline.dropped - before[0])
+    summary.skipped.update(pipeline.skipped - before[1])
+    summary.noted.update(pipeline.noted - before[2])
+
+
+def _rebuild(source: Input, part: int, pipeline: Any, state: dict[int, Callable[[bytes], Fed]],
+             odometry: set[int], handled: set[int], pending: bool) -> bool:
+    """Give `pipeline` the state the files before `part` leave; return if they had an input.
+
+    Converting the bag in one process, file `part` starts with: the origin (first_fix: the
+    first fix that passed its checks), the latest fix (what an Imu borrows within
+    max_odom_age), and /tf_static written or not (at the first Odometry, Imu or NavSatFix).
+    Only Odometry and NavSatFix change the first two (an Imu reads them), and nothing is
+    published of what is fed here. The earlier files' Odometry and NavSatFix are fed in
+    order from the first file until the origin is taken (and an input message seen, while
+    /tf_static waits); of what follows, only the last Odometry that converts and the
+    messages after it matter, since a converted Odometry sets the whole fix whatever was
+    before it (a NavSatFix only where the fix is stale or has no velocity): those are found
+    from the last file backwards, each file read once, and fed in order.
+    """
+    seen = False
+    resume: tuple[int, int] | None = None   # (file, messages of it fed) once origin is taken
+    for q in range(part):
+        index = 0
+        for ids, _, datas in _batches(source, [q]):
+            for cid, data in zip(ids, datas):
+                index += 1
+                seen = seen or cid in handled
+                feed = state.get(cid)
+                if feed is not None:
+                    feed(data)
+                if not pipeline.awaiting_origin and (seen or not pending):
+                    resume = (q, index)
+                    break
+            if resume:
+                break
+        if resume:
+            break
+    if resume is None:
+        return seen   # every earlier message is fed
+    tails: list[list[tuple[int, bytes]]] = []
+    for q in range(part - 1, resume[0] - 1, -1):
+        tail, found = _last_fix(source, q, resume[1] if q == resume[0] else 0, state,
+                                odometry)
+        tails.append(tail)
+        if found:
+            break
+    for tail in reversed(tails):
+        for cid, data in tail:
+            state[cid](data)
+    return seen
+
+
+def _last_fix(source: Input, q: int, skip: int, state: dict[int, Callable[[bytes], Fed]],
+              odometry: set[int]) -> tuple[list[tuple[int, bytes]], bool]:
+    """Return file q's Odometry and NavSatFix from its last Odometry that converts on.
+
+    (After its first `skip` messages.) Each batch's Odometry are tried last first, fed to
+    the pipeline until one converts (one that does not changes no state), so that what
+    is kept is the messages since the last converted one: few. Also returns whether one
+    converted; if none did, every Odometry and NavSatFix of the file.
+    """
+    tail: list[tuple[int, bytes]] = []
+    found = False
+    index = 0
+    for ids, _, datas in _batches(source, [q]):
+        start = len(tail)
+        for cid, data in zip(ids, datas):
+            index += 1
+            if index > skip and cid in state:
+                tail.append((cid, data))
+        for j in range(len(tail) - 1, start - 1, -1):
+            cid, data = tail[j]
+            if cid in odometry and state[cid](data).dropped is None:
+                del tail[:j]
+                found = True
+                break
+    return tail, found
 
 
 def _tf_connections(node: FrameConverterNode, writer: BagWriter, typestore: Any,
@@ -321,7 +490,8 @@ def _tf_connections(node: FrameConverterNode, writer: BagWriter, typestore: Any,
     return tuple(ids)
 
 
-def _replace(staged: Path, output: Path, aside: Path) -> None:
+def replace_output(staged: Path, output: Path, aside: Path) -> None:
+    """Rename the complete bag `staged` to `output`, replacing what is there."""
     # The old output is moved aside first and back if the rename fails, so that OUTPUT is
     # always either the old bag or the new one.
     if not (output.exists() or output.is_symlink()):
@@ -335,53 +505,80 @@ def _replace(staged: Path, output: Path, aside: Path) -> None:
         raise
 
 
+def check_parameters(options: Options) -> None:
+    """Raise BagError if the node refuses the options' parameters (as each conversion would)."""
+    context = rclpy.Context()
+    node: FrameConverterNode | None = None
+    try:
+        node = _make_node(options, context)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def convert_source(source: Input, staged: Path, options: Options, output: Path | None = None,
+                   part: int | None = None, progress: bool = True) -> Summary:
+    """Convert the open input (or its file `part`) into a new bag at `staged`; its summary.
+
+    `output` is the name the summary gives the bag (default `staged`). Raises BagError; a
+    failure leaves `staged` half written, for the caller to remove.
+    """
+    started = time.monotonic()
+    storage = options.storage or source.storage
+    summary = Summary(input=source.path, output=output or staged, storage=storage)
+    context = rclpy.Context()
+    node: FrameConverterNode | None = None
+    try:
+        node = _make_node(options, context)
+        try:
+            writer = BagWriter(staged, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+            try:
+                writer.open()
+                _convert(source, node, writer, summary, part, progress)
+                writer.close()
+            except BaseException:
+                writer.abort()
+                raise
+        except (OSError, sqlite3.Error, WriterError) as exc:
+            raise BagError(f'cannot write {summary.output}: {_one_line(exc)}') from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    summary.seconds = time.monotonic() - started
+    return summary
+
+
 def run(argv: Sequence[str] | None = None) -> Summary:
-    """Convert as the command line says; return the summary, raise BagError on a problem.
+    """Convert INPUT into OUTPUT in this process; return the summary, raise BagError on a problem.
 
     The output is written to a temporary directory beside OUTPUT and renamed at the end,
     so OUTPUT is the complete bag or, after a failure, what it was before.
     """
     args = parse_args(argv)
+    if args.output_dir is not None:
+        raise BagError("run() converts one INPUT into OUTPUT; --output-dir is main()'s")
     started = time.monotonic()
-    # The node must not talk to anything: no discovery, no rosout, no parameter services.
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
-    output: Path = args.output
+    options = Options.from_args(args)
+    source_path, output = args.paths
+    source = open_source(source_path)
     try:
-        source = open_input(args.input)
-    except InputError as exc:
-        raise BagError(str(exc)) from None
-    context = rclpy.Context()
-    node: FrameConverterNode | None = None
-    try:
-        _check_output(output, args.input, args.overwrite)
-        storage = args.storage or source.storage
-        summary = Summary(input=args.input, output=output, storage=storage)
-        node = _make_node(args, context)
+        check_output(output, source_path, options.overwrite)
         try:
             scratch = Path(tempfile.mkdtemp(prefix=f'.{output.name}.', suffix='.partial',
                                             dir=output.parent))
         except OSError as exc:
             raise BagError(f'cannot write beside {output}: {_one_line(exc)}') from None
         try:
-            staged = scratch / output.name
-            writer = BagWriter(staged, version=BAG_VERSION,
-                               storage_plugin=STORAGES[storage])
+            summary = convert_source(source, scratch / output.name, options, output)
             try:
-                writer.open()
-                _convert(source, node, writer, summary)
-                writer.close()
-            except BaseException:
-                writer.abort()
-                raise
-            _replace(staged, output, scratch / 'replaced')
-        except (OSError, sqlite3.Error, WriterError) as exc:
-            raise BagError(f'cannot write {output}: {_one_line(exc)}') from None
+                replace_output(scratch / output.name, output, scratch / 'replaced')
+            except OSError as exc:
+                raise BagError(f'cannot write {output}: {_one_line(exc)}') from None
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
         source.close()
     summary.seconds = time.monotonic() - started
     return summary
@@ -390,11 +587,18 @@ def run(argv: Sequence[str] | None = None) -> Summary:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run convert_bag; print the summary; return 0, or 1 with one line on stderr.
 
-    SIGINT and SIGTERM stop it with 128 + the signal's number, the output not written.
+    INPUT OUTPUT converts in this process, as run() (with --jobs above 1 or --scheduler, on
+    Dask, as fleet.py); INPUT... --output-dir DIR converts them all (fleet.py), on Dask
+    unless there is one conversion to do or --jobs 1 with one input. SIGINT and SIGTERM
+    stop it with 128 + the signal's number, no partial output written.
     """
+    args = parse_args(argv)
     handled = (signal.SIGINT, signal.SIGTERM)
     previous = {s: signal.signal(s, _interrupt) for s in handled}
     try:
+        if args.output_dir is not None or args.scheduler is not None or (args.jobs or 1) > 1:
+            from .fleet import run_fleet   # Dask is imported only where it is used
+            return run_fleet(args)
         summary = run(argv)
     except BagError as exc:
         print(f'convert_bag: {exc}', file=sys.stderr)
@@ -412,4 +616,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # The package's module, not this __main__ copy: fleet.py catches its Interrupted.
+    from frame_converter.bag import main as package_main
+    sys.exit(package_main())

@@ -68,6 +68,8 @@ class Rosbag2Input:
         # The output's storage unless --storage says otherwise: the input's.
         self.storage = 'mcap' if storages and isinstance(storages[0], McapReader) \
             else 'sqlite3'
+        # Its storage files, read one after the other (a split bag has several).
+        self.parts: int = max(len(storages), 1)
 
     def copy_connections(self, writer: BagWriter) -> tuple[dict[int, Connection], list[str]]:
         """Add the copy of each connection to `writer`; return them by input id, and warnings.
@@ -103,9 +105,12 @@ class Rosbag2Input:
                                 'bag or in Jazzy; copied byte for byte without one')
         return copies, warnings
 
-    def batches(self) -> Iterator[Batch]:
-        """Yield the messages, as rosbags' Reader yields them, in batches (bag_reader)."""
-        return iter(BagMessages(self.reader))
+    def batches(self, parts: Sequence[int] | None = None) -> Iterator[Batch]:
+        """Yield the messages, as rosbags' Reader yields them, in batches (bag_reader).
+
+        parts: only those storage files (0 to parts - 1), each as within the whole bag.
+        """
+        return iter(BagMessages(self.reader, parts))
 
     def close(self) -> None:
         """Close the reader."""
@@ -118,6 +123,7 @@ class Ros1Input:
     def __init__(self, path: Path) -> None:
         self.path = path
         self.storage = 'mcap'
+        self.parts = 1
         try:
             self.reader = AnyReader([path])
             self.reader.open()
@@ -142,8 +148,11 @@ class Ros1Input:
         self.connections = [c._replace(msgtype=renamed[c.id]) for c in self.connections]
         return {c.id: connmap[(c.id, c.owner)] for c in self.connections}, []
 
-    def batches(self) -> Iterator[Batch]:
-        """Yield the messages in log-time order, each turned into CDR, in batches."""
+    def batches(self, parts: Sequence[int] | None = None) -> Iterator[Batch]:
+        """Yield the messages in log-time order, each turned into CDR, in batches.
+
+        parts: [0] or None, the bag's one file.
+        """
         convert = self._convert
         messages = ((c.id, t, bytes(convert[c.id](d))) for c, t, d in self.reader.messages())
         while run := list(islice(messages, BATCH)):

@@ -21,6 +21,7 @@ records, instead of rosbags' per-record reads, per-message tuples and merge of a
 from __future__ import annotations
 
 from binascii import crc32
+import copy
 from itertools import islice
 import struct
 from typing import BinaryIO, Final, Iterator, Sequence
@@ -50,11 +51,14 @@ class BagMessages:
 
     Iterate for batches; afterwards `fast_chunks` counts the chunks read here,
     `rosbags_chunks` those read by rosbags' chunk reader, `rosbags_storages` the storage
-    files read entirely by rosbags' reader.
+    files read entirely by rosbags' reader. With `parts`, only those files of a split bag
+    (indexes into its storage files, in the bag's order), each as rosbags' reader yields
+    the file's messages within the bag: it reads a split bag file after file.
     """
 
-    def __init__(self, reader: Reader) -> None:
+    def __init__(self, reader: Reader, parts: Sequence[int] | None = None) -> None:
         self.reader = reader
+        self.parts = parts
         self.fast_chunks = 0
         self.rosbags_chunks = 0
         self.rosbags_storages = 0
@@ -65,14 +69,25 @@ class BagMessages:
         storage = reader.storage
         connections = reader.connections
         if isinstance(storage, McapReader):
-            yield from self._storage(storage, {c.id: c.id for c in connections})
+            if self.parts is None or list(self.parts) == [0]:
+                yield from self._storage(storage, {c.id: c.id for c in connections})
             return
-        if not isinstance(storage, DirectoryReader) or storage.metadata.compression_mode \
-                or not all(isinstance(s, McapReader) for s in storage.storages):
+        fast = isinstance(storage, DirectoryReader) and not storage.metadata.compression_mode \
+            and all(isinstance(s, McapReader) for s in storage.storages)
+        if not isinstance(storage, DirectoryReader) or (self.parts is None and not fast):
             self.rosbags_storages += len(getattr(storage, 'storages', [storage]))
             yield from _batched(reader.messages())
             return
-        for part in storage.storages:
+        parts = range(len(storage.storages)) if self.parts is None else self.parts
+        for k in parts:
+            part = storage.storages[k]
+            if not fast:
+                # rosbags' reader on this one file: its DirectoryReader, limited to the file.
+                self.rosbags_storages += 1
+                one = copy.copy(storage)
+                one.storages = [part]
+                yield from _batched(one.messages(connections))
+                continue
             # Each file's channels map to the bag's connections as rosbags maps them.
             ids = {}
             for x in part.connections:

@@ -42,6 +42,36 @@ python3-mcap-pip:
     pip:
       packages: [mcap]
 
+# Dask (`dask`, `distributed` of PyPI), for convert_bag over many bags (frame_converter.fleet).
+# pip on every platform: the client, the scheduler and every worker must run one version,
+# requirements.txt's, which the distributions' packages (years older, where any) are not.
+python3-dask-pip:
+  debian:
+    pip:
+      packages: [dask]
+  ubuntu:
+    pip:
+      packages: [dask]
+  fedora:
+    pip:
+      packages: [dask]
+  osx:
+    pip:
+      packages: [dask]
+python3-distributed-pip:
+  debian:
+    pip:
+      packages: [distributed]
+  ubuntu:
+    pip:
+      packages: [distributed]
+  fedora:
+    pip:
+      packages: [distributed]
+  osx:
+    pip:
+      packages: [distributed]
+
 # A C compiler for the compiled core (Cython's output); ros-dev-tools brings it too.
 build-essential:
   debian: [build-essential]

@@ -193,8 +193,8 @@ class RecordingMessages(bag_reader.BagMessages):
 
     made: list[bag_reader.BagMessages] = []
 
-    def __init__(self, reader: Reader) -> None:
-        super().__init__(reader)
+    def __init__(self, reader: Reader, parts=None) -> None:
+        super().__init__(reader, parts)
         self.made.append(self)
 
 

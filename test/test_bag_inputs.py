@@ -200,43 +200,48 @@ def test_a_ros1_frame_id_is_kept_as_recorded(tmp_path):
     assert frames == {('/ecef/imu', '/gps'), ('/ned/imu', '/gps')}   # REP 145: the sensor's
 
 
-def split_bag(path: Path, storage: str, cut: int, records: list[tuple[str, str, bytes]]
-              ) -> Path:
-    """Write a split rosbag2 as `ros2 bag record --max-bag-size` does: two files, one bag."""
-    first = write_bag(path.with_name('first'), storage, records[:cut])
-    second = path.with_name('second')
-    with Writer(second, version=8, storage_plugin={'sqlite3': StoragePlugin.SQLITE3,
-                                                   'mcap': StoragePlugin.MCAP}[storage]) as w:
-        conns = {}
-        for k, (topic, msgtype, data) in enumerate(records[cut:], start=cut):
-            if topic not in conns:
-                conns[topic] = w.add_connection(topic, msgtype, typestore=TYPESTORE)
-            w.write(conns[topic], LOG_START + k * 1_000_000, data)
+def split_bag(path: Path, storage: str, cut: int | list[int],
+              records: list[tuple[str, str, bytes]]) -> Path:
+    """Write a split rosbag2 as `ros2 bag record --max-bag-size` does: files cut at `cut`."""
+    cuts = [0, *([cut] if isinstance(cut, int) else cut), len(records)]
+    parts = []
+    for k, (a, b) in enumerate(zip(cuts, cuts[1:])):
+        part = path.with_name(f'{path.name}.part{k}')
+        with Writer(part, version=8, storage_plugin={'sqlite3': StoragePlugin.SQLITE3,
+                                                     'mcap': StoragePlugin.MCAP}[storage]) as w:
+            conns = {}
+            for j, (topic, msgtype, data) in enumerate(records[a:b], start=a):
+                if topic not in conns:
+                    conns[topic] = w.add_connection(topic, msgtype, typestore=TYPESTORE)
+                w.write(conns[topic], LOG_START + j * 1_000_000, data)
+        parts.append(part)
     path.mkdir()
     suffix = '.db3' if storage == 'sqlite3' else '.mcap'
     files = []
-    for k, part in enumerate((first, second)):
+    for k, part in enumerate(parts):
         name = f'{path.name}_{k}{suffix}'
         (part / f'{part.name}{suffix}').rename(path / name)
         files.append((name, yaml.safe_load((part / 'metadata.yaml').read_text())))
     meta = files[0][1]
     info = meta['rosbag2_bagfile_information']
-    second_info = files[1][1]['rosbag2_bagfile_information']
     info['relative_file_paths'] = [name for name, _ in files]
     info['files'] = [{'path': name, **{k: m['rosbag2_bagfile_information'][k]
                                        for k in ('starting_time', 'duration', 'message_count')}}
                      for name, m in files]
-    info['message_count'] += second_info['message_count']
     counts = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
-    for t in second_info['topics_with_message_count']:
-        name = t['topic_metadata']['name']
-        if name in counts:
-            counts[name]['message_count'] += t['message_count']
-        else:
-            info['topics_with_message_count'].append(t)
+    for _, later in files[1:]:
+        later_info = later['rosbag2_bagfile_information']
+        info['message_count'] += later_info['message_count']
+        for t in later_info['topics_with_message_count']:
+            name = t['topic_metadata']['name']
+            if name in counts:
+                counts[name]['message_count'] += t['message_count']
+            else:
+                info['topics_with_message_count'].append(t)
+                counts[name] = t
     (path / 'metadata.yaml').write_text(yaml.safe_dump(meta))
-    shutil.rmtree(first)
-    shutil.rmtree(second)
+    for part in parts:
+        shutil.rmtree(part)
     return path
 
 

@@ -36,6 +36,8 @@ MODULE_KEYS = {
     'pymap3d': 'python3-pymap3d',
     'catkin_pkg': 'python3-catkin-pkg',
     'mcap': 'python3-mcap-pip',
+    'dask': 'python3-dask-pip',
+    'distributed': 'python3-distributed-pip',
     **{name: name for name in ('rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs',
                                'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'std_msgs',
                                'builtin_interfaces', 'tf2_msgs')},

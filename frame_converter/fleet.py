@@ -1,0 +1,458 @@
+"""convert_bag over a fleet's logs: many bags and the files of split bags, in parallel on Dask.
+
+`convert_bag INPUT... --output-dir DIR` converts each input (a bag, or each bag found in a
+directory) into `DIR/<its name>_converted`, with the same options. The work is tasks, one
+per input, or one per file of a split rosbag2 (bag.convert_source with `part`: a file's
+task first rebuilds the state the earlier files leave, so its outputs are exactly those of
+the whole bag converted in one process), run by Dask distributed: on a `LocalCluster` of
+`--jobs` single-threaded worker processes that this run starts and stops, or on a running
+scheduler (`--scheduler`). Dask places the tasks, and reruns one whose worker died; nothing
+here pools, queues or retries. One conversion to do, or one input with --jobs 1, runs in
+this process.
+
+Each task writes its bag in the output's staging directory (a hidden `.NAME.*.partial`
+beside it, made and removed by this process), and the output is renamed into place when
+every task of its input is complete (a split input's files, each a one-file bag, become one
+split bag with one file per input file and one metadata.yaml): a failure, a killed worker
+or Ctrl-C leaves no partial output under an output's name. An output that is complete is
+skipped by a rerun (`--overwrite` converts it again). A bag that fails is reported with its
+one-line reason and the others go on; the exit status is then 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+from contextlib import contextmanager, ExitStack
+from dataclasses import dataclass, field
+import logging
+import os
+from pathlib import Path
+import shutil
+import sys
+import tempfile
+import time
+from typing import Any, Iterator, Sequence
+
+from distributed import as_completed, Client, LocalCluster, WorkerPlugin
+from distributed.scheduler import KilledWorker
+from tqdm import tqdm
+import yaml
+
+from .bag import BagError, check_output, check_parameters, convert_source, Interrupted, \
+    open_source, Options, replace_output, Summary
+from .bag_input import one_line
+from .converter import INTERNAL_ERROR, REASONS
+
+__all__ = ['Job', 'Task', 'Outcome', 'convert_task', 'find_inputs', 'merge_metadata',
+           'run_fleet', 'SUFFIX']
+
+SUFFIX = '_converted'
+BAG_FILES = ('.mcap', '.db3', '.bag')
+# s to wait for a scheduler given by --scheduler (distributed's connect timeout).
+CONNECT_TIMEOUT = 5.0
+
+
+@dataclass(frozen=True)
+class Task:
+    """One conversion for a worker: an input (or its file `part`) into a bag in `staging`.
+
+    `name` is the bag's directory name there (and so its storage file's). Picklable.
+    """
+
+    input: Path
+    name: str
+    staging: Path
+    options: Options
+    part: int | None = None
+    progress: bool = False
+
+
+@dataclass
+class Outcome:
+    """A task's result: the summary and the complete bag, or the one-line reason it failed."""
+
+    task: Task
+    summary: Summary | None = None
+    bag: Path | None = None
+    error: str | None = None
+
+
+@dataclass
+class Job:
+    """One input, its output, and what became of it."""
+
+    input: Path
+    output: Path
+    parts: int = 1
+    messages: int = 0
+    staging: Path | None = None
+    tasks: list[Task] = field(default_factory=list)
+    outcomes: list[Outcome] = field(default_factory=list)
+    summary: Summary | None = None
+    error: str | None = None
+    skipped: bool = False
+
+
+def convert_task(task: Task) -> Outcome:
+    """Convert one task (on a Dask worker, or here); a failure is returned, not raised.
+
+    Each attempt writes into a directory of its own in the staging directory, so that a
+    rerun of a task whose worker died never meets the dead attempt's files.
+    """
+    try:
+        source = open_source(task.input)
+        try:
+            scratch = Path(tempfile.mkdtemp(prefix=f'{task.name}.', dir=task.staging))
+            staged = scratch / task.name
+            summary = convert_source(source, staged, task.options, part=task.part,
+                                     progress=task.progress)
+        finally:
+            source.close()
+    except BagError as exc:
+        return Outcome(task, error=str(exc))
+    except OSError as exc:     # the staging directory: gone (the run stopped) or unwritable
+        return Outcome(task, error=f'cannot write in {task.staging}: {one_line(exc)}')
+    return Outcome(task, summary, staged)
+
+
+# --- the inputs ------------------------------------------------------------------------------
+
+def _is_bag(path: Path) -> bool:
+    return (path / 'metadata.yaml').is_file() if path.is_dir() else path.suffix in BAG_FILES
+
+
+def _bags_in(directory: Path, skip: Path) -> list[Path]:
+    # The bags in a directory, searched below it: a directory with metadata.yaml is one
+    # (not searched further), so is an .mcap, .db3 or .bag file elsewhere. Hidden entries
+    # (convert_bag's own staging directories among them) and the output directory are not
+    # searched.
+    found = []
+    for root, dirs, files in os.walk(directory):
+        here = Path(root)
+        dirs[:] = sorted(d for d in dirs if not d.startswith('.')
+                         and (here / d).resolve() != skip)
+        for d in list(dirs):
+            if _is_bag(here / d):
+                found.append(here / d)
+                dirs.remove(d)
+        found += [here / f for f in sorted(files)
+                  if not f.startswith('.') and Path(f).suffix in BAG_FILES]
+    return sorted(found)
+
+
+def find_inputs(paths: Sequence[Path], output_dir: Path) -> list[Job]:
+    """Return the jobs of the command line's inputs, each bag once; BagError if one is bad.
+
+    Refused: an input that does not exist, that is no bag nor holds one, a bag given twice
+    (also through a directory), two bags whose outputs would have one name.
+    """
+    bags: list[Path] = []
+    skip = output_dir.resolve()
+    for path in paths:
+        if not path.exists():
+            raise BagError(f'input {path} does not exist')
+        if _is_bag(path):
+            bags.append(path)
+        elif path.is_dir():
+            inside = _bags_in(path, skip)
+            if not inside:
+                raise BagError(f'input {path} holds no bag (no directory with metadata.yaml, '
+                               'no .mcap, .db3 or .bag file)')
+            bags += inside
+        else:
+            raise BagError(f'input {path} is no bag (a rosbag2 directory, an .mcap, .db3 or '
+                           'ROS 1 .bag file, or a directory holding bags)')
+    seen: dict[Path, Path] = {}
+    outputs: dict[Path, Path] = {}
+    jobs = []
+    for bag in bags:
+        key = bag.resolve()
+        if key in seen:
+            twice = f'{bag}' if seen[key] == bag else f'{bag} (as {seen[key]})'
+            raise BagError(f'input {twice} is given twice')
+        seen[key] = bag
+        output = output_dir / f'{bag.name if bag.is_dir() else bag.stem}{SUFFIX}'
+        if output in outputs:
+            raise BagError(f'inputs {outputs[output]} and {bag} would both be written to '
+                           f'{output}; convert them into different --output-dir')
+        outputs[output] = bag
+        jobs.append(Job(bag, output))
+    return jobs
+
+
+def _prepare(job: Job, options: Options, skip_complete: bool) -> None:
+    # Skip a complete output (a rerun), check the output may be written, open the input
+    # for its files and messages: a problem is this job's error, not the run's.
+    if skip_complete and not options.overwrite and (job.output / 'metadata.yaml').exists():
+        job.skipped = True
+        return
+    try:
+        check_output(job.output, job.input, options.overwrite)
+        source = open_source(job.input)
+        job.parts, job.messages = source.parts, source.message_count
+        source.close()
+    except BagError as exc:
+        job.error = str(exc)
+
+
+# --- the output ------------------------------------------------------------------------------
+
+def merge_metadata(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Return the rosbag2 metadata of a split bag made of one-file bags' (in their order).
+
+    The files, their counts and times as each part says; per topic the sum of the parts'
+    counts (every part has the same topics); the bag's start and duration over them all.
+    """
+    info = dict(parts[0])
+    info['relative_file_paths'] = [p['relative_file_paths'][0] for p in parts]
+    info['files'] = [f for p in parts for f in p['files']]
+    info['message_count'] = sum(p['message_count'] for p in parts)
+    topics = [dict(t) for t in parts[0]['topics_with_message_count']]
+    for part in parts[1:]:
+        for topic, other in zip(topics, part['topics_with_message_count'], strict=True):
+            assert topic['topic_metadata'] == other['topic_metadata']
+            topic['message_count'] += other['message_count']
+    info['topics_with_message_count'] = topics
+    timed = [p for p in parts if p['message_count']]
+    if timed:
+        start = min(p['starting_time']['nanoseconds_since_epoch'] for p in timed)
+        end = max(p['starting_time']['nanoseconds_since_epoch'] + p['duration']['nanoseconds']
+                  for p in timed)
+        info['starting_time'] = {'nanoseconds_since_epoch': start}
+        info['duration'] = {'nanoseconds': end - start}
+    return info
+
+
+def _assemble(outcomes: Sequence[Outcome], target: Path) -> None:
+    # The parts' storage files moved into one bag directory, with the merged metadata.
+    target.mkdir()
+    metas = []
+    for outcome in outcomes:
+        assert outcome.bag is not None
+        meta = yaml.safe_load((outcome.bag / 'metadata.yaml').read_text())
+        info = meta['rosbag2_bagfile_information']
+        (name,) = info['relative_file_paths']
+        (outcome.bag / name).rename(target / name)
+        metas.append(info)
+    (target / 'metadata.yaml').write_text(yaml.safe_dump(
+        {'rosbag2_bagfile_information': merge_metadata(metas)}, sort_keys=False))
+
+
+def _finish(job: Job) -> None:
+    # Every task of the job has an outcome: its output renamed into place, or its error.
+    outcomes = sorted(job.outcomes, key=lambda o: o.task.part or 0)
+    failed = [o for o in outcomes if o.error is not None]
+    if failed:
+        job.error = failed[0].error
+        return
+    summary: Summary | None = None
+    for outcome in outcomes:
+        assert outcome.summary is not None
+        if summary is None:
+            summary = outcome.summary
+        else:
+            summary.add(outcome.summary)
+    assert summary is not None and job.staging is not None
+    summary.input, summary.output = job.input, job.output
+    try:
+        if len(outcomes) == 1:
+            staged = outcomes[0].bag
+            assert staged is not None
+        else:
+            staged = job.staging / job.output.name
+            _assemble(outcomes, staged)
+        replace_output(staged, job.output, job.staging / 'replaced')
+    except OSError as exc:
+        job.error = f'cannot write {job.output}: {one_line(exc)}'
+        return
+    job.summary = summary
+
+
+# --- running ---------------------------------------------------------------------------------
+
+class IgnoreInterrupt(WorkerPlugin):
+    """The local cluster's workers ignore SIGINT; convert_bag stops them, closing the cluster.
+
+    Ctrl-C on a terminal signals its whole process group, the workers too.
+    """
+
+    def setup(self, worker: Any) -> None:
+        """Ignore SIGINT in the worker process (plugins are set up in its main thread)."""
+        import signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
+    # A client of the running scheduler, or of a LocalCluster of `workers` single-threaded
+    # worker processes on loopback, without a dashboard, closed on the way out.
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise BagError(f'scheduler {scheduler} does not answer: {one_line(exc)}') from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           host='127.0.0.1', scheduler_port=0, dashboard_address='127.0.0.1:0',
+                           silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster)
+        try:
+            client.register_plugin(IgnoreInterrupt())
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def _done(job: Job, out: Any) -> None:
+    # The line of an input as it finishes.
+    if job.summary is not None:
+        s = job.summary
+        for warning in s.warnings:
+            print(f'convert_bag: warning: {job.input}: {warning}', file=sys.stderr)
+        out(f'convert_bag: {job.input} -> {job.output}: {s.messages} messages in '
+            f'{s.seconds:.1f} s')
+    else:
+        print(f'convert_bag: {job.input}: {job.error}', file=sys.stderr)
+
+
+def _run_dask(client: Client, jobs: Sequence[Job]) -> None:
+    bar = tqdm(total=sum(j.messages for j in jobs), unit='msg', file=sys.stderr,
+               disable=not sys.stderr.isatty())
+    futures = {}
+    # The largest inputs first: the last task to start is then a short one.
+    for job in sorted(jobs, key=lambda j: -j.messages):
+        for task in job.tasks:
+            futures[client.submit(convert_task, task, pure=False)] = job
+    try:
+        for future in as_completed(futures):
+            job = futures.pop(future)
+            try:
+                outcome = future.result()
+            except KilledWorker:
+                outcome = Outcome(job.tasks[0], error='its worker died during the '
+                                  'conversion as often as Dask allows (allowed-failures)')
+            except Exception as exc:  # noqa: B902 (Dask's errors, or a bug: one line)
+                outcome = Outcome(job.tasks[0], error=f'{INTERNAL_ERROR}: {one_line(exc)}')
+            job.outcomes.append(outcome)
+            bar.update(outcome.summary.messages if outcome.summary else 0)
+            if len(job.outcomes) == len(job.tasks):
+                _finish(job)
+                _done(job, lambda line: tqdm.write(line, file=sys.stdout))
+    finally:
+        bar.close()
+        client.cancel(list(futures))
+
+
+def run_fleet(args: argparse.Namespace) -> int:
+    """Convert the command line's inputs (bag.parse_args); print the summary; 0, 1 or 128+.
+
+    Raises BagError for a problem of the whole run (a bad input or option, a scheduler
+    that does not answer), before anything is converted.
+    """
+    started = time.monotonic()
+    options = Options.from_args(args)
+    output_dir: Path | None = args.output_dir
+    if output_dir is None:      # INPUT OUTPUT, on Dask
+        source, output = args.paths
+        if not source.exists():
+            raise BagError(f'input {source} does not exist')
+        jobs = [Job(source, output)]
+    else:
+        if output_dir.exists() and not output_dir.is_dir():
+            raise BagError(f'output directory {output_dir} is a file')
+        jobs = find_inputs(args.paths, output_dir)
+    check_parameters(options)
+    with ExitStack() as stack:
+        # A scheduler that does not answer stops the run before anything is written.
+        client = stack.enter_context(_client(args.scheduler, 0)) if args.scheduler else None
+        if output_dir is not None:
+            try:
+                output_dir.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise BagError(f'cannot make {output_dir}: {one_line(exc)}') from None
+        for job in jobs:
+            _prepare(job, options, skip_complete=output_dir is not None)
+        todo = [j for j in jobs if not j.skipped and j.error is None]
+        workers = args.jobs or len(os.sched_getaffinity(0))
+        here = client is None and len(todo) <= 1 and (workers == 1 or not todo
+                                                      or todo[0].parts == 1)
+        try:
+            for job in todo:
+                job.tasks = _tasks(job, options, whole=here)
+            if here:
+                for job in todo:
+                    job.outcomes.append(convert_task(job.tasks[0]))
+                    _finish(job)
+                    _done(job, print)
+            elif todo:
+                if client is None:
+                    client = stack.enter_context(_client(None, workers))
+                _run_dask(client, todo)
+        except Interrupted as exc:
+            print(f'convert_bag: stopped by {exc}; no partial output written (outputs '
+                  'completed before are kept: a rerun skips them)', file=sys.stderr)
+            return 128 + exc.signum
+        finally:
+            stack.close()   # the cluster stopped before the staging directories go
+            for job in todo:
+                if job.staging is not None:
+                    shutil.rmtree(job.staging, ignore_errors=True)
+    print(report(jobs, time.monotonic() - started))
+    return 1 if any(j.error is not None for j in jobs) else 0
+
+
+def _tasks(job: Job, options: Options, whole: bool) -> list[Task]:
+    # The job's staging directory beside its output, and its tasks: the whole input, or
+    # each file of a split one.
+    try:
+        job.staging = Path(tempfile.mkdtemp(prefix=f'.{job.output.name}.', suffix='.partial',
+                                            dir=job.output.parent))
+    except OSError as exc:
+        raise BagError(f'cannot write beside {job.output}: {one_line(exc)}') from None
+    parts: list[int | None] = [None] if whole or job.parts == 1 else list(range(job.parts))
+    return [Task(job.input, job.output.name if k is None else f'{job.output.name}_{k}',
+                 job.staging, options, k, progress=whole) for k in parts]
+
+
+def _dropped(dropped: Any) -> str:
+    return ', '.join(f'{r} {dropped[r]}' for r in [*REASONS, INTERNAL_ERROR]
+                     if dropped[r]) or 'none'
+
+
+def report(jobs: Sequence[Job], seconds: float) -> str:
+    """Return the summary table: per input and in total, read, converted, dropped, rate."""
+    done = [j for j in jobs if j.summary is not None]
+    skipped = [j for j in jobs if j.skipped]
+    failed = [j for j in jobs if j.error is not None]
+    lines = [f'convert_bag: {len(jobs)} input{"s" if len(jobs) != 1 else ""}: '
+             f'{len(done)} converted, {len(skipped)} skipped (complete), {len(failed)} '
+             f'failed, in {seconds:.1f} s']
+    width = max([len(str(j.input)) for j in jobs] + [5])
+    lines.append(f'  {"input":<{width}} {"read":>10} {"converted":>10} {"time s":>7} '
+                 f'{"messages/s":>10}  dropped')
+    total = Summary(Path(), Path(), '')
+    for job in jobs:
+        s = job.summary
+        if s is None:
+            state = 'skipped (complete)' if job.skipped else 'failed'
+            lines.append(f'  {str(job.input):<{width}} {"-":>10} {"-":>10} {"-":>7} '
+                         f'{"-":>10}  {state}')
+            continue
+        total.add(s)
+        rate = s.messages / s.seconds if s.seconds > 0 else 0.0
+        lines.append(f'  {str(job.input):<{width}} {s.messages:>10} '
+                     f'{sum(s.converted.values()):>10} {s.seconds:>7.1f} {rate:>10.0f}  '
+                     f'{_dropped(s.dropped)}')
+    rate = total.messages / seconds if seconds > 0 else 0.0
+    lines.append(f'  {"total":<{width}} {total.messages:>10} '
+                 f'{sum(total.converted.values()):>10} {seconds:>7.1f} {rate:>10.0f}  '
+                 f'{_dropped(total.dropped)}')
+    lines += [f'  failed: {j.input}: {j.error}' for j in failed]
+    return '\n'.join(lines)
