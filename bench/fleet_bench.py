@@ -91,8 +91,14 @@ class Scheduler:
 
     def __init__(self, work: Path) -> None:
         file = work / 'scheduler.json'
-        # The scheduler unpickles the tasks too: frame_converter importable in both.
-        env = {**os.environ, 'PYTHONPATH': str(ROOT)}
+        # The scheduler unpickles the tasks too: frame_converter importable in both. The
+        # workers as docs/bags.md says to start them: a Dask configuration that unsets the
+        # nanny's MALLOC_TRIM_THRESHOLD_ (as convert_bag's LocalCluster does; fleet.py).
+        config = work / 'dask-config'
+        config.mkdir(exist_ok=True)
+        (config / 'convert_bag.yaml').write_text(
+            'distributed:\n  nanny:\n    pre-spawn-environ:\n      MALLOC_TRIM_THRESHOLD_: null\n')
+        env = {**os.environ, 'PYTHONPATH': str(ROOT), 'DASK_CONFIG': str(config)}
         self.procs = [subprocess.Popen(
             [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
              '--port', '0', '--no-dashboard', '--dashboard-address', '127.0.0.1:0',

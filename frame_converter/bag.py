@@ -449,11 +449,24 @@ def _last_fix(source: Input, q: int, skip: int, state: dict[int, Callable[[bytes
               odometry: set[int]) -> tuple[list[tuple[int, bytes]], bool]:
     """Return file q's Odometry and NavSatFix from its last Odometry that converts on.
 
-    (After its first `skip` messages.) Each batch's Odometry are tried last first, fed to
-    the pipeline until one converts (one that does not changes no state), so that what
-    is kept is the messages since the last converted one: few. Also returns whether one
-    converted; if none did, every Odometry and NavSatFix of the file.
+    (After its first `skip` messages.) Its Odometry are tried last first, fed to the
+    pipeline until one converts (one that does not changes no state), so that what is
+    kept is the messages since the last converted one: few. Also returns whether one
+    converted; if none did, every Odometry and NavSatFix of the file. An MCAP file is read
+    from its last chunk back to the one that holds that Odometry (usually the last); any
+    other, forwards and whole.
     """
+    backwards = source.last_first(q) if skip == 0 else None
+    if backwards is not None:
+        later: list[list[tuple[int, bytes]]] = []   # the chunks after, the last first
+        for ids, _, datas in backwards:
+            mine = [(cid, data) for cid, data in zip(ids, datas) if cid in state]
+            for j in range(len(mine) - 1, -1, -1):
+                cid, data = mine[j]
+                if cid in odometry and state[cid](data).dropped is None:
+                    return mine[j:] + [m for chunk in reversed(later) for m in chunk], True
+            later.append(mine)
+        return [m for chunk in reversed(later) for m in chunk], False
     tail: list[tuple[int, bytes]] = []
     found = False
     index = 0

@@ -112,6 +112,10 @@ class Rosbag2Input:
         """
         return iter(BagMessages(self.reader, parts))
 
+    def last_first(self, part: int) -> Iterator[Batch] | None:
+        """Yield file `part`'s chunks, the last first (bag_reader); None if it cannot."""
+        return BagMessages(self.reader).last_first(part)
+
     def close(self) -> None:
         """Close the reader."""
         self.reader.close()
@@ -158,6 +162,10 @@ class Ros1Input:
         while run := list(islice(messages, BATCH)):
             ids, times, datas = zip(*run)
             yield ids, times, datas
+
+    def last_first(self, part: int) -> Iterator[Batch] | None:
+        """None: a ROS 1 bag is read forwards only."""
+        return None
 
     def close(self) -> None:
         """Close the reader."""

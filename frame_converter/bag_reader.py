@@ -88,32 +88,52 @@ class BagMessages:
                 one.storages = [part]
                 yield from _batched(one.messages(connections))
                 continue
-            # Each file's channels map to the bag's connections as rosbags maps them.
-            ids = {}
-            for x in part.connections:
-                match = next((y for y in connections if y.topic == x.topic
-                              and y.msgtype == x.msgtype and y.ext == x.ext
-                              and (not x.digest or not y.digest or y.digest == x.digest)),
-                             None)
-                if match is not None:
-                    ids[x.id] = match.id
+            ids = _bag_ids(part, connections)
             if ids:
                 assert isinstance(part, McapReader)
                 yield from self._storage(part, ids)
 
+    def last_first(self, part: int) -> Iterator[Batch] | None:
+        """Yield file `part`'s chunks, each a batch in its own order, the last chunk first.
+
+        For reading back from a file's end (its last Odometry); None where the file is not
+        read chunk by chunk here (an SQLite file, a compressed bag, chunks that overlap).
+        """
+        storage = self.reader.storage
+        if isinstance(storage, McapReader):
+            files: Sequence[object] = [storage]
+        elif isinstance(storage, DirectoryReader) and not storage.metadata.compression_mode:
+            files = storage.storages
+        else:
+            return None
+        file = files[part]
+        if not isinstance(file, McapReader):
+            return None
+        ids = _bag_ids(file, self.reader.connections)
+        chunks = _in_order(file, ids)
+        if chunks is None:
+            return None
+        return self._chunks(file, ids, chunks[::-1])
+
     def _storage(self, storage: McapReader, ids: dict[int, int]) -> Iterator[Batch]:
         """Yield one MCAP file's messages, its channel ids mapped to the bag's by `ids`."""
-        conns = [x for x in storage.connections if x.id in ids]
         chunks = _in_order(storage, ids)
         if chunks is None:
             self.rosbags_storages += 1
+            conns = [x for x in storage.connections if x.id in ids]
             for batch in _batched(storage.messages(conns)):
                 yield [ids[c] for c in batch[0]], batch[1], batch[2]
             return
+        yield from self._chunks(storage, ids, chunks)
+
+    def _chunks(self, storage: McapReader, ids: dict[int, int],
+                chunks: Sequence[ChunkInfo]) -> Iterator[Batch]:
+        # The chunks' messages, a batch a chunk, in the order given.
         identity = all(k == v for k, v in ids.items())
         bio = storage.bio
         assert bio is not None
-        channel_map = {c.id: c for c in conns}
+        channel_map = {c.id: c for c in storage.connections if c.id in ids}
+        batch: Batch
         for chunk in chunks:
             fast = read_chunk(bio, chunk, ids)
             if fast is None:
@@ -130,6 +150,18 @@ class BagMessages:
                 batch = [ids[c] for c in batch[0]], batch[1], batch[2]
             if batch[0]:
                 yield batch
+
+
+def _bag_ids(part: object, connections: Sequence[Connection]) -> dict[int, int]:
+    # A file's channel ids mapped to the bag's connections, as rosbags maps them.
+    ids = {}
+    for x in getattr(part, 'connections', []):
+        match = next((y for y in connections if y.topic == x.topic
+                      and y.msgtype == x.msgtype and y.ext == x.ext
+                      and (not x.digest or not y.digest or y.digest == x.digest)), None)
+        if match is not None:
+            ids[x.id] = match.id
+    return ids
 
 
 def _batched(messages: Iterator[tuple[Connection, int, bytes]]) -> Iterator[Batch]:

@@ -33,6 +33,7 @@ import tempfile
 import time
 from typing import Any, Iterator, Sequence
 
+import dask
 from distributed import as_completed, Client, LocalCluster, WorkerPlugin
 from distributed.scheduler import KilledWorker
 from tqdm import tqdm
@@ -296,9 +297,15 @@ def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
         finally:
             client.close()
         return
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host='127.0.0.1', scheduler_port=0, dashboard_address='127.0.0.1:0',
-                           silence_logs=logging.ERROR)
+    # Dask's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which has glibc
+    # give memory back at every free of 64 KiB and stop adapting its mmap threshold: a
+    # conversion, which allocates and frees a chunk's megabyte per chunk, ran 1.3 to 1.5
+    # times slower on a worker than in a thread of this process (200,000 messages: 1.8 s
+    # against 1.3 s). None unsets it (distributed's documented override).
+    with dask.config.set({'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host='127.0.0.1', scheduler_port=0,
+                               dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
     try:
         client = Client(cluster)
         try:

@@ -201,14 +201,17 @@ def test_a_ros1_frame_id_is_kept_as_recorded(tmp_path):
 
 
 def split_bag(path: Path, storage: str, cut: int | list[int],
-              records: list[tuple[str, str, bytes]]) -> Path:
-    """Write a split rosbag2 as `ros2 bag record --max-bag-size` does: files cut at `cut`."""
+              records: list[tuple[str, str, bytes]], cls: type[Writer] = Writer) -> Path:
+    """Write a split rosbag2 as `ros2 bag record --max-bag-size` does: files cut at `cut`.
+
+    Each file written by `cls` (rosbags' Writer, or convert_bag's own).
+    """
     cuts = [0, *([cut] if isinstance(cut, int) else cut), len(records)]
     parts = []
     for k, (a, b) in enumerate(zip(cuts, cuts[1:])):
         part = path.with_name(f'{path.name}.part{k}')
-        with Writer(part, version=8, storage_plugin={'sqlite3': StoragePlugin.SQLITE3,
-                                                     'mcap': StoragePlugin.MCAP}[storage]) as w:
+        with cls(part, version=8, storage_plugin={'sqlite3': StoragePlugin.SQLITE3,
+                                                  'mcap': StoragePlugin.MCAP}[storage]) as w:
             conns = {}
             for j, (topic, msgtype, data) in enumerate(records[a:b], start=a):
                 if topic not in conns:

@@ -142,6 +142,36 @@ def scheduler(tmp_path_factory):
 
 # --- parallel equals serial --------------------------------------------------------------------
 
+def test_a_split_files_task_reads_the_earlier_files_back_from_their_end(tmp_path,
+                                                                        monkeypatch):
+    # A chunk a message: the fix each file's task rebuilds is the last converted Odometry
+    # of the earlier files, read from their last chunks back (the third file's first Imu
+    # takes the second file's last Odometry, not its first). The files' outputs, one after
+    # the other, are the whole bag's (each task here, in this process).
+    monkeypatch.setattr(bag_storage, 'CHUNK_SIZE', 1)
+    odom = [('/ecef/odom', make_odom(R + [k, 0.0, 0.0], v=[1.0, 0.0, 0.0],
+                                     t=(EPOCH, 10_000_000 * k), pose_cov=np.eye(6)))
+            for k in range(4)]
+    imu = [('/ecef/imu', make_imu(a=[0.1, 0.0, 9.8], t=(EPOCH, 10_000_000 * k + 5_000_000)))
+           for k in range(5)]
+    records = ros_records([odom[0], imu[0], odom[1], imu[1], odom[2], imu[2], imu[3],
+                           odom[3], imu[4]])
+    source = split_bag(tmp_path / 'split', 'mcap', [2, 6], records, bag_storage.BagWriter)
+    args = ['-p', 'outputs:=[eci, ned]']
+    whole = read_bag(serial(source, tmp_path / 'whole', *args))
+    options = bag.Options.from_args(bag.parse_args([str(source), str(tmp_path / 'x'), *args]))
+    got = []
+    for part in range(3):
+        opened = bag.open_source(source)
+        try:
+            assert len(list(opened.last_first(part) or [])) == [2, 4, 3][part]   # chunks
+            bag.convert_source(opened, tmp_path / f'part{part}', options, part=part)
+        finally:
+            opened.close()
+        got += read_bag(tmp_path / f'part{part}')[1]
+    assert got == whole[1] and len([r for r in got if r[0] == '/eci/imu']) == 5
+
+
 def test_bags_and_split_bags_convert_on_a_local_cluster_as_in_one_process(tmp_path):
     logs = tmp_path / 'logs'
     logs.mkdir()
