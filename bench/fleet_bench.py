@@ -36,7 +36,7 @@ import yaml  # noqa: E402
 
 from frame_converter.bag_storage import BagWriter  # noqa: E402
 from frame_converter.fleet import merge_metadata  # noqa: E402
-from frame_converter.processes import die_with_parent  # noqa: E402
+from frame_converter.processes import DaskScheduler, die_with_parent  # noqa: E402
 
 BAGS = 8
 MESSAGES = 200_000
@@ -86,11 +86,10 @@ def convert(inputs: Path, out: Path, *args: str) -> float:
     return seconds
 
 
-class Scheduler:
-    """`dask scheduler` and `dask worker --nworkers 2` on loopback, stopped by close()."""
+class Scheduler(DaskScheduler):
+    """The running scheduler the benchmark converts on: 2 workers, their peak RSS."""
 
     def __init__(self, work: Path) -> None:
-        file = work / 'scheduler.json'
         # The scheduler unpickles the tasks too: frame_converter importable in both. The
         # workers as docs/bags.md says to start them: a Dask configuration that unsets the
         # nanny's MALLOC_TRIM_THRESHOLD_ (as convert_bag's LocalCluster does; fleet.py).
@@ -98,28 +97,8 @@ class Scheduler:
         config.mkdir(exist_ok=True)
         (config / 'convert_bag.yaml').write_text(
             'distributed:\n  nanny:\n    pre-spawn-environ:\n      MALLOC_TRIM_THRESHOLD_: null\n')
-        env = {**os.environ, 'PYTHONPATH': str(ROOT), 'DASK_CONFIG': str(config)}
-        self.procs = [subprocess.Popen(
-            [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
-             '--port', '0', '--no-dashboard', '--dashboard-address', '127.0.0.1:0',
-             '--scheduler-file', str(file)], cwd=work, stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL, env=env, preexec_fn=die_with_parent)]
-        deadline = time.monotonic() + 60
-        while not file.exists():
-            if time.monotonic() > deadline:
-                raise RuntimeError('the scheduler did not start')
-            time.sleep(0.05)
-        time.sleep(0.2)
-        self.address = json.loads(file.read_text())['address']
-        self.procs.append(subprocess.Popen(
-            [sys.executable, '-m', 'distributed.cli.dask_worker', self.address, '--nworkers',
-             '2', '--nthreads', '1', '--host', '127.0.0.1', '--no-dashboard',
-             '--dashboard-address', '127.0.0.1:0'], cwd=work, stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL, env=env, preexec_fn=die_with_parent))
-        from distributed import Client
-        with Client(self.address, timeout=30) as client:
-            client.wait_for_workers(2, timeout=60)
-            self.workers = list(client.run(os.getpid).values())
+        super().__init__(work, {**os.environ, 'PYTHONPATH': str(ROOT),
+                                'DASK_CONFIG': str(config)})
 
     def peak_rss_mb(self) -> list[float]:
         """Return each worker process's peak RSS so far (VmHWM), MB."""
@@ -129,15 +108,6 @@ class Scheduler:
                 if line.startswith('VmHWM:'):
                     peaks.append(int(line.split()[1]) / 1024.0)
         return peaks
-
-    def close(self) -> None:
-        for proc in reversed(self.procs):
-            proc.terminate()
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
 
 
 def cluster_start_s(repeats: int) -> dict[str, float]:

@@ -7,6 +7,7 @@ traffic on loopback, and spinning a probe node in a thread of its own.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import random
@@ -16,14 +17,15 @@ import subprocess
 import sys
 import tempfile
 import threading
-from typing import IO
+import time
+from typing import IO, Mapping
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 __all__ = ['PACKAGE_FILES', 'copy_package', 'build_workspace', 'installed_config',
            'die_with_parent', 'start_node', 'stop_node', 'run_installed', 'isolate_ros',
-           'processes_using', 'SpinningNode']
+           'processes_using', 'SpinningNode', 'DaskScheduler']
 
 PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
                  'config', 'launch', 'README.md']
@@ -171,3 +173,53 @@ class SpinningNode:
         self.node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
+
+
+class DaskScheduler:
+    """`dask scheduler` and `dask worker --nworkers N --nthreads 1` on loopback.
+
+    As a user starts them, for the tests and the benchmark of convert_bag's --scheduler.
+    Started in `work` with the environment `env`, killed with this process if it dies;
+    `address` is the scheduler's, `workers` the worker processes' pids once they all
+    joined; `close()` stops them all.
+    """
+
+    def __init__(self, work: Path, env: Mapping[str, str], workers: int = 2,
+                 timeout: float = 60.0) -> None:
+        from distributed import Client   # Dask is imported only where it is used
+        file = work / 'scheduler.json'
+        self.procs = [subprocess.Popen(
+            [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
+             '--port', '0', '--no-dashboard', '--dashboard-address', '127.0.0.1:0',
+             '--scheduler-file', str(file)], cwd=work, env=dict(env),
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=die_with_parent)]
+        try:
+            deadline = time.monotonic() + timeout
+            while not file.exists():
+                if self.procs[0].poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError('the Dask scheduler did not start')
+                time.sleep(0.05)
+            time.sleep(0.1)   # written whole
+            self.address: str = json.loads(file.read_text())['address']
+            self.procs.append(subprocess.Popen(
+                [sys.executable, '-m', 'distributed.cli.dask_worker', self.address,
+                 '--nworkers', str(workers), '--nthreads', '1', '--host', '127.0.0.1',
+                 '--no-dashboard', '--dashboard-address', '127.0.0.1:0'], cwd=work,
+                env=dict(env), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                preexec_fn=die_with_parent))
+            with Client(self.address, timeout=30) as client:
+                client.wait_for_workers(workers, timeout=timeout)
+                self.workers: list[int] = list(client.run(os.getpid).values())
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Stop the workers, then the scheduler (SIGTERM, SIGKILL after 30 s)."""
+        for proc in reversed(self.procs):
+            proc.terminate()
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()

@@ -7,7 +7,6 @@ loopback, without dashboards.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -25,6 +24,7 @@ import pytest
 
 import frame_converter as fc
 from frame_converter import bag, bag_storage
+from frame_converter.processes import DaskScheduler
 from messages import make_imu, make_odom
 from test_bag import assert_refused, damage, EPOCH, read_bag, ros_records, string_msg, \
     write_bag
@@ -107,37 +107,11 @@ def marked(marker: str) -> list[int]:
 @pytest.fixture(scope='module')
 def scheduler(tmp_path_factory):
     """Start a Dask scheduler with 2 single-threaded worker processes, on loopback."""
-    tmp = tmp_path_factory.mktemp('dask')
-    file = tmp / 'scheduler.json'
-    env = run_env('scheduler')
-    procs = [subprocess.Popen(
-        [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
-         '--port', '0', '--no-dashboard', '--dashboard-address', '127.0.0.1:0',
-         '--scheduler-file', str(file)],
-        cwd=tmp, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    dask = DaskScheduler(tmp_path_factory.mktemp('dask'), run_env('scheduler'))
     try:
-        deadline = time.monotonic() + 60
-        while not file.exists():
-            assert procs[0].poll() is None and time.monotonic() < deadline, 'no scheduler'
-            time.sleep(0.05)
-        time.sleep(0.1)   # written whole
-        address = json.loads(file.read_text())['address']
-        procs.append(subprocess.Popen(
-            [sys.executable, '-m', 'distributed.cli.dask_worker', address, '--nworkers', '2',
-             '--nthreads', '1', '--host', '127.0.0.1', '--no-dashboard',
-             '--dashboard-address', '127.0.0.1:0'],
-            cwd=tmp, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        with Client(address, timeout=30) as client:
-            client.wait_for_workers(2, timeout=60)
-        yield address
+        yield dask.address
     finally:
-        for proc in reversed(procs):
-            proc.terminate()
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        dask.close()
 
 
 # --- parallel equals serial --------------------------------------------------------------------
