@@ -21,7 +21,6 @@ a warning line.
 
 from __future__ import annotations
 
-from itertools import islice
 from pathlib import Path
 from typing import Any, Final, Iterator, Sequence
 
@@ -32,7 +31,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import get_typestore, Stores
 
-from .bag_reader import BagMessages, Batch, BATCH
+from .bag_reader import BagMessages, Batch, batched
 from .bag_storage import BagWriter
 
 __all__ = ['InputError', 'Rosbag2Input', 'Ros1Input', 'open_input', 'JAZZY']
@@ -158,10 +157,7 @@ class Ros1Input:
         parts: [0] or None, the bag's one file.
         """
         convert = self._convert
-        messages = ((c.id, t, bytes(convert[c.id](d))) for c, t, d in self.reader.messages())
-        while run := list(islice(messages, BATCH)):
-            ids, times, datas = zip(*run)
-            yield ids, times, datas
+        return batched((c, t, bytes(convert[c.id](d))) for c, t, d in self.reader.messages())
 
     def last_first(self, part: int) -> Iterator[Batch] | None:
         """None: a ROS 1 bag is read forwards only."""

@@ -31,7 +31,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.reader import DirectoryReader
 from rosbags.rosbag2.storage_mcap import ChunkInfo, McapReader, msgsrc
 
-__all__ = ['Batch', 'BagMessages', 'BATCH', 'read_chunk']
+__all__ = ['Batch', 'BagMessages', 'BATCH', 'batched', 'read_chunk']
 
 # Connection ids, log times and data of a run of messages, of equal lengths.
 Batch = tuple[Sequence[int], Sequence[int], Sequence[bytes]]
@@ -76,7 +76,7 @@ class BagMessages:
             and all(isinstance(s, McapReader) for s in storage.storages)
         if not isinstance(storage, DirectoryReader) or (self.parts is None and not fast):
             self.rosbags_storages += len(getattr(storage, 'storages', [storage]))
-            yield from _batched(reader.messages())
+            yield from batched(reader.messages())
             return
         parts = range(len(storage.storages)) if self.parts is None else self.parts
         for k in parts:
@@ -86,7 +86,7 @@ class BagMessages:
                 self.rosbags_storages += 1
                 one = copy.copy(storage)
                 one.storages = [part]
-                yield from _batched(one.messages(connections))
+                yield from batched(one.messages(connections))
                 continue
             ids = _bag_ids(part, connections)
             if ids:
@@ -121,7 +121,7 @@ class BagMessages:
         if chunks is None:
             self.rosbags_storages += 1
             conns = [x for x in storage.connections if x.id in ids]
-            for batch in _batched(storage.messages(conns)):
+            for batch in batched(storage.messages(conns)):
                 yield [ids[c] for c in batch[0]], batch[1], batch[2]
             return
         yield from self._chunks(storage, ids, chunks)
@@ -164,7 +164,8 @@ def _bag_ids(part: object, connections: Sequence[Connection]) -> dict[int, int]:
     return ids
 
 
-def _batched(messages: Iterator[tuple[Connection, int, bytes]]) -> Iterator[Batch]:
+def batched(messages: Iterator[tuple[Connection, int, bytes]]) -> Iterator[Batch]:
+    """Batch (connection, log time, data) messages as (ids, log times, data), BATCH each."""
     while run := list(islice(messages, BATCH)):
         conns, times, datas = zip(*run)
         yield [c.id for c in conns], times, datas
