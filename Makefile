@@ -6,12 +6,12 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt | cksum | cut -d' ' -f1)
-# The compiled core and the CDR codec, built in place for the checkout's tests (colcon
-# builds its own); one setup.py run builds them all.
+# The compiled core, the CDR codec and the data plane on rcl, built in place for the
+# checkout's tests (colcon builds its own); one setup.py run builds them all.
 EXT_SUFFIX := $(shell $(PYTHON) -c "import sysconfig; print(sysconfig.get_config_var('EXT_SUFFIX'))")
 CORE := frame_converter/_core$(EXT_SUFFIX) frame_converter/_state$(EXT_SUFFIX) \
 	frame_converter/_pipeline$(EXT_SUFFIX) \
-	frame_converter/_cdr$(EXT_SUFFIX)
+	frame_converter/_cdr$(EXT_SUFFIX) frame_converter/_plane$(EXT_SUFFIX)
 # tf2_msgs, which PyPI has no wheel of, built into the venv from interfaces/tf2_msgs with
 # the ament and rosidl wheels; again after each reinstall of the requirements.
 TF2_MSGS := $(VENV)/.tf2_msgs-built
@@ -62,4 +62,4 @@ bench: $(STAMP) $(TF2_MSGS) $(CORE) $(C_RELAY)
 	$(PY) bench/run.py --output bench_output $(BENCH_ARGS)
 
 clean:
-	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so frame_converter/_pipeline.c frame_converter/_pipeline.*.so frame_converter/_state.c frame_converter/_state.*.so frame_converter/_cdr.c frame_converter/_cdr.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so frame_converter/_pipeline.c frame_converter/_pipeline.*.so frame_converter/_state.c frame_converter/_state.*.so frame_converter/_cdr.c frame_converter/_cdr.*.so frame_converter/_plane.c frame_converter/_plane.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache

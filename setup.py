@@ -1,4 +1,5 @@
 from glob import glob
+import os
 import sys
 
 from setuptools import Extension, find_packages, setup
@@ -32,10 +33,39 @@ class BuildCore(build_ext):
 # -fno-math-errno: errno is never read, so sqrt and friends compile to one instruction.
 COMPILE_ARGS = ['-O3', '-fno-math-errno']
 
+
+def rcl_prefix():
+    """The prefix whose include/ has rcl's headers: this Python's (the ROS wheels'), or a
+    ROS install's on AMENT_PREFIX_PATH; None without one.
+
+    The venv is found from the interpreter's path too: colcon's build sets sys.prefix to
+    the package's install prefix.
+    """
+    prefixes = [sys.prefix, os.path.dirname(os.path.dirname(sys.executable)),
+                *os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)]
+    for prefix in filter(None, prefixes):
+        if os.path.exists(os.path.join(prefix, 'include', 'rcl', 'rcl', 'rcl.h')):
+            return prefix
+    return None
+
+
+def plane_extension(prefix):
+    """The node's data plane on rcl (_plane.pyx): every package's headers under prefix."""
+    return Extension(f'{package_name}._plane', [f'{package_name}/_plane.pyx'],
+                     include_dirs=sorted(glob(os.path.join(prefix, 'include', '*', ''))),
+                     library_dirs=[os.path.join(prefix, 'lib')],
+                     libraries=['rcl', 'rmw', 'rcutils'], extra_compile_args=COMPILE_ARGS)
+
+
+core = [Extension(f'{package_name}.{name}', [f'{package_name}/{name}.pyx'],
+                  extra_compile_args=COMPILE_ARGS)
+        for name in ('_core', '_state', '_pipeline', '_cdr')]
+RCL_PREFIX = rcl_prefix()
+if RCL_PREFIX is None:   # the node says at start that it runs on rclpy's path only
+    print('frame_converter: no rcl headers (include/rcl/rcl/rcl.h) in this Python or on '
+          'AMENT_PREFIX_PATH: the data plane (_plane.pyx) is not built', file=sys.stderr)
 extensions = cythonize(
-    [Extension(f'{package_name}.{name}', [f'{package_name}/{name}.pyx'],
-               extra_compile_args=COMPILE_ARGS)
-     for name in ('_core', '_state', '_pipeline', '_cdr')],
+    core + ([plane_extension(RCL_PREFIX)] if RCL_PREFIX else []),
     compiler_directives={'language_level': 3}, quiet=True)
 
 setup(

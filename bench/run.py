@@ -8,7 +8,8 @@ whether it is met. bench_output/results.json keeps every number.
 The processes, each in a session of its own, all stopped when this one ends or is killed:
 the targets, each in a namespace of its own and running for the whole benchmark (the node,
 the message-object relay and the raw-bytes relay on rclpy.spin, the raw-bytes relay on the
-node's EventsExecutor, the node with its conversion timed, groves and gcrs, all with queues
+node's EventsExecutor, the relay in C on rcl (bench/c_relay.c, the floor below rclpy), the
+node with its conversion timed (on the executor's path), groves and gcrs, all with queues
 20,000 deep on every hop; the node and the relay at their default depth, for the loss-free
 rate search); one publisher (serialized messages, stamped at
 send); and a subscriber per target (raw, draining its queues at each wake-up, so that the
@@ -50,24 +51,34 @@ OUTPUTS = ['eci', 'ned']
 KINDS = ['odom', 'imu']
 DEEP = 20_000           # queue depth on every hop for the burst and the fixed-rate trials
 FIXED_RATE = 300.0      # messages/s: the fixed rate for CPU and latency (issue 13's)
-# The node's targets (issue 18's "what must not move"): the conversion inside the running
-# node as a share of rclpy's per-message cost (the message-object relay's CPU), the node's
-# CPU per message over the message-object relay's, over the raw-bytes relay's on rclpy.spin
-# (issue 13's floor) and over the raw-bytes relay's on the same EventsExecutor with the same
-# topics (the floor of any rclpy node spun as the node is).
+# The node's targets (issue 18's "what must not move", issue 27's data plane): the
+# conversion inside the running node as a share of rclpy's per-message cost (the
+# message-object relay's CPU), the node's CPU per message over the message-object relay's,
+# over the raw-bytes relay's on rclpy.spin (issue 13's floor), over the raw-bytes relay's
+# on the same EventsExecutor with the same topics (the floor of any rclpy node spun as the
+# node is) and over the C relay's on rcl (the floor of any node); the node's saturation
+# rate over the raw relay's on the EventsExecutor, and its p99 latency over the C relay's.
 CONVERSION_SHARE = 0.035
 OVER_RELAY = 0.35
 OVER_RAW = 1.10
-OVER_RAW_EVENTS = 1.10
+OVER_RAW_EVENTS = 0.80
+OVER_C_RELAY = 1.15
+SATURATION_OVER_RAW_EVENTS = 1.0
+P99_OVER_C_RELAY = 1.2
 NODE_ARGS = ['-p', f'outputs:=[{", ".join(OUTPUTS)}]', '-p', 'max_odom_age:=3600.0']
 # name: (namespace, kind of process, deep queues, extra node parameters)
 TARGETS = {
     'relay': ('relay', 'relay', True, []),
     'raw': ('raw', 'raw', True, []),
     'raw_events': ('raw_events', 'raw_events', True, []),
+    'c_relay': ('c_relay', 'c_relay', True, []),
     'node': ('node', 'node', True, []),
-    'timed': ('timed', 'timed', True, []),
-    'gcrs': ('gcrs', 'timed', True, ['-p', 'eci_model:=gcrs']),
+    # The node on the executor's path (what it was before the data plane), for its RSS
+    # and its CPU in the same run.
+    'node_rclpy': ('node_rclpy', 'node', True, ['-p', 'data_plane:=false']),
+    # The conversion is timed where Python calls it: on the executor's path.
+    'timed': ('timed', 'timed', True, ['-p', 'data_plane:=false']),
+    'gcrs': ('gcrs', 'timed', True, ['-p', 'eci_model:=gcrs', '-p', 'data_plane:=false']),
     'relay_default': ('relay_default', 'relay', False, []),
     'node_default': ('node_default', 'node', False, []),
 }
@@ -283,7 +294,8 @@ def depth_overrides(ns: str, depth: int) -> list[str]:
 class Bench:
     """The publisher, the subscriber and every target, started once, matched and warm."""
 
-    def __init__(self, install: Path, logs: Path, pin: int | None = None) -> None:
+    def __init__(self, install: Path, logs: Path, c_relay: Path,
+                 pin: int | None = None) -> None:
         logs.mkdir(parents=True, exist_ok=True)
         self.handled: dict[str, int] = dict.fromkeys(TARGETS, 0)
         self.targets: dict[str, subprocess.Popen[str]] = {}
@@ -296,6 +308,14 @@ class Bench:
             if what == 'node':
                 proc = CHILDREN.add(start_node(install, *NODE_ARGS, *ros, *extra,
                                                new_session=True, output=log))
+            elif what == 'c_relay':
+                # Its QoS as the node's and the other relays' here: Imu in reliable, every
+                # queue DEEP (it takes options, not qos_overrides).
+                proc = CHILDREN.spawn(
+                    [str(c_relay), '--outputs', ','.join(OUTPUTS), '--imu-reliable',
+                     *(['--depth', str(DEEP), '--out-depth', str(DEEP)] if deep else []),
+                     '--ros-args', '-r', f'__ns:=/{ns}'], stdout=log,
+                    stderr=subprocess.STDOUT)
             elif what == 'timed':
                 proc = CHILDREN.spawn(
                     [sys.executable, str(ROOT / 'bench' / 'timed_node.py'), '--ros-args',
@@ -434,10 +454,10 @@ class Bench:
 
 # --- the node figures ------------------------------------------------------------------
 
-def node_figures(install: Path, output: Path, plan: Plan,
+def node_figures(install: Path, output: Path, plan: Plan, c_relay: Path,
                  pin: int | None = None) -> dict[str, Any]:
     """Run every node figure, node and relays alternating within each repeat."""
-    bench = Bench(install, output / 'logs', pin)
+    bench = Bench(install, output / 'logs', c_relay, pin)
     raw: dict[str, Any] = {}
 
     def record(key: str, value: Any) -> None:
@@ -452,8 +472,8 @@ def node_figures(install: Path, output: Path, plan: Plan,
             # (KEEP_LAST, 20,000 deep), after which each publish also drops the oldest
             # sample; without them the node paid for that and the floor did not (5-10% of
             # a message, measured).
-            bursts = ['relay', 'raw_events', 'node'] if forward else \
-                ['node', 'raw_events', 'relay']
+            bursts = ['relay', 'raw_events', 'c_relay', 'node_rclpy', 'node']
+            bursts = bursts if forward else bursts[::-1]
             print(f'  repeat {repeat + 1}/{plan.repeats}', flush=True)
             for kind in KINDS:
                 for name in bursts:
@@ -471,7 +491,7 @@ def node_figures(install: Path, output: Path, plan: Plan,
             if repeat == 0:
                 slowest = min(min(raw[f'saturation_{n}_{k}']) for n in pair for k in KINDS)
                 rate = min(FIXED_RATE, round(0.5 * slowest))
-            group = ['relay', 'raw', 'raw_events', 'node']
+            group = ['relay', 'raw', 'raw_events', 'c_relay', 'node_rclpy', 'node']
             for kind in KINDS:
                 for name in group if forward else reversed(group):
                     t = bench.trial(name, kind, rate, plan.fixed_messages, quiet=2.0)
@@ -488,15 +508,18 @@ def node_figures(install: Path, output: Path, plan: Plan,
                     print(f'    {kind:4s} conversion in the running node ({name}): {us:6.1f} us',
                           flush=True)
                 for k in range(plan.floor_pairs):
-                    floor = ['raw_events', 'node'] if (k + repeat) % 2 == 0 \
-                        else ['node', 'raw_events']
+                    # The node and both floors, in an order that turns with each group.
+                    floor = ['raw_events', 'c_relay', 'node']
+                    turn = (k + repeat) % 3
+                    floor = floor[turn:] + floor[:turn]
                     t = {name: bench.trial(name, kind, rate, plan.floor_messages, quiet=2.0)
                          for name in floor}
                     for name in floor:
                         record(f'floor_cpu_us_per_msg_{name}_{kind}', t[name]['cpu_us_per_msg'])
-                    print(f'    {kind:4s} floor pair {k + 1}/{plan.floor_pairs}: node '
+                    print(f'    {kind:4s} floor group {k + 1}/{plan.floor_pairs}: node '
                           f'{t["node"]["cpu_us_per_msg"]:6.0f}, raw relay (events) '
-                          f'{t["raw_events"]["cpu_us_per_msg"]:6.0f} us/message', flush=True)
+                          f'{t["raw_events"]["cpu_us_per_msg"]:6.0f}, C relay '
+                          f'{t["c_relay"]["cpu_us_per_msg"]:6.0f} us/message', flush=True)
             for kind in KINDS:
                 for name in pair:
                     ceiling = max(raw[f'saturation_{name}_{kind}'][-1], 100.0)
@@ -742,6 +765,8 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
             ('relay', 'message-object relay', OVER_RELAY, 'cpu_us_per_msg'),
             ('raw', 'raw-bytes relay, rclpy.spin (issue 13)', OVER_RAW, 'cpu_us_per_msg'),
             ('raw_events', 'raw relay (events, same topics)', OVER_RAW_EVENTS,
+             'floor_cpu_us_per_msg'),
+            ('c_relay', 'C relay on rcl (same topics)', OVER_C_RELAY,
              'floor_cpu_us_per_msg')):
         for kind in KINDS:
             s = ratios(raw, f'{series}_node', f'{series}_{over}', kind)
@@ -758,21 +783,27 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
         table.add(f'saturation rate node / relay, burst of {plan.burst:,} {kind}, queues deep '
                   f'({per_s[0]:.0f} / {per_s[1]:.0f} per s)', s, '.2f', '>= 0.90',
                   s['median'] >= 0.90)
-    for kind in KINDS:
-        s = ratios(raw, 'saturation_node', 'saturation_raw_events', kind)
-        fig[f'saturation_node_over_raw_events_{kind}'] = s
-        per_s = [statistics.median(raw[f'saturation_{t}_{kind}'])
-                 for t in ('node', 'raw_events')]
-        table.add(f'saturation rate node / raw relay (events), burst of {plan.burst:,} {kind} '
-                  f'({per_s[0]:.0f} / {per_s[1]:.0f} per s)', s, '.2f', '(reported)')
-    for kind in KINDS:
-        s = ratios(raw, 'p99_us_node', 'p99_us_relay', kind)
-        fig[f'p99_node_over_relay_{kind}'] = s
-        us = [statistics.median(raw[f'p99_us_{t}_{kind}']) for t in ('node', 'relay')]
-        p50 = ratios(raw, 'p50_us_node', 'p50_us_relay', kind)['median']
-        table.add(f'p99 latency node / relay, {kind} at {rate:.0f}/s ({us[0]:.0f} / '
-                  f'{us[1]:.0f} us; p50 ratio {p50:.2f})', s, '.2f', '<= 1.2',
-                  s['median'] <= 1.2)
+    for over, label, target in (
+            ('raw_events', 'raw relay (events)', SATURATION_OVER_RAW_EVENTS),
+            ('c_relay', 'C relay on rcl', None)):
+        for kind in KINDS:
+            s = ratios(raw, 'saturation_node', f'saturation_{over}', kind)
+            fig[f'saturation_node_over_{over}_{kind}'] = s
+            per_s = [statistics.median(raw[f'saturation_{t}_{kind}']) for t in ('node', over)]
+            table.add(f'saturation rate node / {label}, burst of {plan.burst:,} {kind} '
+                      f'({per_s[0]:.0f} / {per_s[1]:.0f} per s)', s, '.2f',
+                      '(reported)' if target is None else f'>= {target:.2f}',
+                      None if target is None else s['median'] >= target)
+    for over, label, target in (('relay', 'relay', 1.2),
+                                ('c_relay', 'C relay on rcl', P99_OVER_C_RELAY)):
+        for kind in KINDS:
+            s = ratios(raw, 'p99_us_node', f'p99_us_{over}', kind)
+            fig[f'p99_node_over_{over}_{kind}'] = s
+            us = [statistics.median(raw[f'p99_us_{t}_{kind}']) for t in ('node', over)]
+            p50 = ratios(raw, 'p50_us_node', f'p50_us_{over}', kind)['median']
+            table.add(f'p99 latency node / {label}, {kind} at {rate:.0f}/s ({us[0]:.0f} / '
+                      f'{us[1]:.0f} us; p50 ratio {p50:.2f})', s, '.2f', f'<= {target}',
+                      s['median'] <= target)
     for kind in KINDS:
         s = ratios(raw, 'loss_free_node', 'loss_free_relay', kind) \
             if min(raw[f'loss_free_relay_{kind}']) > 0 else {'median': float('nan'),
@@ -785,8 +816,19 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
     rss, handled = raw['peak_rss_kb'], raw['messages_handled']
     table.add(f"peak RSS node / relay after {handled['node']:,} / {handled['relay']:,} "
               f"messages, queues 20,000 deep ({rss['node'] / 1024:.0f} / "
-              f"{rss['relay'] / 1024:.0f} MB)", rss['node'] / rss['relay'], '.2f',
-              '(reported)')
+              f"{rss['relay'] / 1024:.0f} MB; C relay {rss['c_relay'] / 1024:.0f} MB)",
+              rss['node'] / rss['relay'], '.2f', '(reported)')
+    fig['rss_node_over_node_rclpy'] = rss['node'] / rss['node_rclpy']
+    table.add(f"peak RSS node / the node on the executor's path, same messages "
+              f"({rss['node'] / 1024:.0f} / {rss['node_rclpy'] / 1024:.0f} MB)",
+              fig['rss_node_over_node_rclpy'], '.2f', '<= 1.00',
+              fig['rss_node_over_node_rclpy'] <= 1.0)
+    for kind in KINDS:
+        s = ratios(raw, 'cpu_us_per_msg_node', 'cpu_us_per_msg_node_rclpy', kind)
+        fig[f'cpu_node_over_node_rclpy_{kind}'] = s
+        us = [statistics.median(raw[f'cpu_us_per_msg_{t}_{kind}']) for t in ('node', 'node_rclpy')]
+        table.add(f"node CPU per message / the node on the executor's path, {kind} at "
+                  f'{rate:.0f}/s ({us[0]:.0f} / {us[1]:.0f} us)', s, '.2f', '(reported)')
     return fig
 
 
@@ -883,7 +925,11 @@ def main(argv: list[str] | None = None) -> int:
         install = build_workspace(ROOT, args.output / 'ws')
         print('the node against the relays: publisher -> target -> subscriber processes',
               flush=True)
-        raw = node_figures(install, args.output, plan, args.pin)
+        c_relay = args.output / 'c_relay'
+        if not c_relay.exists():   # make bench builds it; bench/run.py alone, here
+            subprocess.run(['sh', str(ROOT / 'bench' / 'build_c_relay.sh'), sys.executable,
+                            str(c_relay)], check=True)
+        raw = node_figures(install, args.output, plan, c_relay, args.pin)
         raw['pinned_to_cpu'] = args.pin
         print('the conversion in a warm loop (no DDS)', flush=True)
         warm = warm_conversion_cost(plan)

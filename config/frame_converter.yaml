@@ -47,6 +47,9 @@
     # What spins the node (read-only: set at start): events (rclpy's EventsExecutor: a
     # third of the CPU per message of rclpy.spin) or single_threaded (rclpy.spin).
     executor: events
+    # Each message taken, converted and published in compiled code on rcl, in a thread of
+    # the node's, Python only for the rest (read-only); false: all through the executor.
+    data_plane: true
     # TF (needs tf2_msgs): /tf_static earth -> ned and earth -> enu (the origin, re-sent when
     # it changes), /tf eci -> earth at each converted Odometry stamp (with eci an output).
     publish_tf: false

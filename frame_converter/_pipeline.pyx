@@ -86,16 +86,6 @@ cdef class Fed:
     transforms for /tf_static when this message changed them (its origin).
     """
 
-    cdef public tuple outputs
-    cdef public object dropped
-    cdef public tuple skipped
-    cdef public tuple waiting
-    cdef public object origin
-    cdef public object refused_origin
-    cdef public object fix
-    cdef public tuple tf
-    cdef public tuple tf_static
-
     def __init__(self, tuple outputs=(), dropped=None, tuple skipped=(), tuple waiting=(),
                  origin=None, refused_origin=None):
         self.outputs, self.dropped, self.skipped, self.waiting = \
@@ -142,47 +132,17 @@ cdef class Stream:
     `counts` (`counted`, or later with `count`). On a drop the call returns the code and
     sets `drop_field` (the number's index in the input buffer, or FRAME_ID /
     CHILD_FRAME_ID), `drop_value` (| |q| - 1 |, or the nanosec) and `drop_text` (the refused
-    frame id); Python only puts these into words.
+    frame id); Python only puts these into words. The decision itself is compiled without
+    the interpreter (_pipeline.pxd), which the node's data plane calls with the GIL released.
 
     cfg: the core's configuration; ecef_frame_id: the inputs' frame id; names, frame_ids and
     rows: per output, its name (Fed.skipped's), its frame id (UTF-8, NUL-free) and its row
-    in the core's buffers (0 ECI, 1 NED, 2 ENU); max_age_ns: max_odom_age floored to nanoseconds; motion: the motion of ECI
-    at a stamp; fix: the latest Odometry's fix, written by each converted Odometry and read
-    by each Imu; counts: what was received and published (fix and counts shared by the
-    streams of successive configurations; new ones if None).
+    in the core's buffers (0 ECI, 1 NED, 2 ENU); max_age_ns: max_odom_age floored to
+    nanoseconds; motion: the motion of ECI at a stamp; fix: the latest Odometry's fix,
+    written by each converted Odometry and read by each Imu; counts: what was received and
+    published (fix and counts shared by the streams of successive configurations; new ones
+    if None).
     """
-
-    cdef ConfigC c
-    cdef bytes ecef
-    cdef tuple frames
-    cdef tuple names
-    cdef const char* frame_p[3]
-    cdef Py_ssize_t frame_n[3]
-    cdef int rows[3]
-    cdef int n_out
-    cdef int64_t max_age_ns
-    cdef EciMotion motion
-    cdef readonly Fix fix
-    cdef readonly Counts counts
-    # The last NavSatFix's own fix, whether or not it took the shared fix's place.
-    cdef readonly Fix gnss_fix
-    cdef double inp[O_SIZE]
-    cdef double out[3 * O_SIZE]
-    cdef double no_fix[F_SIZE]
-    cdef readonly int missing
-    cdef readonly int notes
-    cdef readonly int drop_field
-    cdef readonly double drop_value
-    cdef readonly bytes drop_text
-    # GNSS (gnss()): the NavSatFix height range, m; whether each Odometry gives a NavSatFix
-    # (`navsatfix_out`, its bytes, None where r has no geodetic position); the last
-    # NavSatFix's status.status.
-    cdef double h_min, h_max
-    cdef bint fix_out
-    cdef readonly object navsatfix_out
-    cdef readonly int gnss_status
-    cdef double nav[N_SIZE]
-    cdef double c_e_i[9]
 
     def __init__(self, Config cfg not None, bytes ecef_frame_id not None,
                  tuple names not None, tuple frame_ids not None, tuple rows not None,
@@ -196,6 +156,7 @@ cdef class Stream:
         self.c = cfg.c
         self.ecef, self.names, self.frames, self.n_out = \
             ecef_frame_id, names, frame_ids, len(rows)
+        self.ecef_p, self.ecef_n = PyBytes_AS_STRING(self.ecef), PyBytes_GET_SIZE(self.ecef)
         for k in range(self.n_out):
             self.rows[k] = rows[k]
             if not 0 <= self.rows[k] < 3 or not cfg.c.outputs & (1 << self.rows[k]):
@@ -210,20 +171,23 @@ cdef class Stream:
         for k in range(9):
             self.c_e_i[k] = 1.0 if k % 4 == 0 else 0.0
         self.missing, self.drop_field, self.drop_value, self.drop_text = 0, -1, 0.0, b''
+        self.drop_p, self.drop_n = NULL, 0
         # Until gnss() says otherwise: no NavSatFix height is in range, no NavSatFix out.
         self.h_min, self.h_max, self.fix_out = 1.0, -1.0, False
         self.navsatfix_out, self.gnss_status = None, 0
         self.notes = 0
 
-    cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n):
-        self.drop_field = field
-        self.drop_text = PyBytes_FromStringAndSize(text, n) if text != NULL else b''
+    # --- the decision, compiled without the interpreter -----------------------------------
+
+    cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n) noexcept nogil:
+        self.drop_field, self.drop_p = field, text
+        self.drop_n = n if text != NULL else 0
         return code
 
-    cdef int number_refused(self, int code, int size, double detail):
+    cdef int number_refused(self, int code, int size, double detail) noexcept nogil:
         # The failure path: the first number that is not finite names the field.
         cdef int k
-        self.drop_field, self.drop_value, self.drop_text = -1, detail, b''
+        self.drop_field, self.drop_value, self.drop_p, self.drop_n = -1, detail, NULL, 0
         if code == C_NON_FINITE:
             for k in range(size):
                 if not finite_all(self.inp + k, 1):
@@ -231,20 +195,20 @@ cdef class Stream:
                     break
         return code
 
-    cdef bint is_ecef(self, const char* frame, Py_ssize_t n) noexcept:
-        return n == PyBytes_GET_SIZE(self.ecef) and memcmp(
-            frame, PyBytes_AS_STRING(self.ecef), n) == 0
+    cdef bint is_ecef(self, const char* frame, Py_ssize_t n) noexcept nogil:
+        return n == self.ecef_n and memcmp(frame, self.ecef_p, n) == 0
 
-    cdef int stamp_refused(self, uint32_t nanosec):
+    cdef int stamp_refused(self, uint32_t nanosec) noexcept nogil:
         if nanosec < NS:
             return C_OK
-        self.drop_field, self.drop_value, self.drop_text = -1, nanosec, b''
+        self.drop_field, self.drop_value, self.drop_p, self.drop_n = -1, nanosec, NULL, 0
         return C_BAD_STAMP
 
     cdef int decide_odometry(self, int32_t sec, uint32_t nanosec, const char* frame,
-                             Py_ssize_t nf, const char* child, Py_ssize_t nc) except -1:
+                             Py_ssize_t nf, const char* child, Py_ssize_t nc) noexcept nogil:
         # self.inp holds the numbers (ODOM_* layout); on C_OK self.out the rows, self.fix
-        # the fix.
+        # the fix. Nothing is written before the motion is known (C_NEEDS_MOTION decides
+        # again).
         cdef Motion m
         cdef double fix[F_SIZE]
         cdef double detail = 0.0
@@ -256,7 +220,9 @@ cdef class Stream:
         code = self.stamp_refused(nanosec)
         if code:
             return code
-        self.motion.at(sec, nanosec, &m)
+        if not self.motion.ready(sec):
+            return C_NEEDS_MOTION
+        self.motion.at_ready(sec, nanosec, &m)
         # The C_e^i this Odometry's ECI output uses, for TF's eci -> earth at its stamp.
         copy(m.c, self.c_e_i, 9)
         # A covariance whose element 0 is -1 marks its field as not provided (nav_msgs).
@@ -270,7 +236,7 @@ cdef class Stream:
         return C_OK
 
     cdef int decide_imu(self, int32_t sec, uint32_t nanosec, const char* frame,
-                        Py_ssize_t nf) except -1:
+                        Py_ssize_t nf) noexcept nogil:
         # self.inp holds the numbers (IMU_* layout); on C_OK self.out the rows,
         # self.missing the outputs that need a fix and have none and self.notes the V_*.
         cdef Motion m
@@ -285,6 +251,8 @@ cdef class Stream:
         code = self.stamp_refused(nanosec)
         if code:
             return code
+        if not self.motion.ready(sec):
+            return C_NEEDS_MOTION
         # An all-zero orientation is none: its covariance's element 0 made -1, so that
         # every output says so as sensor_msgs does, and the Imu noted (unless that -1 is
         # already there: then nothing was read otherwise than it says).
@@ -301,7 +269,7 @@ cdef class Stream:
             flags |= I_HAS_A
         if self.is_ecef(frame, nf):
             flags |= I_ECEF
-        self.motion.at(sec, nanosec, &m)
+        self.motion.at_ready(sec, nanosec, &m)
         has_fix = self.fix.fresh(<int64_t>sec * NS + nanosec, self.max_age_ns)
         fix = &self.fix.buf[0] if has_fix else &self.no_fix[0]
         code = imu_1(&self.c, self.inp, flags, &m, fix, self.fix.flags if has_fix else 0,
@@ -312,6 +280,174 @@ cdef class Stream:
         self.notes = notes | zero_q
         return C_OK
 
+    cdef int decide_navsatfix(self, int32_t sec, uint32_t nanosec,
+                              Py_ssize_t nf) noexcept nogil:
+        # self.nav holds the numbers (NAVSATFIX_* layout); on C_OK self.out the rows of the
+        # position-only Odometry, self.fix the fix (no velocity, F_NO_V).
+        cdef Motion m
+        cdef double fix[F_SIZE]
+        cdef double ignored[F_SIZE]
+        cdef double detail = 0.0
+        cdef int code, k, flags = 0, ignored_flags = 0, field = -1
+        cdef int64_t stamp_ns
+        if nf == 0:
+            return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, NULL, 0)
+        code = self.stamp_refused(nanosec)
+        if code:
+            return code
+        if not self.motion.ready(sec):
+            return C_NEEDS_MOTION
+        self.gnss_status = <int>self.nav[N_STATUS] if finite_all(self.nav + N_STATUS, 1) \
+            else STATUS_UNKNOWN_VALUE
+        code = navsatfix_1(self.nav, self.h_min, self.h_max, self.c.R0, self.c.e2, self.inp,
+                           fix, &flags, &field, &detail)
+        if code == C_NON_FINITE:
+            for k in range(N_SIZE):
+                if not finite_all(self.nav + k, 1):
+                    field = k
+                    break
+        if code:
+            self.drop_field, self.drop_value, self.drop_p, self.drop_n = field, detail, NULL, 0
+            return code
+        self.motion.at_ready(sec, nanosec, &m)
+        code = odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0, False, &m, self.out,
+                          ignored, &ignored_flags, &detail)
+        if code:
+            return self.number_refused(code, O_SIZE, detail)
+        for k in range(3):
+            not_provided_1(self.out + k * O_SIZE)
+        stamp_ns = <int64_t>sec * NS + nanosec
+        copy(fix, self.gnss_fix.buf, F_SIZE)
+        self.gnss_fix.flags, self.gnss_fix.valid, self.gnss_fix.stamp_ns = flags, True, stamp_ns
+        # An Odometry's fix within max_odom_age keeps its place: it has the velocity (and
+        # the attitude's share of its covariance) that a NavSatFix has not.
+        if not (self.fix.valid and not self.fix.flags & F_NO_V
+                and self.fix.fresh(stamp_ns, self.max_age_ns)):
+            copy(fix, self.fix.buf, F_SIZE)
+            self.fix.flags, self.fix.valid, self.fix.stamp_ns = flags, True, stamp_ns
+        return C_OK
+
+    cdef int decide_any(self, int kind, int32_t sec, uint32_t nanosec, const char* frame,
+                        Py_ssize_t nf, const char* child, Py_ssize_t nc) noexcept nogil:
+        if kind == KIND_ODOMETRY:
+            return self.decide_odometry(sec, nanosec, frame, nf, child, nc)
+        if kind == KIND_IMU:
+            return self.decide_imu(sec, nanosec, frame, nf)
+        return self.decide_navsatfix(sec, nanosec, nf)
+
+    cdef int decide_cdr(self, int kind, const unsigned char* p, Py_ssize_t n,
+                        Header* hdr) noexcept nogil:
+        # One message's CDR bytes read (its numbers, its stamp and strings into hdr) and
+        # decided: C_OK, a reason code, or C_NEEDS_MOTION.
+        cdef double* numbers = &self.nav[0] if kind == KIND_NAVSATFIX else &self.inp[0]
+        cdef int code = read_message(kind, p, n, numbers, hdr)
+        if code != CDR_OK:
+            return self.refuse(code, -1, NULL, 0)
+        return self.decide_any(kind, hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
+                               hdr.frame_id_len, <const char*>p + hdr.child, hdr.child_len)
+
+    cdef int settle(self, int code, int kind, int32_t sec, uint32_t nanosec,
+                    const char* frame, Py_ssize_t nf, const char* child,
+                    Py_ssize_t nc) except -1:
+        # With the GIL: a decision that needed the GCRS node of a new minute made again
+        # once the clock gave it, and a refused frame id kept as drop_text.
+        if code == C_NEEDS_MOTION:
+            self.motion.prepare(sec)
+            code = self.decide_any(kind, sec, nanosec, frame, nf, child, nc)
+        if code:
+            self.drop_text = PyBytes_FromStringAndSize(self.drop_p, self.drop_n) \
+                if self.drop_n else b''
+        return code
+
+    cdef int decide_raw(self, int kind, bytes raw, Header* hdr) except -1:
+        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
+        # Two statements: hdr is read once decide_cdr has written it.
+        cdef int code = self.decide_cdr(kind, p, PyBytes_GET_SIZE(raw), hdr)
+        return self.settle(code, kind, hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
+                           hdr.frame_id_len, <const char*>p + hdr.child, hdr.child_len)
+
+    # --- the outputs' bytes, and the counts -----------------------------------------------
+
+    cdef bint has_output(self, int kind, int k) noexcept nogil:
+        # Output k of the last converted message exists (an Imu's may lack a fix).
+        return kind != KIND_IMU or not self.missing & (1 << self.rows[k])
+
+    cdef Py_ssize_t output_size(self, int kind, int k, const unsigned char* p,
+                                const Header* hdr) noexcept nogil:
+        if kind == KIND_ODOMETRY:
+            return message_size(KIND_ODOMETRY, self.frame_n[k], hdr.child_len)
+        if kind == KIND_NAVSATFIX:   # position-only Odometry whose child is the receiver
+            return message_size(KIND_ODOMETRY, self.frame_n[k], hdr.frame_id_len)
+        # A sensor frame (REP 145) is kept as the bytes that came.
+        return message_size(KIND_IMU, self.frame_n[k] if self.is_ecef(
+            <const char*>p + hdr.frame_id, hdr.frame_id_len) else hdr.frame_id_len, 0)
+
+    cdef void write_output(self, int kind, int k, const unsigned char* p, const Header* hdr,
+                           unsigned char* buf) noexcept nogil:
+        # Output k of the last converted message, output_size bytes, with the input's stamp.
+        cdef const char* frame = self.frame_p[k]
+        cdef Py_ssize_t frame_n = self.frame_n[k]
+        if kind == KIND_IMU:
+            if not self.is_ecef(<const char*>p + hdr.frame_id, hdr.frame_id_len):
+                frame, frame_n = <const char*>p + hdr.frame_id, hdr.frame_id_len
+            write_message(KIND_IMU, buf, hdr.sec, hdr.nanosec, frame, frame_n, NULL, 0,
+                          self.out + self.rows[k] * I_SIZE)
+        elif kind == KIND_ODOMETRY:
+            write_message(KIND_ODOMETRY, buf, hdr.sec, hdr.nanosec, frame, frame_n,
+                          <const char*>p + hdr.child, hdr.child_len,
+                          self.out + self.rows[k] * O_SIZE)
+        else:
+            write_message(KIND_ODOMETRY, buf, hdr.sec, hdr.nanosec, frame, frame_n,
+                          <const char*>p + hdr.frame_id, hdr.frame_id_len,
+                          self.out + self.rows[k] * O_SIZE)
+
+    cdef Py_ssize_t fix_size(self, const unsigned char* p, const Header* hdr) noexcept nogil:
+        # The converted Odometry (self.inp, ECEF) as a NavSatFix framed by its child frame:
+        # made, and its size; 0 where r has no geodetic position.
+        if not odometry_navsatfix_1(self.inp, self.inp[O_POSE] != -1.0, self.c.R0, self.c.e2,
+                                    self.nav):
+            return 0
+        return message_size(KIND_NAVSATFIX, hdr.child_len, 0)
+
+    cdef void write_fix(self, const unsigned char* p, const Header* hdr,
+                        unsigned char* buf) noexcept nogil:
+        write_message(KIND_NAVSATFIX, buf, hdr.sec, hdr.nanosec, <const char*>p + hdr.child,
+                      hdr.child_len, NULL, 0, self.nav)
+
+    cdef void tally(self, int kind, int published, bint fix) noexcept nogil:
+        # One message of `kind` received; published: the mask of its outputs published (by
+        # output index; -1 dropped), fix: its NavSatFix `fix` too. An Imu's outputs skipped
+        # and its notes are the last decision's.
+        cdef int k
+        cdef int64_t* received = self.counts.received
+        cdef int64_t* published_n = self.counts.published
+        cdef int64_t* skipped = self.counts.skipped
+        cdef int64_t* noted = self.counts.noted
+        received[kind] += 1
+        if published < 0:
+            return
+        for k in range(self.n_out):
+            if published & (1 << k):
+                published_n[kind * 3 + self.rows[k]] += 1
+        if fix:
+            self.counts.fix_published = self.counts.fix_published + 1
+        if kind == KIND_IMU:
+            for k in range(3):
+                if self.missing & (1 << k):
+                    skipped[k] += 1
+            for k in range(8):
+                if self.notes & (1 << k):
+                    noted[k] += 1
+
+    # --- the Python face -----------------------------------------------------------------
+
+    def eci_quaternion(self):
+        """q_e^i (w, x, y, z) of the C_e^i the last decided Odometry used (its stamp's; the
+        ECI output's orientation is C_e^i C_b^e): TF's eci -> earth at that stamp. Before
+        any Odometry, the identity's.
+        """
+        return quaternion_of(self.c_e_i)
+
     cdef int rows_out(self, int size, double[:, ::1] out) except -1:
         cdef int k
         if out.shape[0] != 3 or out.shape[1] != size:
@@ -319,19 +455,6 @@ cdef class Stream:
         for k in range(3):
             copy(self.out + k * size, &out[k, 0], size)
         return 0
-
-    cdef int read(self, int kind, bytes raw, Header* hdr, double* numbers) except -1:
-        # The message's numbers into `numbers`, its stamp and strings into hdr; or why the
-        # bytes are no such message.
-        cdef int code = read_message(kind, <const unsigned char*>PyBytes_AS_STRING(raw),
-                                     PyBytes_GET_SIZE(raw), numbers, hdr)
-        return CDR_OK if code == CDR_OK else self.refuse(code, -1, NULL, 0)
-    def eci_quaternion(self):
-        """q_e^i (w, x, y, z) of the C_e^i the last decided Odometry used (its stamp's; the
-        ECI output's orientation is C_e^i C_b^e): TF's eci -> earth at that stamp. Before
-        any Odometry, the identity's.
-        """
-        return quaternion_of(self.c_e_i)
 
     def odometry_numbers(self, int32_t sec, uint32_t nanosec, bytes frame_id not None,
                          bytes child_frame_id not None, const double[::1] numbers not None,
@@ -344,8 +467,10 @@ cdef class Stream:
         if numbers.shape[0] != O_SIZE:
             raise ValueError(f'Stream: {O_SIZE} Odometry numbers, not {numbers.shape[0]}')
         copy(&numbers[0], self.inp, O_SIZE)
-        code = self.decide_odometry(sec, nanosec, frame_id, len(frame_id), child_frame_id,
-                                    len(child_frame_id))
+        code = self.settle(self.decide_odometry(sec, nanosec, frame_id, len(frame_id),
+                                                child_frame_id, len(child_frame_id)),
+                           KIND_ODOMETRY, sec, nanosec, frame_id, len(frame_id),
+                           child_frame_id, len(child_frame_id))
         if code == C_OK:
             self.rows_out(O_SIZE, out)
         return code
@@ -360,45 +485,39 @@ cdef class Stream:
         if numbers.shape[0] != I_SIZE:
             raise ValueError(f'Stream: {I_SIZE} Imu numbers, not {numbers.shape[0]}')
         copy(&numbers[0], self.inp, I_SIZE)
-        code = self.decide_imu(sec, nanosec, frame_id, len(frame_id))
+        code = self.settle(self.decide_imu(sec, nanosec, frame_id, len(frame_id)), KIND_IMU,
+                           sec, nanosec, frame_id, len(frame_id), NULL, 0)
         if code == C_OK:
             self.rows_out(I_SIZE, out)
         return code
 
-    cdef tuple odometry_outputs(self, const Header* hdr, const char* child,
-                                Py_ssize_t child_len):
-        # Each output's Odometry CDR (self.out's rows), with the input's stamp and `child`.
+    cdef tuple outputs_of(self, int kind, bytes raw, const Header* hdr):
+        # Each output's CDR bytes (None where an Imu's lacks a fix), as the data plane
+        # writes them.
+        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
         cdef int k
         result = PyTuple_New(self.n_out)
         for k in range(self.n_out):
-            item = PyBytes_FromStringAndSize(
-                NULL, message_size(KIND_ODOMETRY, self.frame_n[k], child_len))
-            write_message(KIND_ODOMETRY, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
-                          hdr.nanosec, self.frame_p[k], self.frame_n[k], child, child_len,
-                          self.out + self.rows[k] * O_SIZE)
+            if self.has_output(kind, k):
+                item = PyBytes_FromStringAndSize(NULL, self.output_size(kind, k, p, hdr))
+                self.write_output(kind, k, p, hdr, <unsigned char*>PyBytes_AS_STRING(item))
+            else:
+                item = None
             Py_INCREF(item)
             PyTuple_SET_ITEM(result, k, item)
         return result
 
     cdef int add(self, int kind, Fed fed) except -1:
         # One message of `kind` received; of its Fed (None: dropped) the outputs and fix
-        # published, and for an Imu the outputs skipped and the notes.
-        cdef int k
-        self.counts.received[kind] += 1
+        # published.
+        cdef int k, published = 0
         if fed is None:
+            self.tally(kind, -1, False)
             return 0
         for k in range(min(self.n_out, len(fed.outputs))):
             if fed.outputs[k] is not None:
-                self.counts.published[kind * 3 + self.rows[k]] += 1
-        if fed.fix is not None:
-            self.counts.fix_published += 1
-        if kind == KIND_IMU:
-            for k in range(3):
-                if self.missing & (1 << k):
-                    self.counts.skipped[k] += 1
-            for k in range(8):
-                if self.notes & (1 << k):
-                    self.counts.noted[k] += 1
+                published |= 1 << k
+        self.tally(kind, published, fed.fix is not None)
         return 0
 
     def count(self, int kind, Fed fed=None):
@@ -421,67 +540,37 @@ cdef class Stream:
             self.add(kind, fed)
         return result if fed is None else fed
 
+    cdef object bytes_of(self, int kind, data):
+        # The message's outputs (a tuple), or its reason code.
+        cdef bytes raw = _raw(data)
+        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
+        cdef Header hdr
+        cdef Py_ssize_t size
+        cdef int code = self.decide_raw(kind, raw, &hdr)
+        if code:
+            return code
+        if kind == KIND_ODOMETRY and self.fix_out:
+            size = self.fix_size(p, &hdr)
+            if size:
+                self.navsatfix_out = PyBytes_FromStringAndSize(NULL, size)
+                self.write_fix(p, &hdr, <unsigned char*>PyBytes_AS_STRING(self.navsatfix_out))
+            else:
+                self.navsatfix_out = None
+        return self.outputs_of(kind, raw, &hdr)
+
     def odometry(self, data, bint counted=True):
         """Decide one serialized Odometry: its Fed (the outputs' CDR bytes, and the fix's
         with fix output on), or the reason code.
         """
-        result = self.odometry_bytes(data)
+        result = self.bytes_of(KIND_ODOMETRY, data)
         return self.decided(KIND_ODOMETRY, result, self.navsatfix_out if self.fix_out
                             and type(result) is not int else None, counted)
-
-    cdef object odometry_bytes(self, data):
-        cdef bytes raw = _raw(data)
-        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
-        cdef Header hdr
-        cdef int code = self.read(KIND_ODOMETRY, raw, &hdr, self.inp)
-        if code:
-            return code
-        code = self.decide_odometry(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
-                                    hdr.frame_id_len, <const char*>p + hdr.child, hdr.child_len)
-        if code:
-            return code
-        result = self.odometry_outputs(&hdr, <const char*>p + hdr.child, hdr.child_len)
-        if self.fix_out:
-            self.navsatfix_out = self.odometry_navsatfix(hdr, <const char*>p + hdr.child)
-        return result
 
     def imu(self, data, bint counted=True):
         """Decide one serialized Imu: its Fed (per output its CDR bytes, or None where it
         needs a fix and has none within max_odom_age: `missing`), or the reason code.
         """
-        return self.decided(KIND_IMU, self.imu_bytes(data), None, counted)
-
-    cdef object imu_bytes(self, data):
-        cdef bytes raw = _raw(data)
-        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
-        cdef const char* frame
-        cdef Py_ssize_t frame_n
-        cdef Header hdr
-        cdef int k
-        cdef bint ecef
-        cdef int code = self.read(KIND_IMU, raw, &hdr, self.inp)
-        if code:
-            return code
-        code = self.decide_imu(hdr.sec, hdr.nanosec, <const char*>p + hdr.frame_id,
-                               hdr.frame_id_len)
-        if code:
-            return code
-        ecef = self.is_ecef(<const char*>p + hdr.frame_id, hdr.frame_id_len)
-        result = PyTuple_New(self.n_out)
-        for k in range(self.n_out):
-            if self.missing & (1 << self.rows[k]):
-                item = None
-            else:
-                # A sensor frame (REP 145) is kept as the bytes that came.
-                frame = self.frame_p[k] if ecef else <const char*>p + hdr.frame_id
-                frame_n = self.frame_n[k] if ecef else hdr.frame_id_len
-                item = PyBytes_FromStringAndSize(NULL, message_size(KIND_IMU, frame_n, 0))
-                write_message(KIND_IMU, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
-                              hdr.nanosec, frame, frame_n, NULL, 0,
-                              self.out + self.rows[k] * I_SIZE)
-            Py_INCREF(item)
-            PyTuple_SET_ITEM(result, k, item)
-        return result
+        return self.decided(KIND_IMU, self.bytes_of(KIND_IMU, data), None, counted)
 
     # --- GNSS: NavSatFix in and out ------------------------------------------------------
 
@@ -491,60 +580,6 @@ cdef class Stream:
             raise ValueError('Stream.gnss: the height range is empty')
         self.h_min, self.h_max, self.fix_out = h_min, h_max, fix_out
         self.navsatfix_out = None
-
-    cdef object odometry_navsatfix(self, Header hdr, const char* child):
-        # The converted Odometry (self.inp, ECEF) as a NavSatFix framed by its child frame.
-        cdef bint has_pose = self.inp[O_POSE] != -1.0
-        if not odometry_navsatfix_1(self.inp, has_pose, self.c.R0, self.c.e2, self.nav):
-            return None
-        item = PyBytes_FromStringAndSize(NULL, message_size(KIND_NAVSATFIX, hdr.child_len, 0))
-        write_message(KIND_NAVSATFIX, <unsigned char*>PyBytes_AS_STRING(item), hdr.sec,
-                      hdr.nanosec, child, hdr.child_len, NULL, 0, self.nav)
-        return item
-
-    cdef int decide_navsatfix(self, int32_t sec, uint32_t nanosec, Py_ssize_t nf) except -1:
-        # self.nav holds the numbers (NAVSATFIX_* layout); on C_OK self.out the rows of the
-        # position-only Odometry, self.fix the fix (no velocity, F_NO_V).
-        cdef Motion m
-        cdef double fix[F_SIZE]
-        cdef double ignored[F_SIZE]
-        cdef double detail = 0.0
-        cdef int code, k, flags = 0, ignored_flags = 0, field = -1
-        cdef int64_t stamp_ns
-        if nf == 0:
-            return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, NULL, 0)
-        code = self.stamp_refused(nanosec)
-        if code:
-            return code
-        self.gnss_status = <int>self.nav[N_STATUS] if finite_all(self.nav + N_STATUS, 1) \
-            else STATUS_UNKNOWN_VALUE
-        code = navsatfix_1(self.nav, self.h_min, self.h_max, self.c.R0, self.c.e2, self.inp,
-                           fix, &flags, &field, &detail)
-        if code == C_NON_FINITE:
-            for k in range(N_SIZE):
-                if not finite_all(self.nav + k, 1):
-                    field = k
-                    break
-        if code:
-            self.drop_field, self.drop_value, self.drop_text = field, detail, b''
-            return code
-        self.motion.at(sec, nanosec, &m)
-        code = odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0, False, &m, self.out,
-                          ignored, &ignored_flags, &detail)
-        if code:
-            return self.number_refused(code, O_SIZE, detail)
-        for k in range(3):
-            not_provided_1(self.out + k * O_SIZE)
-        stamp_ns = <int64_t>sec * NS + nanosec
-        copy(fix, self.gnss_fix.buf, F_SIZE)
-        self.gnss_fix.flags, self.gnss_fix.valid, self.gnss_fix.stamp_ns = flags, True, stamp_ns
-        # An Odometry's fix within max_odom_age keeps its place: it has the velocity (and
-        # the attitude's share of its covariance) that a NavSatFix has not.
-        if not (self.fix.valid and not self.fix.flags & F_NO_V
-                and self.fix.fresh(stamp_ns, self.max_age_ns)):
-            copy(fix, self.fix.buf, F_SIZE)
-            self.fix.flags, self.fix.valid, self.fix.stamp_ns = flags, True, stamp_ns
-        return C_OK
 
     def navsatfix_position(self):
         """(latitude, longitude, altitude) of the last decided NavSatFix, as it held them
@@ -556,17 +591,5 @@ cdef class Stream:
         """Decide one serialized NavSatFix: its Fed (the outputs' position-only Odometry CDR
         bytes, child_frame_id the fix's frame id), or the reason code.
         """
-        return self.decided(KIND_NAVSATFIX, self.navsatfix_bytes(data), None, counted)
-
-    cdef object navsatfix_bytes(self, data):
-        cdef bytes raw = _raw(data)
-        cdef const unsigned char* p = <const unsigned char*>PyBytes_AS_STRING(raw)
-        cdef Header hdr
-        cdef int code = self.read(KIND_NAVSATFIX, raw, &hdr, self.nav)
-        if code:
-            return code
-        code = self.decide_navsatfix(hdr.sec, hdr.nanosec, hdr.frame_id_len)
-        if code:
-            return code
-        # Position-only Odometry whose child is the receiver's frame.
-        return self.odometry_outputs(&hdr, <const char*>p + hdr.frame_id, hdr.frame_id_len)
+        return self.decided(KIND_NAVSATFIX, self.bytes_of(KIND_NAVSATFIX, data), None,
+                            counted)

@@ -18,7 +18,7 @@ cdef class Fix:
     cdef readonly bint valid
     cdef readonly int64_t stamp_ns
     cdef object _part(self, int start, int size, int bit)
-    cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept
+    cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept nogil
 
 
 cdef class Counts:
@@ -39,6 +39,9 @@ cdef class EciMotion:
     cdef int64_t node_sec
     cdef bint has_node
     cdef int at(self, int64_t sec, uint32_t nanosec, Motion* m) except -1
+    cdef int prepare(self, int64_t sec) except -1
+    cdef bint ready(self, int64_t sec) noexcept nogil
+    cdef void at_ready(self, int64_t sec, uint32_t nanosec, Motion* m) noexcept nogil
 
 
 cdef tuple quaternion_of(const double* c)

@@ -183,7 +183,7 @@ cdef class Fix:
             return None
         return (self.buf[F_GEO], self.buf[F_GEO + 1], self.buf[F_GEO + 2])
 
-    cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept:
+    cdef bint fresh(self, int64_t stamp_ns, int64_t max_age_ns) noexcept nogil:
         # Within max_age_ns of the stamp, in integer nanoseconds (max_age_ns: the limit
         # floored), so that no float of the stamps rounds the comparison.
         cdef int64_t age = stamp_ns - self.stamp_ns
@@ -222,6 +222,11 @@ cdef class Counts:
                 tuple(self.skipped), tuple(self.noted), self.fix_published)
 
 
+cdef inline int64_t minute_of(int64_t sec) noexcept nogil:
+    # The UTC minute of a stamp's second, floored (the minute of a negative sec too).
+    return sec - ((sec % 60) + 60) % 60
+
+
 cdef class EciMotion:
     """The motion of ECI relative to ECEF (C_e^i, C', C'', omega_ie^e) at a message's stamp.
 
@@ -241,25 +246,42 @@ cdef class EciMotion:
         self.clock, self.has_node, self.node_sec = clock, False, 0
 
     cdef int at(self, int64_t sec, uint32_t nanosec, Motion* m) except -1:
+        self.prepare(sec)
+        self.at_ready(sec, nanosec, m)
+        return 0
+
+    cdef bint ready(self, int64_t sec) noexcept nogil:
+        # Whether at_ready may be called for a stamp of this second without the GIL: GCRS
+        # has the node of its minute (Groves' frame needs none).
+        return not self.gcrs or (self.has_node and minute_of(sec) == self.node_sec)
+
+    cdef int prepare(self, int64_t sec) except -1:
+        # GCRS: the terms of the stamp's minute from the clock (Python, ERFA), once a minute.
         cdef int64_t minute
         cdef int k
+        if self.ready(sec):
+            return 0
+        minute = minute_of(sec)
+        terms = self.clock.node_terms(minute)
+        for k in range(9):
+            self.node.q[k] = terms[0][k]
+            self.node.q_dot[k] = terms[1][k]
+            self.node.q_ddot[k] = terms[2][k]
+            self.node.w[k] = terms[4][k]
+        self.node.era = terms[3]
+        self.node_sec, self.has_node = minute, True
+        return 0
+
+    cdef void at_ready(self, int64_t sec, uint32_t nanosec, Motion* m) noexcept nogil:
+        # The motion at the stamp, once `ready`: compiled only, for the data plane's thread.
+        cdef int64_t minute
         if self.gcrs:
-            minute = sec - ((sec % 60) + 60) % 60     # floored: the minute of a negative sec
-            if not self.has_node or minute != self.node_sec:
-                terms = self.clock.node_terms(minute)
-                for k in range(9):
-                    self.node.q[k] = terms[0][k]
-                    self.node.q_dot[k] = terms[1][k]
-                    self.node.q_ddot[k] = terms[2][k]
-                    self.node.w[k] = terms[4][k]
-                self.node.era = terms[3]
-                self.node_sec, self.has_node = minute, True
+            minute = minute_of(sec)
             clock_motion_1(&self.node, <double>(sec - minute) + nanosec * 1e-9, self.era_rate,
                            m)
         else:
             groves_motion_1(<double>(sec - self.t0_sec)
                             + <double>(<int64_t>nanosec - self.t0_ns) * 1e-9, self.omega, m)
-        return 0
 
     def packed(self, int64_t sec, uint32_t nanosec):
         """Return the motion at the stamp: C, C', C'' (row-major) and omega_ie^e, 30 numbers."""

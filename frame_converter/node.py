@@ -8,9 +8,11 @@ frame_converter` or `ros2 launch frame_converter frame_converter.launch.xml`.
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager, nullcontext
 from functools import partial
 import sys
-from typing import Any
+import threading
+from typing import Any, Iterator
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
@@ -19,15 +21,17 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
 from .conversions import origin_fix, tf_cdr, TF_MESSAGE
+from .data_plane import DataPlane, unavailable
 from .diagnostics import Reporter
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
-from .qos import imu_input_qos, incompatible_qos_handler, INPUT_DEPTH, latched_qos, \
-    overriding_options, reliable_qos, tf_qos
+from .qos import imu_input_qos, incompatible_qos_handler, incompatible_type_handler, \
+    INPUT_DEPTH, latched_qos, overriding_options, reliable_qos, tf_qos
 from .spinning import run
 
 __all__ = ['FrameConverterNode', 'main']
@@ -48,7 +52,8 @@ class FrameConverterNode(Node):
         values = parameter_values(self)
         self.pipeline = Pipeline.from_values(values)
         self._executor_choice = str(values['executor'])
-        self._mirroring_origin = False
+        # The thread writing a fix's origin into the parameters (0: none).
+        self._mirroring_origin = 0
         self._reporter = Reporter(self.get_logger(), self.pipeline)
         # Incompatible-QoS peers seen, per fully resolved topic.
         self.incompatible_qos = self._reporter.incompatible_qos
@@ -60,6 +65,14 @@ class FrameConverterNode(Node):
         self._odom_pubs = tuple(self._output(Odometry, f'{o}/odom', overrides) for o in outputs)
         self._imu_pubs = tuple(self._output(Imu, f'{o}/imu', overrides) for o in outputs)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # Per input, in the data plane's order (odom, imu, gnss): how to subscribe to it
+        # (its subscription is made last, once it is known who carries it), what the rclpy
+        # path does with one of its messages, and its incompatible-QoS event callback.
+        self._specs: list[tuple[Any, ...]] = []
+        self._routes: list[Any] = []
+        self._input_events: list[Any] = []
+        self._inputs: list[Subscription] = []
+        self._plane: DataPlane | None = None
         self._input(Odometry, 'ecef/odom', partial(
             self._on_message, self._odom_pubs, self.pipeline.odometry, 'Odometry'),
             reliable_qos(INPUT_DEPTH), overrides)
@@ -67,6 +80,8 @@ class FrameConverterNode(Node):
             self._on_message, self._imu_pubs, self.pipeline.imu, 'Imu'), imu_input_qos(),
             overrides)
         self._init_gnss(overrides)
+        # Before the parameter callbacks: the subscriptions declare their qos_overrides.
+        self._carry_inputs(bool(values['data_plane']))
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -77,14 +92,86 @@ class FrameConverterNode(Node):
         self._static_sent: tuple[Transform, ...] = ()
         self._refresh_tf()
         warn_unknown_overrides(self)
+        if self._plane is not None:
+            self._plane.start()
 
     def _input(self, msg_type: Any, topic: str, callback: Any, qos: Any,
                overrides: QoSOverridingOptions) -> None:
-        # Raw: the callbacks take the CDR bytes, and publish bytes, with no message objects.
-        self.create_subscription(
+        self._specs.append((msg_type, topic, callback, qos, overrides))
+        self._routes.append(callback)
+        resolved = self.resolve_topic_name(topic)
+        self._input_events.append((self._qos_handler('subscription', resolved),
+                                   incompatible_type_handler(self.get_logger(), resolved)))
+
+    def _subscribe(self, events: bool) -> None:
+        # The inputs' subscriptions, raw: the callbacks take the CDR bytes, and publish
+        # bytes, with no message objects. events: with rclpy's handlers of the events (else
+        # none at all: the data plane waits on the events itself).
+        self._inputs = [self.create_subscription(
             msg_type, topic, callback, qos, raw=True, qos_overriding_options=overrides,
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=self._qos_handler(
-                'subscription', self.resolve_topic_name(topic))))
+            event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=self._input_events[k][0],
+                incompatible_type=self._input_events[k][1]) if events
+            else SubscriptionEventCallbacks(use_default_callbacks=False))
+            for k, (msg_type, topic, callback, qos, overrides) in enumerate(self._specs)]
+
+    # --- the data plane -----------------------------------------------------------------
+
+    def _carry_inputs(self, wanted: bool) -> None:
+        # The inputs' subscriptions, carried by the compiled data plane (started at the end
+        # of __init__) where it can run; else, said in one line, by the executor as before.
+        why = unavailable() if wanted else None
+        if wanted and why is None:
+            self._subscribe(events=False)
+            try:
+                self._plane = DataPlane(
+                    self, self.pipeline, list(zip(self._inputs, (
+                        self._odom_pubs, self._imu_pubs, self._gnss_pubs))), self._fix_pub,
+                    lambda kind, data: self._routes[kind](data), self._input_events,
+                    self._plane_failed)
+            except RuntimeError as exc:
+                why = str(exc)
+                for sub in self._inputs:
+                    self.destroy_subscription(sub)
+        if self._plane is None:
+            self._subscribe(events=True)
+        if why is not None:
+            self.get_logger().warning(f'every message goes through rclpy: {why}')
+
+    def _plane_failed(self, words: str) -> bool:
+        # An rcl error in the data plane's thread: said, unless the context is going down
+        # (a stop); the thread goes on while the context is up.
+        if self.context.ok():
+            self.get_logger().error(f'data plane: {words}')
+        return self.context.ok()
+
+    @property
+    def subscriptions(self) -> Iterator[Subscription]:
+        """The subscriptions an executor waits on: the inputs not carried by the data plane."""
+        plane = getattr(self, '_plane', None)
+        taken = plane.subscriptions if plane is not None else ()
+        return (s for s in super().subscriptions if s not in taken)
+
+    @property
+    def input_subscriptions(self) -> tuple[Subscription, ...]:
+        """The input subscriptions (ecef/odom, ecef/imu, gnss/fix), whoever carries them."""
+        return tuple(self._inputs)
+
+    @property
+    def data_plane(self) -> DataPlane | None:
+        """The compiled data plane carrying the inputs, or None (data_plane off, or here not)."""
+        return self._plane
+
+    def _held(self) -> AbstractContextManager[None]:
+        # The control plane's changes of the pipeline, made between two messages.
+        return self._plane.held() if self._plane is not None else nullcontext()
+
+    def destroy_node(self) -> None:
+        """Stop the data plane's thread, then destroy the node and its entities."""
+        if self._plane is not None:
+            self._plane.stop()
+            self._plane = None
+        super().destroy_node()
 
     def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
         return self.create_publisher(
@@ -150,17 +237,18 @@ class FrameConverterNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
-        if self._mirroring_origin:
+        if self._mirroring_origin == threading.get_ident():
             return   # the pipeline's own origin from a fix, already in use
         values = parameter_values(self)
         names = {p.name for p in params}
-        self.pipeline.configure(settings_from(values), str(values['origin']),
-                                origin_set=bool(names & set(ORIGIN_KEYS)))
-        self.pipeline.origin_max_std = float(values['origin_max_std'])
-        if names & {*ORIGIN_KEYS, 'origin'} and not self.pipeline.awaiting_origin:
-            self._publish_origin()
-        self.pipeline.publish_tf = bool(values['publish_tf'])
-        self._refresh_tf()
+        with self._held():
+            self.pipeline.configure(settings_from(values), str(values['origin']),
+                                    origin_set=bool(names & set(ORIGIN_KEYS)))
+            self.pipeline.origin_max_std = float(values['origin_max_std'])
+            if names & {*ORIGIN_KEYS, 'origin'} and not self.pipeline.awaiting_origin:
+                self._publish_origin()
+            self.pipeline.publish_tf = bool(values['publish_tf'])
+            self._refresh_tf()
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
@@ -168,14 +256,14 @@ class FrameConverterNode(Node):
         # The origin a fix became, written into the node's own parameters (one event).
         settings = fed.origin
         assert settings is not None
-        self._mirroring_origin = True
+        self._mirroring_origin = threading.get_ident()
         try:
             result = self.set_parameters_atomically([
                 Parameter('latitude', value=settings.latitude),
                 Parameter('longitude', value=settings.longitude),
                 Parameter('altitude', value=settings.altitude)])
         finally:
-            self._mirroring_origin = False
+            self._mirroring_origin = 0
         if not result.successful:
             self.get_logger().error(f'the origin from a fix is in use, but the parameters '
                                     f'refused it: {result.reason}')
@@ -187,7 +275,8 @@ class FrameConverterNode(Node):
 
     def _reset_origin(self, request: Trigger.Request,
                       response: Trigger.Response) -> Trigger.Response:
-        response.success, response.message = self.pipeline.reset_origin()
+        with self._held():
+            response.success, response.message = self.pipeline.reset_origin()
         if response.success:
             self.get_logger().info('origin reset: ' + response.message)
         return response
@@ -269,13 +358,15 @@ class FrameConverterNode(Node):
 
     def diagnostic_status(self) -> DiagnosticStatus:
         """Return the counters as one DiagnosticStatus, WARN while messages are dropped."""
-        return self._reporter.status(self.get_name(), self.get_fully_qualified_name())
+        with self._held():
+            return self._reporter.status(self.get_name(), self.get_fully_qualified_name())
 
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [self._reporter.status(self.get_name(),
-                                              self.get_fully_qualified_name(), reported=True)]
+        with self._held():
+            array.status = [self._reporter.status(
+                self.get_name(), self.get_fully_qualified_name(), reported=True)]
         self._diagnostics.publish(array)
 
 

@@ -148,6 +148,17 @@ class Pipeline:
         return self._awaiting
 
     @property
+    def direct_stream(self) -> _pipeline.Stream | None:
+        """The compiled Stream that alone decides the next message's CDR bytes, or None.
+
+        While no origin is awaited and publish_tf is off, its `odometry`, `imu` and
+        `navsatfix` return (and count) what this pipeline's return for CDR bytes, drops
+        apart (whose words and counters are the pipeline's); otherwise None: the pipeline
+        itself has to see each message. The node's data plane decides by it.
+        """
+        return None if self._awaiting or self.publish_tf else self._stream
+
+    @property
     def fix(self) -> Fix:
         """The latest converted Odometry's fix (valid once there is one)."""
         return self._fix

@@ -15,7 +15,8 @@ from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSPolicyKind, 
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 __all__ = ['OUTPUT_DEPTH', 'INPUT_DEPTH', 'QOS_FIXES', 'reliable_qos', 'imu_input_qos',
-           'overriding_options', 'qos_fix', 'incompatible_qos_handler', 'latched_qos', 'TF_DEPTH',
+           'overriding_options', 'qos_fix', 'incompatible_qos_handler',
+           'incompatible_type_handler', 'latched_qos', 'TF_DEPTH',
            'tf_qos']
 
 # Queue depths. Inputs: executor stalls of a few tens of milliseconds overflow a depth of 10
@@ -104,6 +105,17 @@ def incompatible_qos_handler(logger: Any, counter: Counter[str], side: str,
                 f'{topic}: a {peer} with incompatible QoS ({policy}) was found; no '
                 f'messages flow between them. To match it, '
                 f'{qos_fix(side, topic, event.last_policy_kind)}')
+    return handle
+
+
+def incompatible_type_handler(logger: Any, topic: str) -> Callable[[Any], None]:
+    """Return the incompatible-type event callback of this node's subscription to `topic`.
+
+    A publisher of another type on the topic is warned about on `logger` at each such
+    event, in the words of rclpy's default callback (which the data plane's inputs lack).
+    """
+    def handle(event: Any) -> None:
+        logger.warning(f"Incompatible type on topic '{topic}', no messages will be sent to it.")
     return handle
 
 

@@ -139,7 +139,7 @@ def test_remapped_names_are_the_nodes_inputs_and_log_levels_are_valid():
     rclpy.init(context=context)
     try:
         converter = FrameConverterNode(context=context)
-        inputs = {s.topic_name for s in converter.subscriptions}
+        inputs = {s.topic_name for s in converter.input_subscriptions}
         converter.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)

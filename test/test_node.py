@@ -478,7 +478,7 @@ def test_outputs_are_reliable_depth_10_and_inputs_depth_100(make_harness):
         # Depth is not part of discovery: read it off the node's own publisher.
         assert pub.qos_profile.depth == 10
     # The node's own subscriptions: the graph may still list other tests' nodes.
-    subs = {s.topic_name: s.qos_profile for s in h.node.subscriptions}
+    subs = {s.topic_name: s.qos_profile for s in h.node.input_subscriptions}
     assert subs['/ecef/odom'].reliability == ReliabilityPolicy.RELIABLE
     assert subs['/ecef/odom'].depth == 100
     # The sensor-data profile (best effort, volatile), deeper than its own 5.
@@ -492,7 +492,7 @@ def test_qos_override_parameter(make_harness):
                       'qos_overrides./ecef/imu.subscription.reliability': 'reliable'},
                      listen=[])
     from rclpy.qos import ReliabilityPolicy
-    imu_sub = next(s for s in h.node.subscriptions if s.topic_name == '/ecef/imu')
+    imu_sub = next(s for s in h.node.input_subscriptions if s.topic_name == '/ecef/imu')
     assert imu_sub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
 
 
@@ -510,9 +510,10 @@ def test_qos_override_stays_with_its_topic_and_node(make_harness):
     assert first.node.output_publishers('odom')[0].qos_profile.depth == 10
     second = make_harness({'outputs': ['eci']}, listen=[], namespace='/second')
     from rclpy.qos import ReliabilityPolicy
-    imu_sub = next(s for s in second.node.subscriptions if s.topic_name == '/second/ecef/imu')
+    imu_sub = next(s for s in second.node.input_subscriptions
+                   if s.topic_name == '/second/ecef/imu')
     assert imu_sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-    odom_sub = next(s for s in second.node.subscriptions
+    odom_sub = next(s for s in second.node.input_subscriptions
                     if s.topic_name == '/second/ecef/odom')
     assert odom_sub.qos_profile.depth == 100
 

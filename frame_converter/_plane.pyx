@@ -1,0 +1,472 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False
+"""The node's data plane: each message taken, decided and published in compiled code on rcl.
+
+A `Plane` owns one thread of the node's. With the GIL released it waits on the node's input
+subscriptions (rclpy's own, created with their remaps, QoS and events, which no executor
+waits on), takes each message as serialized CDR into a buffer rmw grows as needed, makes the
+one compiled decision (_pipeline.pxd's Stream.decide_cdr, the code the bag and the tests
+call) and publishes every output's bytes on the node's rclpy publishers through rcl, then
+counts it in the Stream's Counts. Whatever needs Python takes the GIL, then only: a message
+the decision does not convert plainly (a drop and its words, an Imu without a fix, an origin
+awaited, TF, a GCRS minute's node) goes whole to `slow(kind, data)`, which is the node's
+rclpy path and decides it again with the same Stream; `follow()` then gives the Stream that
+decides the next message alone (None: all go to `slow`). `hold()` and `release(stream)`
+bracket the control plane's changes (parameters, reset, diagnostics): a new Stream is
+swapped in between two messages.
+
+The thread also waits on each input's incompatible-QoS and incompatible-type events, which
+it takes and hands to `event`: no other wait set may wait on the inputs or on their events
+(with Fast DDS, an executor waiting on a subscription's events took the data's wake-ups
+from this thread's wait, whose messages then waited for its timeout, up to WAIT_NS).
+"""
+
+from cpython.bytes cimport PyBytes_FromStringAndSize
+from libc.stdint cimport int32_t, int64_t, uint8_t
+
+from ._cdr cimport Header, KIND_IMU, KIND_NAVSATFIX, KIND_ODOMETRY
+from ._layout cimport C_OK
+from ._pipeline cimport Stream
+
+import threading
+
+
+cdef extern from '<pthread.h>' nogil:
+    ctypedef struct pthread_mutex_t:
+        pass
+    int pthread_mutex_init(pthread_mutex_t* mutex, void* attr)
+    int pthread_mutex_lock(pthread_mutex_t* mutex)
+    int pthread_mutex_unlock(pthread_mutex_t* mutex)
+    int pthread_mutex_destroy(pthread_mutex_t* mutex)
+
+
+cdef extern from 'rcl/rcl.h' nogil:
+    ctypedef int rcl_ret_t
+    enum:
+        RCL_RET_OK
+        RCL_RET_TIMEOUT
+        RCL_RET_SUBSCRIPTION_TAKE_FAILED
+        RCL_RET_EVENT_TAKE_FAILED
+        RCL_RET_UNSUPPORTED
+    ctypedef struct rcutils_allocator_t:
+        pass
+    rcutils_allocator_t rcutils_get_default_allocator()
+    ctypedef struct rcl_context_t:
+        pass
+    ctypedef struct rcl_subscription_t:
+        pass
+    ctypedef struct rcl_publisher_t:
+        pass
+    ctypedef struct rcl_guard_condition_t:
+        pass
+    ctypedef struct rcl_guard_condition_options_t:
+        pass
+    ctypedef struct rcl_event_t:
+        pass
+    ctypedef enum rcl_subscription_event_type_t:
+        RCL_SUBSCRIPTION_REQUESTED_INCOMPATIBLE_QOS
+        RCL_SUBSCRIPTION_INCOMPATIBLE_TYPE
+    ctypedef struct rcl_wait_set_t:
+        const rcl_subscription_t** subscriptions
+        size_t size_of_subscriptions
+        const rcl_event_t** events
+    ctypedef struct rcl_serialized_message_t:
+        uint8_t* buffer
+        size_t buffer_length
+        size_t buffer_capacity
+    rcl_wait_set_t rcl_get_zero_initialized_wait_set()
+    rcl_ret_t rcl_wait_set_init(rcl_wait_set_t* ws, size_t subscriptions, size_t guards,
+                                size_t timers, size_t clients, size_t services, size_t events,
+                                rcl_context_t* context, rcutils_allocator_t allocator)
+    rcl_ret_t rcl_wait_set_fini(rcl_wait_set_t* ws)
+    rcl_ret_t rcl_wait_set_clear(rcl_wait_set_t* ws)
+    rcl_ret_t rcl_wait_set_add_subscription(rcl_wait_set_t* ws, const rcl_subscription_t* s,
+                                            size_t* index)
+    rcl_ret_t rcl_wait_set_add_guard_condition(rcl_wait_set_t* ws,
+                                               const rcl_guard_condition_t* g, size_t* index)
+    rcl_ret_t rcl_wait_set_add_event(rcl_wait_set_t* ws, const rcl_event_t* event,
+                                     size_t* index)
+    rcl_ret_t rcl_wait(rcl_wait_set_t* ws, int64_t timeout)
+    rcl_event_t rcl_get_zero_initialized_event()
+    rcl_ret_t rcl_subscription_event_init(rcl_event_t* event,
+                                          const rcl_subscription_t* subscription,
+                                          rcl_subscription_event_type_t event_type)
+    rcl_ret_t rcl_take_event(const rcl_event_t* event, void* event_info)
+    rcl_ret_t rcl_event_fini(rcl_event_t* event)
+    rcl_guard_condition_t rcl_get_zero_initialized_guard_condition()
+    rcl_guard_condition_options_t rcl_guard_condition_get_default_options()
+    rcl_ret_t rcl_guard_condition_init(rcl_guard_condition_t* g, rcl_context_t* context,
+                                       rcl_guard_condition_options_t options)
+    rcl_ret_t rcl_guard_condition_fini(rcl_guard_condition_t* g)
+    rcl_ret_t rcl_trigger_guard_condition(rcl_guard_condition_t* g)
+    rcl_ret_t rcl_take_serialized_message(const rcl_subscription_t* s,
+                                          rcl_serialized_message_t* msg, void* info,
+                                          void* allocation)
+    rcl_ret_t rcl_publish_serialized_message(const rcl_publisher_t* p,
+                                             const rcl_serialized_message_t* msg,
+                                             void* allocation)
+
+
+cdef extern from 'rmw/events_statuses/incompatible_qos.h' nogil:
+    ctypedef struct rmw_requested_qos_incompatible_event_status_t:
+        int32_t total_count
+        int32_t total_count_change
+        int last_policy_kind
+
+
+cdef extern from 'rcl/error_handling.h' nogil:
+    ctypedef struct rcutils_error_string_t:
+        char str[1024]
+    rcutils_error_string_t rcl_get_error_string()
+    void rcl_reset_error()
+
+
+cdef extern from 'rmw/rmw.h' nogil:
+    const char* rmw_get_implementation_identifier()
+    rcl_serialized_message_t rmw_get_zero_initialized_serialized_message()
+    rcl_ret_t rmw_serialized_message_init(rcl_serialized_message_t* msg, size_t size,
+                                          const rcutils_allocator_t* allocator)
+    rcl_ret_t rmw_serialized_message_resize(rcl_serialized_message_t* msg, size_t size)
+    rcl_ret_t rmw_serialized_message_fini(rcl_serialized_message_t* msg)
+
+
+# The kinds, in the order of the inputs Plane takes.
+cdef int KINDS[3]
+KINDS[:] = [KIND_ODOMETRY, KIND_IMU, KIND_NAVSATFIX]
+# The events of each input the thread waits on, in the order `event` numbers them.
+cdef rcl_subscription_event_type_t EVENTS[2]
+EVENTS[:] = [RCL_SUBSCRIPTION_REQUESTED_INCOMPATIBLE_QOS, RCL_SUBSCRIPTION_INCOMPATIBLE_TYPE]
+# How long one wait lasts, ns: the stop flag is also read between waits (the guard condition
+# wakes it at once).
+cdef int64_t WAIT_NS = 1000000000
+# The first size of the reused buffers, bytes (an Odometry is about 750); rmw grows the
+# input's, write_output the outputs'.
+cdef size_t FIRST_CAPACITY = 1024
+
+
+def rmw_implementation():
+    """The rmw implementation rcl runs on (its identifier)."""
+    return rmw_get_implementation_identifier().decode()
+
+
+cdef class Plane:
+    """The thread that takes, decides and publishes each input message in compiled code.
+
+    context: rcl_context_t* (rclpy's Context.handle.pointer); inputs: per kind (Odometry,
+    Imu, NavSatFix), the rcl_subscription_t* and the rcl_publisher_t* of each output, in
+    the order of the Stream's outputs; fix: the rcl_publisher_t* of `fix` (0: none); slow:
+    called with the GIL as slow(kind, data) (kind 0 odom, 1 imu, 2 gnss; data the CDR
+    bytes) for a message the Stream does not convert plainly; follow: called with the GIL
+    after each such message and on release(), returns the Stream that alone decides the
+    next message (or None); event: called with the GIL as event(kind, what, total_count,
+    total_count_change, last_policy_kind) for each event of an input, what 0 for a
+    requested incompatible QoS (rmw_requested_qos_incompatible_event_status_t), 1 for an
+    incompatible type (rmw_incompatible_type_status_t; last_policy_kind 0); failed: called with
+    the GIL as failed(words) on an rcl error, returns whether to go on. Start with `start`,
+    stop with `stop` (joins the thread), before the subscriptions are destroyed.
+    """
+
+    cdef pthread_mutex_t lock
+    cdef rcl_context_t* context
+    cdef rcl_wait_set_t ws
+    cdef rcl_guard_condition_t wake
+    cdef const rcl_subscription_t* subs[3]
+    cdef rcl_event_t events[3][2]
+    cdef bint has_event[3][2]
+    cdef size_t event_at[3][2]
+    cdef const rcl_publisher_t* pubs[3][3]
+    cdef int n_pubs[3]
+    cdef const rcl_publisher_t* fix_pub
+    cdef rcl_serialized_message_t taken
+    cdef rcl_serialized_message_t written
+    cdef Stream stream
+    cdef bint direct
+    cdef object slow, follow, event, failed
+    cdef object thread
+    cdef long owner
+    cdef int stopping
+    cdef bint ready
+    cdef readonly int64_t fast_messages
+    cdef readonly int64_t slow_messages
+
+    def __cinit__(self):
+        cdef int k, e
+        pthread_mutex_init(&self.lock, NULL)
+        self.ws = rcl_get_zero_initialized_wait_set()
+        self.wake = rcl_get_zero_initialized_guard_condition()
+        self.taken = rmw_get_zero_initialized_serialized_message()
+        self.written = rmw_get_zero_initialized_serialized_message()
+        for k in range(3):
+            for e in range(2):
+                self.events[k][e] = rcl_get_zero_initialized_event()
+                self.has_event[k][e] = False
+        self.ready, self.stopping, self.owner = False, 0, -1
+
+    def __init__(self, size_t context, tuple inputs not None, size_t fix, slow, follow,
+                 event, failed):
+        cdef int k, j, e
+        cdef rcutils_allocator_t allocator = rcutils_get_default_allocator()
+        if len(inputs) != 3:
+            raise ValueError('Plane: the Odometry, Imu and NavSatFix inputs')
+        self.context = <rcl_context_t*>context
+        for k in range(3):
+            sub, publishers = inputs[k]
+            if not sub or not 0 < len(publishers) <= 3 or not all(publishers):
+                raise ValueError('Plane: each input a subscription and 1 to 3 publishers')
+            self.subs[k] = <const rcl_subscription_t*><size_t>sub
+            self.n_pubs[k] = len(publishers)
+            for j in range(self.n_pubs[k]):
+                self.pubs[k][j] = <const rcl_publisher_t*><size_t>publishers[j]
+        self.fix_pub = <const rcl_publisher_t*>fix
+        self.slow, self.follow, self.failed = slow, follow, failed
+        self.event = event
+        # From here on fini() frees what was made, should a step fail.
+        self.ready = True
+        cdef rcl_ret_t ret
+        for k in range(3):
+            for e in range(2):
+                ret = rcl_subscription_event_init(&self.events[k][e], self.subs[k], EVENTS[e])
+                if ret == RCL_RET_UNSUPPORTED:   # this rmw has no such event, as rclpy skips it
+                    rcl_reset_error()
+                    continue
+                self.check(ret, 'rcl_subscription_event_init')
+                self.has_event[k][e] = True
+        self.check(rcl_guard_condition_init(&self.wake, self.context,
+                                            rcl_guard_condition_get_default_options()),
+                   'rcl_guard_condition_init')
+        self.check(rcl_wait_set_init(&self.ws, 3, 1, 0, 0, 0, 6, self.context, allocator),
+                   'rcl_wait_set_init')
+        self.check(rmw_serialized_message_init(&self.taken, FIRST_CAPACITY, &allocator),
+                   'rmw_serialized_message_init')
+        self.check(rmw_serialized_message_init(&self.written, FIRST_CAPACITY, &allocator),
+                   'rmw_serialized_message_init')
+        self.use(follow())
+
+    cdef int check(self, rcl_ret_t ret, str what) except -1:
+        if ret != RCL_RET_OK:
+            words = rcl_get_error_string().str.decode('utf-8', 'replace')
+            rcl_reset_error()
+            self.fini()
+            raise RuntimeError(f'{what} failed: {words}')
+        return 0
+
+    def start(self):
+        """Start the thread (once)."""
+        if self.thread is not None or not self.ready:
+            raise RuntimeError('Plane.start: already started, or not made')
+        self.thread = threading.Thread(target=self.run, name='frame_converter data plane',
+                                       daemon=True)
+        self.thread.start()
+
+    def run(self):
+        self.owner = threading.get_ident()
+        with nogil:
+            self.loop()
+
+    def stop(self):
+        """Stop the thread and wait for it; then free what rcl gave (idempotent)."""
+        cdef rcl_ret_t ret
+        self.stopping = 1
+        if self.ready:
+            ret = rcl_trigger_guard_condition(&self.wake)
+            if ret != RCL_RET_OK:   # then the wait ends within WAIT_NS
+                rcl_reset_error()
+        if self.thread is not None and self.thread.ident != threading.get_ident():
+            self.thread.join()
+        self.thread = None
+        self.fini()
+
+    cdef void fini(self) noexcept:
+        # Nothing more can be done about a failure here (each fini takes a zero-initialized
+        # entity too).
+        cdef rcl_ret_t ret
+        cdef int k, e
+        if not self.ready:
+            return
+        self.ready = False
+        for k in range(3):
+            for e in range(2):
+                if self.has_event[k][e]:
+                    ret = rcl_event_fini(&self.events[k][e])
+                    self.has_event[k][e] = False
+        ret = rcl_wait_set_fini(&self.ws)
+        ret = rcl_guard_condition_fini(&self.wake)
+        ret = rmw_serialized_message_fini(&self.taken)
+        ret = rmw_serialized_message_fini(&self.written)
+        rcl_reset_error()
+
+    def __dealloc__(self):
+        self.stopping = 1
+        self.fini()
+        pthread_mutex_destroy(&self.lock)
+
+    # --- the control plane --------------------------------------------------------------
+
+    def hold(self):
+        """Wait until no message is being handled, and keep the next one waiting.
+
+        From the plane's own thread (a slow message's Python), nothing to wait for.
+        """
+        if threading.get_ident() == self.owner:
+            return
+        with nogil:
+            pthread_mutex_lock(&self.lock)
+
+    cdef int use(self, Stream stream) except -1:
+        self.stream, self.direct = stream, stream is not None
+        return 0
+
+    def release(self, Stream stream):
+        """Decide the next messages with `stream` (None: all by `slow`), and let them come."""
+        self.use(stream)
+        if threading.get_ident() != self.owner:
+            pthread_mutex_unlock(&self.lock)
+
+    # --- the thread ---------------------------------------------------------------------
+
+    cdef void loop(self) noexcept nogil:
+        cdef size_t index
+        cdef int k, e, any_taken
+        cdef bint ready[3]
+        cdef rcl_ret_t ret
+        while not self.stopping:
+            ret = rcl_wait_set_clear(&self.ws)
+            for k in range(3):
+                if ret == RCL_RET_OK:
+                    ret = rcl_wait_set_add_subscription(&self.ws, self.subs[k], &index)
+                for e in range(2):
+                    if ret == RCL_RET_OK and self.has_event[k][e]:
+                        ret = rcl_wait_set_add_event(&self.ws, &self.events[k][e],
+                                                     &self.event_at[k][e])
+            if ret == RCL_RET_OK:
+                ret = rcl_wait_set_add_guard_condition(&self.ws, &self.wake, &index)
+            if ret != RCL_RET_OK:
+                if not self.error('rcl_wait_set_add_subscription'):
+                    return
+                continue
+            ret = rcl_wait(&self.ws, WAIT_NS)
+            if ret == RCL_RET_TIMEOUT:
+                continue
+            if ret != RCL_RET_OK:
+                if not self.error('rcl_wait'):
+                    return
+                continue
+            for k in range(3):
+                ready[k] = self.ws.subscriptions[k] != NULL
+                for e in range(2):
+                    if self.has_event[k][e] and self.ws.events[self.event_at[k][e]] != NULL \
+                            and not self.take_event(k, e):
+                        return
+            # What each ready subscription holds, one message of each in turn: the order
+            # the messages came in, as near as the inputs' queues tell.
+            any_taken = 1
+            while any_taken and not self.stopping:
+                any_taken = 0
+                for k in range(3):
+                    if not ready[k]:
+                        continue
+                    ret = rcl_take_serialized_message(self.subs[k], &self.taken, NULL, NULL)
+                    if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                        ready[k] = False
+                        continue
+                    if ret != RCL_RET_OK:
+                        ready[k] = False
+                        if not self.error('rcl_take_serialized_message'):
+                            return
+                        continue
+                    any_taken = 1
+                    pthread_mutex_lock(&self.lock)
+                    if not self.handle(k):
+                        self.handle_slowly(k)
+                    pthread_mutex_unlock(&self.lock)
+
+    cdef bint take_event(self, int k, int e) noexcept nogil:
+        # Input k's event e, to Python; whether to go on.
+        cdef rmw_requested_qos_incompatible_event_status_t status
+        status.last_policy_kind = 0   # an incompatible type's status has the first two only
+        cdef rcl_ret_t ret = rcl_take_event(&self.events[k][e], &status)
+        if ret == RCL_RET_EVENT_TAKE_FAILED:
+            return True
+        if ret != RCL_RET_OK:
+            return self.error('rcl_take_event')
+        with gil:
+            try:
+                self.event(k, e, status.total_count, status.total_count_change,
+                           status.last_policy_kind)
+            except BaseException as exc:   # noqa: B902  (nothing may leave the thread)
+                try:
+                    self.failed(f'an event in Python: {exc!r}')
+                except BaseException:   # noqa: B902
+                    pass
+        return True
+
+    cdef bint handle(self, int k) noexcept nogil:
+        # The message just taken, of input k, converted and published in compiled code;
+        # False where Python has to see it.
+        cdef int kind = KINDS[k], j, code
+        cdef Header hdr
+        cdef Py_ssize_t size
+        cdef bint fixed = False
+        cdef const unsigned char* p = self.taken.buffer
+        if not self.direct:
+            return False
+        code = self.stream.decide_cdr(kind, p, self.taken.buffer_length, &hdr)
+        if code != C_OK or (kind == KIND_IMU and self.stream.missing):
+            return False
+        size = 0
+        for j in range(self.stream.n_out):
+            size = max(size, self.stream.output_size(kind, j, p, &hdr))
+        if not self.room(size):
+            return False
+        for j in range(self.stream.n_out):
+            self.written.buffer_length = self.stream.output_size(kind, j, p, &hdr)
+            self.stream.write_output(kind, j, p, &hdr, self.written.buffer)
+            if not self.publish(self.pubs[k][j]):
+                return True
+        # The Odometry's NavSatFix counts as made, as the rclpy path counts it, whether or
+        # not a `fix` publisher exists.
+        if kind == KIND_ODOMETRY and self.stream.fix_out:
+            size = self.stream.fix_size(p, &hdr)
+            fixed = size != 0
+            if fixed and self.fix_pub != NULL and self.room(size):
+                self.stream.write_fix(p, &hdr, self.written.buffer)
+                self.written.buffer_length = size
+                self.publish(self.fix_pub)
+        self.stream.tally(kind, (1 << self.stream.n_out) - 1, fixed)
+        self.fast_messages += 1
+        return True
+
+    cdef bint room(self, Py_ssize_t size) noexcept nogil:
+        # The outputs' buffer holds `size` bytes, grown if not.
+        if <size_t>size <= self.written.buffer_capacity:
+            return True
+        return rmw_serialized_message_resize(&self.written, <size_t>size) == RCL_RET_OK
+
+    cdef bint publish(self, const rcl_publisher_t* publisher) noexcept nogil:
+        if rcl_publish_serialized_message(publisher, &self.written, NULL) == RCL_RET_OK:
+            return True
+        self.error('rcl_publish_serialized_message')
+        return False
+
+    cdef bint error(self, const char* what) noexcept nogil:
+        # An rcl error, said in Python; whether to go on (the context still up).
+        with gil:
+            words = rcl_get_error_string().str.decode('utf-8', 'replace')
+            rcl_reset_error()
+            try:
+                return bool(self.failed(f'{what.decode()} failed: {words}'))
+            except BaseException:   # noqa: B902  (nothing may leave the thread)
+                return False
+
+    cdef void handle_slowly(self, int k) noexcept nogil:
+        with gil:
+            self.slow_messages += 1
+            data = PyBytes_FromStringAndSize(<const char*>self.taken.buffer,
+                                             self.taken.buffer_length)
+            try:
+                self.slow(k, data)
+                self.use(self.follow())
+            except BaseException as exc:   # noqa: B902  (nothing may leave the thread)
+                try:
+                    self.failed(f'a message in Python: {exc!r}')
+                except BaseException:   # noqa: B902
+                    pass
