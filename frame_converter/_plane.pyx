@@ -14,14 +14,17 @@ decides the next message alone (None: all go to `slow`). `hold()` and `release(s
 bracket the control plane's changes (parameters, reset, diagnostics): a new Stream is
 swapped in between two messages.
 
-The thread also waits on each input's incompatible-QoS and incompatible-type events, which
-it takes and hands to `event`: no other wait set may wait on the inputs or on their events
-(with Fast DDS, an executor waiting on a subscription's events took the data's wake-ups
-from this thread's wait, whose messages then waited for its timeout, up to WAIT_NS).
+The thread also reads each input's incompatible-QoS and incompatible-type events, every
+EVENTS_NS, and hands each new one to `event`: no other wait set may wait on the inputs or
+on their events (with Fast DDS, an executor waiting on a subscription's events took the
+data's wake-ups from this thread's wait, whose messages then waited for its timeout).
+They are read, not waited on: each entity in the wait set costs every wake-up, and the
+events come once per peer.
 """
 
 from cpython.bytes cimport PyBytes_FromStringAndSize
 from libc.stdint cimport int32_t, int64_t, uint8_t
+from posix.time cimport clock_gettime, CLOCK_MONOTONIC, timespec
 
 from ._cdr cimport Header, KIND_IMU, KIND_NAVSATFIX, KIND_ODOMETRY
 from ._layout cimport C_OK
@@ -83,8 +86,6 @@ cdef extern from 'rcl/rcl.h' nogil:
                                             size_t* index)
     rcl_ret_t rcl_wait_set_add_guard_condition(rcl_wait_set_t* ws,
                                                const rcl_guard_condition_t* g, size_t* index)
-    rcl_ret_t rcl_wait_set_add_event(rcl_wait_set_t* ws, const rcl_event_t* event,
-                                     size_t* index)
     rcl_ret_t rcl_wait(rcl_wait_set_t* ws, int64_t timeout)
     rcl_event_t rcl_get_zero_initialized_event()
     rcl_ret_t rcl_subscription_event_init(rcl_event_t* event,
@@ -135,9 +136,10 @@ KINDS[:] = [KIND_ODOMETRY, KIND_IMU, KIND_NAVSATFIX]
 # The events of each input the thread waits on, in the order `event` numbers them.
 cdef rcl_subscription_event_type_t EVENTS[2]
 EVENTS[:] = [RCL_SUBSCRIPTION_REQUESTED_INCOMPATIBLE_QOS, RCL_SUBSCRIPTION_INCOMPATIBLE_TYPE]
-# How long one wait lasts, ns: the stop flag is also read between waits (the guard condition
-# wakes it at once).
-cdef int64_t WAIT_NS = 1000000000
+# How long one wait lasts, and how often the events are read, ns: the stop flag is also
+# read between waits (the guard condition wakes the wait at once).
+cdef int64_t WAIT_NS = 250000000
+cdef int64_t EVENTS_NS = 250000000
 # The first size of the reused buffers, bytes (an Odometry is about 750); rmw grows the
 # input's, write_output the outputs'.
 cdef size_t FIRST_CAPACITY = 1024
@@ -172,7 +174,7 @@ cdef class Plane:
     cdef const rcl_subscription_t* subs[3]
     cdef rcl_event_t events[3][2]
     cdef bint has_event[3][2]
-    cdef size_t event_at[3][2]
+    cdef int64_t events_read
     cdef const rcl_publisher_t* pubs[3][3]
     cdef int n_pubs[3]
     cdef const rcl_publisher_t* fix_pub
@@ -200,6 +202,7 @@ cdef class Plane:
                 self.events[k][e] = rcl_get_zero_initialized_event()
                 self.has_event[k][e] = False
         self.ready, self.stopping, self.owner = False, 0, -1
+        self.events_read = 0
 
     def __init__(self, size_t context, tuple inputs not None, size_t fix, slow, follow,
                  event, failed):
@@ -233,7 +236,7 @@ cdef class Plane:
         self.check(rcl_guard_condition_init(&self.wake, self.context,
                                             rcl_guard_condition_get_default_options()),
                    'rcl_guard_condition_init')
-        self.check(rcl_wait_set_init(&self.ws, 3, 1, 0, 0, 0, 6, self.context, allocator),
+        self.check(rcl_wait_set_init(&self.ws, 3, 1, 0, 0, 0, 0, self.context, allocator),
                    'rcl_wait_set_init')
         self.check(rmw_serialized_message_init(&self.taken, FIRST_CAPACITY, &allocator),
                    'rmw_serialized_message_init')
@@ -325,7 +328,7 @@ cdef class Plane:
 
     cdef void loop(self) noexcept nogil:
         cdef size_t index
-        cdef int k, e, any_taken
+        cdef int k, any_taken
         cdef bint ready[3]
         cdef rcl_ret_t ret
         while not self.stopping:
@@ -333,10 +336,6 @@ cdef class Plane:
             for k in range(3):
                 if ret == RCL_RET_OK:
                     ret = rcl_wait_set_add_subscription(&self.ws, self.subs[k], &index)
-                for e in range(2):
-                    if ret == RCL_RET_OK and self.has_event[k][e]:
-                        ret = rcl_wait_set_add_event(&self.ws, &self.events[k][e],
-                                                     &self.event_at[k][e])
             if ret == RCL_RET_OK:
                 ret = rcl_wait_set_add_guard_condition(&self.ws, &self.wake, &index)
             if ret != RCL_RET_OK:
@@ -344,6 +343,8 @@ cdef class Plane:
                     return
                 continue
             ret = rcl_wait(&self.ws, WAIT_NS)
+            if not self.read_events():
+                return
             if ret == RCL_RET_TIMEOUT:
                 continue
             if ret != RCL_RET_OK:
@@ -352,10 +353,6 @@ cdef class Plane:
                 continue
             for k in range(3):
                 ready[k] = self.ws.subscriptions[k] != NULL
-                for e in range(2):
-                    if self.has_event[k][e] and self.ws.events[self.event_at[k][e]] != NULL \
-                            and not self.take_event(k, e):
-                        return
             # What each ready subscription holds, one message of each in turn: the order
             # the messages came in, as near as the inputs' queues tell.
             any_taken = 1
@@ -379,12 +376,32 @@ cdef class Plane:
                         self.handle_slowly(k)
                     pthread_mutex_unlock(&self.lock)
 
+    cdef bint read_events(self) noexcept nogil:
+        # Every input's events, once EVENTS_NS has passed since they were last read; whether
+        # to go on.
+        cdef timespec now
+        cdef int64_t ns
+        cdef int k, e
+        clock_gettime(CLOCK_MONOTONIC, &now)
+        ns = <int64_t>now.tv_sec * 1000000000 + now.tv_nsec
+        if ns - self.events_read < EVENTS_NS:
+            return True
+        self.events_read = ns
+        for k in range(3):
+            for e in range(2):
+                if self.has_event[k][e] and not self.take_event(k, e):
+                    return False
+        return True
+
     cdef bint take_event(self, int k, int e) noexcept nogil:
-        # Input k's event e, to Python; whether to go on.
+        # Input k's event e, to Python if it has news; whether to go on. (Read without a
+        # wait, rmw gives the status as it is: a change of 0 is nothing new.)
         cdef rmw_requested_qos_incompatible_event_status_t status
         status.last_policy_kind = 0   # an incompatible type's status has the first two only
+        status.total_count_change = 0
         cdef rcl_ret_t ret = rcl_take_event(&self.events[k][e], &status)
-        if ret == RCL_RET_EVENT_TAKE_FAILED:
+        if ret == RCL_RET_EVENT_TAKE_FAILED or (ret == RCL_RET_OK
+                                                and status.total_count_change <= 0):
             return True
         if ret != RCL_RET_OK:
             return self.error('rcl_take_event')
