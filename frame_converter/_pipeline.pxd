@@ -73,7 +73,7 @@ cdef class Stream:
     cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n) noexcept nogil
     cdef int number_refused(self, int code, int size, double detail) noexcept nogil
     cdef bint is_ecef(self, const char* frame, Py_ssize_t n) noexcept nogil
-    cdef int stamp_refused(self, uint32_t nanosec) noexcept nogil
+    cdef int stamp_refused(self, int32_t sec, uint32_t nanosec) noexcept nogil
     cdef int decide_odometry(self, int32_t sec, uint32_t nanosec, const char* frame,
                              Py_ssize_t nf, const char* child, Py_ssize_t nc) noexcept nogil
     cdef int decide_imu(self, int32_t sec, uint32_t nanosec, const char* frame,

@@ -198,11 +198,13 @@ cdef class Stream:
     cdef bint is_ecef(self, const char* frame, Py_ssize_t n) noexcept nogil:
         return n == self.ecef_n and memcmp(frame, self.ecef_p, n) == 0
 
-    cdef int stamp_refused(self, uint32_t nanosec) noexcept nogil:
-        if nanosec < NS:
-            return C_OK
-        self.drop_field, self.drop_value, self.drop_p, self.drop_n = -1, nanosec, NULL, 0
-        return C_BAD_STAMP
+    cdef int stamp_refused(self, int32_t sec, uint32_t nanosec) noexcept nogil:
+        # The stamp's refusal; or C_NEEDS_MOTION while the motion of ECI at it is not known
+        # (a GCRS minute's node, made with the GIL).
+        if nanosec >= NS:
+            self.drop_field, self.drop_value, self.drop_p, self.drop_n = -1, nanosec, NULL, 0
+            return C_BAD_STAMP
+        return C_OK if self.motion.ready(sec) else C_NEEDS_MOTION
 
     cdef int decide_odometry(self, int32_t sec, uint32_t nanosec, const char* frame,
                              Py_ssize_t nf, const char* child, Py_ssize_t nc) noexcept nogil:
@@ -217,11 +219,9 @@ cdef class Stream:
             return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, frame, nf)
         if nc == 0 or (nc == nf and memcmp(child, frame, nc) == 0):
             return self.refuse(C_WRONG_FRAME_ID, FIELD_CHILD_FRAME_ID, child, nc)
-        code = self.stamp_refused(nanosec)
+        code = self.stamp_refused(sec, nanosec)
         if code:
             return code
-        if not self.motion.ready(sec):
-            return C_NEEDS_MOTION
         self.motion.at_ready(sec, nanosec, &m)
         # The C_e^i this Odometry's ECI output uses, for TF's eci -> earth at its stamp.
         copy(m.c, self.c_e_i, 9)
@@ -248,11 +248,9 @@ cdef class Stream:
         self.notes = 0
         if nf == 0:
             return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, frame, 0)
-        code = self.stamp_refused(nanosec)
+        code = self.stamp_refused(sec, nanosec)
         if code:
             return code
-        if not self.motion.ready(sec):
-            return C_NEEDS_MOTION
         # An all-zero orientation is none: its covariance's element 0 made -1, so that
         # every output says so as sensor_msgs does, and the Imu noted (unless that -1 is
         # already there: then nothing was read otherwise than it says).
@@ -292,11 +290,9 @@ cdef class Stream:
         cdef int64_t stamp_ns
         if nf == 0:
             return self.refuse(C_WRONG_FRAME_ID, FIELD_FRAME_ID, NULL, 0)
-        code = self.stamp_refused(nanosec)
+        code = self.stamp_refused(sec, nanosec)
         if code:
             return code
-        if not self.motion.ready(sec):
-            return C_NEEDS_MOTION
         self.gnss_status = <int>self.nav[N_STATUS] if finite_all(self.nav + N_STATUS, 1) \
             else STATUS_UNKNOWN_VALUE
         code = navsatfix_1(self.nav, self.h_min, self.h_max, self.c.R0, self.c.e2, self.inp,

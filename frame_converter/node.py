@@ -312,13 +312,15 @@ class FrameConverterNode(Node):
 
     def _on_message(self, publishers: tuple[Any, ...], feed: Any, kind: str,
                     msg: bytes) -> None:
-        # What one message became: its outputs, and `fix`, TF and the words for the rest.
+        # What one message became: `fix`, TF, the origin's parameters and the words for the
+        # rest, then its outputs; so that whoever has an output finds the rest done (the data
+        # plane's thread runs this for the messages it hands to Python).
         fed = feed(msg)
+        if not fed.plain:
+            self._publish_rest(fed, kind)
         for publisher, out in zip(publishers, fed.outputs):
             if out is not None:
                 publisher.publish(out)
-        if not fed.plain:
-            self._publish_rest(fed, kind)
 
     def _publish_rest(self, fed: Fed, kind: str) -> None:
         if fed.fix is not None and self._fix_pub is not None:

@@ -95,16 +95,17 @@ def incompatible_qos_handler(logger: Any, counter: Counter[str], side: str,
     with qos_fix()'s advice.
     """
     def handle(event: Any) -> None:
-        first = not counter[topic]
-        counter[topic] += max(int(event.total_count_change), 1)
-        if first:
-            # Once per topic: a peer that cannot match stays so until it is changed.
+        if not counter[topic]:
+            # Once per topic: a peer that cannot match stays so until it is changed. Said
+            # before it is counted: whoever reads the count (the data plane's thread calls
+            # this for the inputs) finds the words already there.
             policy = QoSPolicyKind(event.last_policy_kind).name
             peer = 'publisher' if side == 'subscription' else 'subscription'
             logger.warning(
                 f'{topic}: a {peer} with incompatible QoS ({policy}) was found; no '
                 f'messages flow between them. To match it, '
                 f'{qos_fix(side, topic, event.last_policy_kind)}')
+        counter[topic] += max(int(event.total_count_change), 1)
     return handle
 
 
