@@ -530,14 +530,21 @@ def main(argv: list[str] | None = None) -> int:
                         help='folder for the workspace and the plot (default demo_output)')
     parser.add_argument('--source', type=Path, default=Path(__file__).resolve().parents[1],
                         help='package source to build (default: this checkout)')
+    parser.add_argument('--install', type=Path, metavar='PREFIX',
+                        help="a colcon workspace's install/ folder holding the package, used "
+                        'instead of building --source')
     args = parser.parse_args(argv)
     isolate_ros()
     started = time.monotonic()
     out_dir = args.output.resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     print('frame_converter demo: seed 002 Problem 1, a satellite tracked from the ground')
-    print('  building the package with colcon ...', flush=True)
-    install = build_workspace(args.source.resolve(), out_dir / 'ws')
+    if args.install is None:
+        print('  building the package with colcon ...', flush=True)
+        install = build_workspace(args.source.resolve(), out_dir / 'ws')
+    else:
+        install = args.install.resolve()
+        print(f'  the package installed in {install}', flush=True)
     params = yaml.safe_load(installed_config(install).read_text())['/**']['ros__parameters']
     station = Station(params['latitude'], params['longitude'], params['altitude'])
     print(f'  station at {station.latitude} deg N, {station.longitude} deg E, '

@@ -34,15 +34,16 @@ def test_demo_runs_and_passes(tmp_path, capsys):
     assert processes_using(tmp_path) == []
 
 
-def test_demo_check_can_fail(tmp_path, monkeypatch, capsys):
-    # A wrong analytic reference must make the demo fail, with a non-zero status.
+def test_demo_check_can_fail(tmp_path, monkeypatch, capsys, install):
+    # A wrong analytic reference must make the demo fail, with a non-zero status. (The
+    # session's workspace: the build is test_demo_runs_and_passes's to check.)
     monkeypatch.setattr(demo, 'seed_track_enu',
                         lambda t: demo.tracking_track(t).r_enu + [0.0, 0.0, 0.002])
-    assert demo.main(['--output', str(tmp_path)]) == 1
+    assert demo.main(['--output', str(tmp_path), '--install', str(install)]) == 1
     assert 'FAILED' in capsys.readouterr().out
 
 
-def test_demo_bag_check_can_fail(tmp_path, monkeypatch, capsys):
+def test_demo_bag_check_can_fail(tmp_path, monkeypatch, capsys, install):
     # convert_bag's NED output is checked on its own: 2 mm off in one message fails the demo.
     convert = demo.convert_recorded
 
@@ -52,7 +53,7 @@ def test_demo_bag_check_can_fail(tmp_path, monkeypatch, capsys):
         return ned, text
 
     monkeypatch.setattr(demo, 'convert_recorded', off_by_2_mm)
-    assert demo.main(['--output', str(tmp_path)]) == 1
+    assert demo.main(['--output', str(tmp_path), '--install', str(install)]) == 1
     assert "FAILED: the converted bag's NED output" in capsys.readouterr().out
 
 
