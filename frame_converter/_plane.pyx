@@ -2,8 +2,8 @@
 """The node's data plane: each message taken, decided and published in compiled code on rcl.
 
 A `Plane` owns one thread of the node's. With the GIL released it waits on the node's input
-subscriptions (rclpy's own, created with their remaps, QoS and events, which no executor
-waits on), takes each message as serialized CDR into a buffer rmw grows as needed, makes the
+subscriptions (rclpy's own, with their remaps and QoS, made without event handlers; no
+executor waits on them), takes each message as serialized CDR into a buffer rmw grows as needed, makes the
 one compiled decision (_pipeline.pxd's Stream.decide_cdr, the code the bag and the tests
 call) and publishes every output's bytes on the node's rclpy publishers through rcl, then
 counts it in the Stream's Counts. Whatever needs Python takes the GIL, then only: a message
@@ -70,8 +70,6 @@ cdef extern from 'rcl/rcl.h' nogil:
         RCL_SUBSCRIPTION_INCOMPATIBLE_TYPE
     ctypedef struct rcl_wait_set_t:
         const rcl_subscription_t** subscriptions
-        size_t size_of_subscriptions
-        const rcl_event_t** events
     ctypedef struct rcl_serialized_message_t:
         uint8_t* buffer
         size_t buffer_length
@@ -133,7 +131,7 @@ cdef extern from 'rmw/rmw.h' nogil:
 # The kinds, in the order of the inputs Plane takes.
 cdef int KINDS[3]
 KINDS[:] = [KIND_ODOMETRY, KIND_IMU, KIND_NAVSATFIX]
-# The events of each input the thread waits on, in the order `event` numbers them.
+# The events of each input the thread reads, in the order `event` numbers them.
 cdef rcl_subscription_event_type_t EVENTS[2]
 EVENTS[:] = [RCL_SUBSCRIPTION_REQUESTED_INCOMPATIBLE_QOS, RCL_SUBSCRIPTION_INCOMPATIBLE_TYPE]
 # How long one wait lasts, and how often the events are read, ns: the stop flag is also
@@ -329,7 +327,7 @@ cdef class Plane:
     cdef void loop(self) noexcept nogil:
         cdef size_t index
         cdef int k, any_taken
-        cdef bint ready[3]
+        cdef bint pending[3]
         cdef rcl_ret_t ret
         while not self.stopping:
             ret = rcl_wait_set_clear(&self.ws)
@@ -352,21 +350,21 @@ cdef class Plane:
                     return
                 continue
             for k in range(3):
-                ready[k] = self.ws.subscriptions[k] != NULL
+                pending[k] = self.ws.subscriptions[k] != NULL
             # What each ready subscription holds, one message of each in turn: the order
             # the messages came in, as near as the inputs' queues tell.
             any_taken = 1
             while any_taken and not self.stopping:
                 any_taken = 0
                 for k in range(3):
-                    if not ready[k]:
+                    if not pending[k]:
                         continue
                     ret = rcl_take_serialized_message(self.subs[k], &self.taken, NULL, NULL)
                     if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
-                        ready[k] = False
+                        pending[k] = False
                         continue
                     if ret != RCL_RET_OK:
-                        ready[k] = False
+                        pending[k] = False
                         if not self.error('rcl_take_serialized_message'):
                             return
                         continue
@@ -421,7 +419,8 @@ cdef class Plane:
         # False where Python has to see it.
         cdef int kind = KINDS[k], j, code
         cdef Header hdr
-        cdef Py_ssize_t size
+        cdef Py_ssize_t size = 0
+        cdef Py_ssize_t sizes[3]
         cdef bint fixed = False
         cdef const unsigned char* p = self.taken.buffer
         if not self.direct:
@@ -429,16 +428,16 @@ cdef class Plane:
         code = self.stream.decide_cdr(kind, p, self.taken.buffer_length, &hdr)
         if code != C_OK or (kind == KIND_IMU and self.stream.missing):
             return False
-        size = 0
         for j in range(self.stream.n_out):
-            size = max(size, self.stream.output_size(kind, j, p, &hdr))
+            sizes[j] = self.stream.output_size(kind, j, p, &hdr)
+            size = max(size, sizes[j])
         if not self.room(size):
             return False
+        # A publish that fails is said (error); the message was converted and counts so.
         for j in range(self.stream.n_out):
-            self.written.buffer_length = self.stream.output_size(kind, j, p, &hdr)
+            self.written.buffer_length = sizes[j]
             self.stream.write_output(kind, j, p, &hdr, self.written.buffer)
-            if not self.publish(self.pubs[k][j]):
-                return True
+            self.publish(self.pubs[k][j])
         # The Odometry's NavSatFix counts as made, as the rclpy path counts it, whether or
         # not a `fix` publisher exists.
         if kind == KIND_ODOMETRY and self.stream.fix_out:

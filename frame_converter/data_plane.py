@@ -4,8 +4,8 @@
 rcl, decides it with the pipeline's compiled Stream and publishes its outputs through rcl,
 without the interpreter. The node keeps rclpy's subscriptions and publishers (names after
 remaps, QoS and qos_overrides); the executor no longer waits on the inputs, whose
-subscriptions have no rclpy event handlers: the thread waits on their incompatible-QoS
-and incompatible-type events itself (`events`). Python sees a message only where the
+subscriptions have no rclpy event handlers: the thread reads their incompatible-QoS and
+incompatible-type events itself (`events`). Python sees a message only where the
 decision is not a plain conversion (`slow`), and changes the configuration between two
 messages (`held`). `unavailable()` says why it cannot run here.
 """

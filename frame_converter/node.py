@@ -66,10 +66,10 @@ class FrameConverterNode(Node):
         self._imu_pubs = tuple(self._output(Imu, f'{o}/imu', overrides) for o in outputs)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Per input, in the data plane's order (odom, imu, gnss): how to subscribe to it
-        # (its subscription is made last, once it is known who carries it), what the rclpy
-        # path does with one of its messages, and its incompatible-QoS event callback.
+        # (its subscription is made last, once it is known who carries it; the callback is
+        # what the rclpy path does with one of its messages), and the callbacks of its
+        # incompatible-QoS and incompatible-type events.
         self._specs: list[tuple[Any, ...]] = []
-        self._routes: list[Any] = []
         self._input_events: list[Any] = []
         self._inputs: list[Subscription] = []
         self._plane: DataPlane | None = None
@@ -98,7 +98,6 @@ class FrameConverterNode(Node):
     def _input(self, msg_type: Any, topic: str, callback: Any, qos: Any,
                overrides: QoSOverridingOptions) -> None:
         self._specs.append((msg_type, topic, callback, qos, overrides))
-        self._routes.append(callback)
         resolved = self.resolve_topic_name(topic)
         self._input_events.append((self._qos_handler('subscription', resolved),
                                    incompatible_type_handler(self.get_logger(), resolved)))
@@ -106,7 +105,7 @@ class FrameConverterNode(Node):
     def _subscribe(self, events: bool) -> None:
         # The inputs' subscriptions, raw: the callbacks take the CDR bytes, and publish
         # bytes, with no message objects. events: with rclpy's handlers of the events (else
-        # none at all: the data plane waits on the events itself).
+        # none at all: the data plane reads the events itself).
         self._inputs = [self.create_subscription(
             msg_type, topic, callback, qos, raw=True, qos_overriding_options=overrides,
             event_callbacks=SubscriptionEventCallbacks(
@@ -127,7 +126,7 @@ class FrameConverterNode(Node):
                 self._plane = DataPlane(
                     self, self.pipeline, list(zip(self._inputs, (
                         self._odom_pubs, self._imu_pubs, self._gnss_pubs))), self._fix_pub,
-                    lambda kind, data: self._routes[kind](data), self._input_events,
+                    lambda kind, data: self._specs[kind][2](data), self._input_events,
                     self._plane_failed)
             except RuntimeError as exc:
                 why = str(exc)

@@ -143,6 +143,7 @@ def test_control_plane_and_destruction_in_the_middle_of_a_burst():
         thread.start()
         plane = h.node.data_plane
         assert plane is not None
+        odom_seen = 0
         for k in range(20):
             result = h.node.set_parameters([
                 Parameter('twist_frame', value=('parent', 'child')[k % 2]),
@@ -151,8 +152,10 @@ def test_control_plane_and_destruction_in_the_middle_of_a_burst():
             future = client.call_async(Trigger.Request())
             h.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
             assert future.result().success
-            status = h.node.diagnostic_status()
-            assert status.name
+            # Each configuration's Stream carries on the same counts: none goes back.
+            values = {kv.key: kv.value for kv in h.node.diagnostic_status().values}
+            assert int(values.get('received odom', 0)) >= odom_seen
+            odom_seen = int(values.get('received odom', 0))
             h.spin_for(0.02)
         assert h.spin_until(lambda: h.node.pipeline.received['odom'] > 500, TIMEOUT)
         pipeline = h.node.pipeline
