@@ -89,9 +89,11 @@ setup(
     description='ECEF Odometry and Imu republished in ECI and local NED/ENU frames.',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
+    # The node's executable is a script of its own (see it for why); both are installed in
+    # lib/frame_converter (setup.cfg), where `ros2 run` looks.
+    scripts=['scripts/frame_converter'],
     entry_points={
         'console_scripts': [
-            'frame_converter = frame_converter.node:main',
             'convert_bag = frame_converter.bag:main',
         ],
     },

@@ -89,7 +89,7 @@ def convert(inputs: Path, out: Path, *args: str) -> float:
 class Scheduler(DaskScheduler):
     """The running scheduler the benchmark converts on: 2 workers, their peak RSS."""
 
-    def __init__(self, work: Path) -> None:
+    def __init__(self, work: Path, logs: Path) -> None:
         # The scheduler unpickles the tasks too: frame_converter importable in both. The
         # workers as docs/bags.md says to start them: a Dask configuration that unsets the
         # nanny's MALLOC_TRIM_THRESHOLD_ (as convert_bag's LocalCluster does; fleet.py).
@@ -98,7 +98,7 @@ class Scheduler(DaskScheduler):
         (config / 'convert_bag.yaml').write_text(
             'distributed:\n  nanny:\n    pre-spawn-environ:\n      MALLOC_TRIM_THRESHOLD_: null\n')
         super().__init__(work, {**os.environ, 'PYTHONPATH': str(ROOT),
-                                'DASK_CONFIG': str(config)})
+                                'DASK_CONFIG': str(config)}, logs=logs)
 
     def peak_rss_mb(self) -> list[float]:
         """Return each worker process's peak RSS so far (VmHWM), MB."""
@@ -128,7 +128,11 @@ def cluster_start_s(repeats: int) -> dict[str, float]:
 
 
 def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS) -> dict[str, Any]:
-    """Make the inputs in output_dir, time the runs; return the figures."""
+    """Make the inputs in output_dir, time the runs; return the figures.
+
+    The scheduler's and workers' output: output_dir/logs/scheduler.log and workers.log.
+    """
+    output_dir = output_dir.absolute()   # convert_bag runs in the checkout
     work = output_dir / 'fleet_bench'
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
@@ -136,7 +140,7 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS) -> d
     bags, split = make_inputs(work, messages)
     made = time.perf_counter() - started
     total = BAGS * messages
-    scheduler = Scheduler(work)
+    scheduler = Scheduler(work, output_dir / 'logs')
     try:
         runs = {
             'bags_jobs1': (bags, ['--jobs', '1']),

@@ -33,6 +33,7 @@ import statistics
 import subprocess
 import sys
 import time
+import traceback
 from types import FrameType
 from typing import Any, Callable, IO, Iterator
 
@@ -707,6 +708,67 @@ def fleet(output: Path, quick: bool) -> dict[str, Any]:
     return result
 
 
+def node_part(output: Path, plan: Plan, pin: int | None) -> dict[str, Any]:
+    """Build the workspace and the C relay, run the node figures and the warm loop."""
+    install = build_workspace(ROOT, output / 'ws')
+    print('the node against the relays: publisher -> target -> subscriber processes',
+          flush=True)
+    c_relay = output / 'c_relay'
+    if not c_relay.exists():   # make bench builds it; bench/run.py alone, here
+        subprocess.run(['sh', str(ROOT / 'bench' / 'build_c_relay.sh'), sys.executable,
+                        str(c_relay)], check=True)
+    raw = node_figures(install, output, plan, c_relay, pin)
+    raw['pinned_to_cpu'] = pin
+    print('the conversion in a warm loop (no DDS)', flush=True)
+    return {'raw': raw, 'warm_loop_us': warm_conversion_cost(plan)}
+
+
+# --- the parts, each kept whatever happens to the others ---------------------------------
+
+# Names parts (comma-separated) that raise as they start: the failure report, tested.
+FAIL = 'FRAME_CONVERTER_BENCH_FAIL'
+
+
+@dataclass(frozen=True)
+class Part:
+    """A part of the benchmark: its key in results.json, what it measures, its rows."""
+
+    name: str
+    title: str
+    measure: Callable[[], dict[str, Any] | None]
+    rows: Callable[[dict[str, Any]], None]
+
+    def run(self, results: dict[str, Any], path: Path, started: float) -> str | None:
+        """Measure into `results`, add the rows, write `path`; return the error, if one.
+
+        The error, the exception's type and message, is kept in results['failed'] too;
+        whatever the part had measured stays (a failure in its rows loses no figures).
+        """
+        print(self.title, flush=True)
+        try:
+            if self.name in os.environ.get(FAIL, '').split(','):
+                raise RuntimeError(f'{FAIL}={os.environ[FAIL]}: failed as asked')
+            result = self.measure()
+            if result is None:
+                print('  nothing to measure: skipped', flush=True)
+            else:
+                results[self.name] = result
+                self.rows(result)
+        except Exception as exc:   # the parts after it go on; main() exits 1
+            traceback.print_exc()
+            error = f'{type(exc).__name__}: {exc}'
+            results.setdefault('failed', {})[self.name] = error
+            return error
+        finally:   # a SIGINT or SIGTERM too (SystemExit) keeps the parts so far
+            write_results(path, results, started)
+        return None
+
+
+def write_results(path: Path, results: dict[str, Any], started: float) -> None:
+    results['seconds'] = time.monotonic() - started
+    path.write_text(json.dumps(results, indent=2, default=float))
+
+
 # --- the table -------------------------------------------------------------------------
 
 def machine() -> dict[str, str]:
@@ -735,6 +797,9 @@ class Table:
             value, spread = format(s, fmt) + suffix, ''
         verdict = '' if ok is None else ('met' if ok else 'MISSED')
         self.rows.append((name, value, spread, target, verdict))
+
+    def failed(self, part: str, error: str) -> None:
+        self.rows.append((f'{part}: {error.splitlines()[0]}', '', '', '', 'FAILED'))
 
     def print(self) -> None:
         width = 78
@@ -832,7 +897,7 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
     return fig
 
 
-def core_rows(table: Table, cr: dict[str, Any], gc: dict[str, Any] | None) -> None:
+def core_rows(table: Table, cr: dict[str, Any]) -> None:
     e = cr['ecef2ned']
     table.add(f"ecef2ned, {cr['states']:,} states, over pymap3d (max difference "
               f"{e['max_difference_m']:.0e} m; fastest/fastest {e['speedup']['best']:.1f}x)",
@@ -853,12 +918,14 @@ def core_rows(table: Table, cr: dict[str, Any], gc: dict[str, Any] | None) -> No
               f"({f['states_per_s'] / 1e6:.2f} / {f['copy_states_per_s'] / 1e6:.1f} M/s; "
               f"fastest/fastest {f['ratio']['best']:.2f})",
               f['ratio'], '.2f', '>= 0.5', f['ratio']['median'] >= 0.5)
-    if gc is not None:
-        table.add(f"GCRS per state over astropy ({gc['states']:,} ours, "
-                  f"{gc['astropy_states']:,} astropy; differences "
-                  f"{gc['max_position_difference_m']:.0e} m, "
-                  f"{gc['max_velocity_difference_m_s']:.0e} m/s)", gc['speedup'], '.0f',
-                  '>= 5x', gc['speedup']['median'] >= 5, 'x')
+
+
+def gcrs_rows(table: Table, gc: dict[str, Any]) -> None:
+    table.add(f"GCRS per state over astropy ({gc['states']:,} ours, "
+              f"{gc['astropy_states']:,} astropy; differences "
+              f"{gc['max_position_difference_m']:.0e} m, "
+              f"{gc['max_velocity_difference_m_s']:.0e} m/s)", gc['speedup'], '.0f',
+              '>= 5x', gc['speedup']['median'] >= 5, 'x')
 
 
 def bag_rows(table: Table, result: dict[str, Any], storage: str) -> None:
@@ -912,54 +979,48 @@ def main(argv: list[str] | None = None) -> int:
     if args.full_astropy:
         plan = Plan(**{**asdict(plan), 'astropy_states': plan.core_states})
     isolate_ros()
-    args.output.mkdir(parents=True, exist_ok=True)
+    # Absolute: the parts run processes in directories of their own (convert_bag in the
+    # checkout, the Dask scheduler in its work directory).
+    output: Path = args.output.absolute()
+    output.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     results: dict[str, Any] = {'machine': machine(), 'plan': asdict(plan)}
     print(f"frame_converter benchmark on {results['machine']['cpu']}, "
           f"{results['machine']['cores']} cores, load {results['machine']['load_average']}",
           flush=True)
     table = Table()
-
+    parts: list[Part] = []
     if not args.skip_node:
-        print('building the workspace (colcon)', flush=True)
-        install = build_workspace(ROOT, args.output / 'ws')
-        print('the node against the relays: publisher -> target -> subscriber processes',
-              flush=True)
-        c_relay = args.output / 'c_relay'
-        if not c_relay.exists():   # make bench builds it; bench/run.py alone, here
-            subprocess.run(['sh', str(ROOT / 'bench' / 'build_c_relay.sh'), sys.executable,
-                            str(c_relay)], check=True)
-        raw = node_figures(install, args.output, plan, c_relay, args.pin)
-        raw['pinned_to_cpu'] = args.pin
-        print('the conversion in a warm loop (no DDS)', flush=True)
-        warm = warm_conversion_cost(plan)
-        results['node'] = {'raw': raw, 'warm_loop_us': warm,
-                           'figures': node_rows(table, raw, warm, plan)}
+        parts.append(Part('node', 'building the workspace (colcon)',
+                          lambda: node_part(output, plan, args.pin),
+                          lambda r: r.update(figures=node_rows(
+                              table, r['raw'], r['warm_loop_us'], plan))))
     if not args.skip_core:
-        print(f'the batch core on {plan.core_states:,} states', flush=True)
-        cr = core(plan)
-        print('GCRS against astropy', flush=True)
-        gc = gcrs(plan)
-        results.update(core=cr, gcrs=gc)
-        core_rows(table, cr, gc)
+        parts += [Part('core', f'the batch core on {plan.core_states:,} states',
+                       lambda: core(plan), lambda r: core_rows(table, r)),
+                  Part('gcrs', 'GCRS against astropy', lambda: gcrs(plan),
+                       lambda r: gcrs_rows(table, r))]
     if not args.skip_bag:
-        for storage, key in (('mcap', 'bag'), ('sqlite3', 'bag_sqlite3')):
-            print(f'the bag converter, {storage} (bench/bag_bench.py)', flush=True)
-            bag_result = bag(args.output, args.quick, storage)
-            if bag_result is None:
-                print('  bench/bag_bench.py not there: skipped')
-                break
-            results[key] = bag_result
-            bag_rows(table, bag_result, storage)
+        parts += [Part(key, f'the bag converter, {storage} (bench/bag_bench.py)',
+                       lambda storage=storage: bag(output, args.quick, storage),
+                       lambda r, storage=storage: bag_rows(table, r, storage))
+                  for storage, key in (('mcap', 'bag'), ('sqlite3', 'bag_sqlite3'))]
     if not args.skip_fleet:
-        print('convert_bag over many bags, on Dask (bench/fleet_bench.py)', flush=True)
-        results['fleet'] = fleet(args.output, args.quick)
-        fleet_rows(table, results['fleet'])
-    results['seconds'] = time.monotonic() - started
+        parts.append(Part('fleet', 'convert_bag over many bags, on Dask (bench/fleet_bench.py)',
+                          lambda: fleet(output, args.quick), lambda r: fleet_rows(table, r)))
+    failed: dict[str, str] = {}
+    for part in parts:
+        error = part.run(results, output / 'results.json', started)
+        if error is not None:
+            failed[part.name] = error
+            table.failed(part.name, error)
+    write_results(output / 'results.json', results, started)
     table.print()
-    (args.output / 'results.json').write_text(json.dumps(results, indent=2, default=float))
-    print(f"\n{results['seconds'] / 60:.1f} min; results written to "
-          f"{args.output / 'results.json'}")
+    print(f"\n{results['seconds'] / 60:.1f} min; results written to {output / 'results.json'}")
+    if failed:
+        print(f"bench/run.py: failed: {', '.join(failed)} (the error above; results.json's "
+              '"failed" too)', file=sys.stderr)
+        return 1
     return 0
 
 

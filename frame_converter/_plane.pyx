@@ -24,13 +24,14 @@ events come once per peer.
 
 from cpython.bytes cimport PyBytes_FromStringAndSize
 from libc.stdint cimport int32_t, int64_t, uint8_t
-from posix.time cimport clock_gettime, CLOCK_MONOTONIC, timespec
+from posix.time cimport clock_gettime, CLOCK_MONOTONIC, CLOCK_REALTIME, timespec
 
 from ._cdr cimport Header, KIND_IMU, KIND_NAVSATFIX, KIND_ODOMETRY
 from ._layout cimport C_OK
 from ._pipeline cimport Stream
 
 import threading
+import traceback
 
 
 cdef extern from '<pthread.h>' nogil:
@@ -40,6 +41,14 @@ cdef extern from '<pthread.h>' nogil:
     int pthread_mutex_lock(pthread_mutex_t* mutex)
     int pthread_mutex_unlock(pthread_mutex_t* mutex)
     int pthread_mutex_destroy(pthread_mutex_t* mutex)
+    ctypedef struct pthread_cond_t:
+        pass
+    int pthread_cond_init(pthread_cond_t* cond, void* attr)
+    int pthread_cond_wait(pthread_cond_t* cond, pthread_mutex_t* mutex)
+    int pthread_cond_timedwait(pthread_cond_t* cond, pthread_mutex_t* mutex,
+                               const timespec* abstime)
+    int pthread_cond_broadcast(pthread_cond_t* cond)
+    int pthread_cond_destroy(pthread_cond_t* cond)
 
 
 cdef extern from 'rcl/rcl.h' nogil:
@@ -55,6 +64,7 @@ cdef extern from 'rcl/rcl.h' nogil:
     rcutils_allocator_t rcutils_get_default_allocator()
     ctypedef struct rcl_context_t:
         pass
+    bint rcl_context_is_valid(const rcl_context_t* context)
     ctypedef struct rcl_subscription_t:
         pass
     ctypedef struct rcl_publisher_t:
@@ -138,9 +148,21 @@ EVENTS[:] = [RCL_SUBSCRIPTION_REQUESTED_INCOMPATIBLE_QOS, RCL_SUBSCRIPTION_INCOM
 # read between waits (the guard condition wakes the wait at once).
 cdef int64_t WAIT_NS = 250000000
 cdef int64_t EVENTS_NS = 250000000
+# After an rcl error of the wait or a take, the thread waits before it tries again, from
+# the first pause doubling to the last (a failing rmw must not spin a core), ns; and it says
+# errors at most once per SAY_NS, with how many it did not say.
+cdef int64_t FIRST_PAUSE_NS = 1000000
+cdef int64_t LAST_PAUSE_NS = 256000000
+cdef int64_t SAY_NS = 1000000000
 # The first size of the reused buffers, bytes (an Odometry is about 750); rmw grows the
 # input's, write_output the outputs'.
 cdef size_t FIRST_CAPACITY = 1024
+
+
+cdef int64_t monotonic_ns() noexcept nogil:
+    cdef timespec now
+    clock_gettime(CLOCK_MONOTONIC, &now)
+    return <int64_t>now.tv_sec * 1000000000 + now.tv_nsec
 
 
 def rmw_implementation():
@@ -156,16 +178,30 @@ cdef class Plane:
     the order of the Stream's outputs; fix: the rcl_publisher_t* of `fix` (0: none); slow:
     called with the GIL as slow(kind, data) (kind 0 odom, 1 imu, 2 gnss; data the CDR
     bytes) for a message the Stream does not convert plainly; follow: called with the GIL
-    after each such message and on release(), returns the Stream that alone decides the
-    next message (or None); event: called with the GIL as event(kind, what, total_count,
-    total_count_change, last_policy_kind) for each event of an input, what 0 for a
-    requested incompatible QoS (rmw_requested_qos_incompatible_event_status_t), 1 for an
-    incompatible type (rmw_incompatible_type_status_t; last_policy_kind 0); failed: called with
-    the GIL as failed(words) on an rcl error, returns whether to go on. Start with `start`,
-    stop with `stop` (joins the thread), before the subscriptions are destroyed.
+    after each such message (whether or not slow raised) and on release(), returns the
+    Stream that alone decides the next message (or None); event: called with the GIL as
+    event(kind, what, total_count, total_count_change, last_policy_kind) for each event of
+    an input, what 0 for a requested incompatible QoS
+    (rmw_requested_qos_incompatible_event_status_t), 1 for an incompatible type
+    (rmw_incompatible_type_status_t; last_policy_kind 0); failed: called with the GIL as
+    failed(words) on an rcl error or an exception in Python (at most once a second, the
+    rest counted in the next words), returns whether to go on. The thread ends by itself
+    when the context is shut down. Start with `start`; `stop` (joins the thread, unless
+    called from it) before the subscriptions and publishers are destroyed.
     """
 
+    # The monitor between the thread and the control plane: `busy` while the thread
+    # handles a message, `held` while a control caller holds it, `wanting` callers waiting
+    # for it. The thread takes no message while a caller holds or waits (the handoff is
+    # fair: a caller waits for one message at most, whatever the backlog).
     cdef pthread_mutex_t lock
+    cdef pthread_cond_t thread_turn
+    cdef pthread_cond_t control_turn
+    cdef bint busy, held
+    cdef int wanting
+    # The control caller holding the monitor (its thread ident) and how deep.
+    cdef long holder
+    cdef int depth
     cdef rcl_context_t* context
     cdef rcl_wait_set_t ws
     cdef rcl_guard_condition_t wake
@@ -185,12 +221,21 @@ cdef class Plane:
     cdef long owner
     cdef int stopping
     cdef bint ready
+    # Errors: the pause before the next try, when they were last said, how many since.
+    cdef int64_t pause_ns, said_ns
+    cdef int64_t unsaid
+    # Where the exceptions already said with their traceback came from.
+    cdef set tracebacks
     cdef readonly int64_t fast_messages
     cdef readonly int64_t slow_messages
+    cdef readonly int64_t errors
 
     def __cinit__(self):
         cdef int k, e
         pthread_mutex_init(&self.lock, NULL)
+        pthread_cond_init(&self.thread_turn, NULL)
+        pthread_cond_init(&self.control_turn, NULL)
+        self.busy, self.held, self.wanting, self.holder, self.depth = False, False, 0, 0, 0
         self.ws = rcl_get_zero_initialized_wait_set()
         self.wake = rcl_get_zero_initialized_guard_condition()
         self.taken = rmw_get_zero_initialized_serialized_message()
@@ -201,6 +246,8 @@ cdef class Plane:
                 self.has_event[k][e] = False
         self.ready, self.stopping, self.owner = False, 0, -1
         self.events_read = 0
+        self.pause_ns, self.said_ns, self.unsaid, self.errors = 0, -SAY_NS, 0, 0
+        self.tracebacks = set()
 
     def __init__(self, size_t context, tuple inputs not None, size_t fix, slow, follow,
                  event, failed):
@@ -262,16 +309,40 @@ cdef class Plane:
         self.owner = threading.get_ident()
         with nogil:
             self.loop()
+        # Stopped from its own Python (a slow message's), the thread frees what it used
+        # once it no longer uses it; stop() from elsewhere joins first, then frees.
+        if self.stopping:
+            self.fini()
+
+    @property
+    def running(self):
+        """Whether the thread runs (started, and neither stopped nor ended by itself)."""
+        return self.thread is not None and self.thread.is_alive()
+
+    def request_stop(self):
+        """Make the thread end after the message it handles, without waiting for it.
+
+        For callers that hold what the thread's Python may need (the context's shutdown
+        callbacks run under the context's lock, which the failed() callback takes).
+        """
+        self.stopping = 1
+        with nogil:
+            pthread_mutex_lock(&self.lock)
+            pthread_cond_broadcast(&self.thread_turn)
+            pthread_mutex_unlock(&self.lock)
+        if self.ready and rcl_trigger_guard_condition(&self.wake) != RCL_RET_OK:
+            rcl_reset_error()   # then the wait ends within WAIT_NS
 
     def stop(self):
-        """Stop the thread and wait for it; then free what rcl gave (idempotent)."""
-        cdef rcl_ret_t ret
-        self.stopping = 1
-        if self.ready:
-            ret = rcl_trigger_guard_condition(&self.wake)
-            if ret != RCL_RET_OK:   # then the wait ends within WAIT_NS
-                rcl_reset_error()
-        if self.thread is not None and self.thread.ident != threading.get_ident():
+        """Stop the thread and wait for it; then free what rcl gave (idempotent).
+
+        From the thread itself (a slow message's Python), it ends the thread after that
+        message, which frees what it used on its way out.
+        """
+        self.request_stop()
+        if self.thread is not None and self.thread.ident == threading.get_ident():
+            return
+        if self.thread is not None:
             self.thread.join()
         self.thread = None
         self.fini()
@@ -298,6 +369,8 @@ cdef class Plane:
     def __dealloc__(self):
         self.stopping = 1
         self.fini()
+        pthread_cond_destroy(&self.thread_turn)
+        pthread_cond_destroy(&self.control_turn)
         pthread_mutex_destroy(&self.lock)
 
     # --- the control plane --------------------------------------------------------------
@@ -305,12 +378,25 @@ cdef class Plane:
     def hold(self):
         """Wait until no message is being handled, and keep the next one waiting.
 
-        From the plane's own thread (a slow message's Python), nothing to wait for.
+        The wait lasts one message at most: the thread takes none while a caller waits.
+        From the plane's own thread (a slow message's Python), or again from the caller
+        holding it, nothing to wait for.
         """
-        if threading.get_ident() == self.owner:
+        cdef long me = threading.get_ident()
+        if me == self.owner:
+            return
+        if self.held and me == self.holder:
+            self.depth += 1
             return
         with nogil:
             pthread_mutex_lock(&self.lock)
+            self.wanting += 1
+            while self.busy or self.held:
+                pthread_cond_wait(&self.control_turn, &self.lock)
+            self.wanting -= 1
+            self.held = True
+            pthread_mutex_unlock(&self.lock)
+        self.holder, self.depth = me, 1
 
     cdef int use(self, Stream stream) except -1:
         self.stream, self.direct = stream, stream is not None
@@ -319,17 +405,49 @@ cdef class Plane:
     def release(self, Stream stream):
         """Decide the next messages with `stream` (None: all by `slow`), and let them come."""
         self.use(stream)
-        if threading.get_ident() != self.owner:
+        if threading.get_ident() == self.owner:
+            return
+        self.depth -= 1
+        if self.depth > 0:
+            return
+        self.holder = 0
+        with nogil:
+            pthread_mutex_lock(&self.lock)
+            self.held = False
+            pthread_cond_broadcast(&self.control_turn)
+            pthread_cond_broadcast(&self.thread_turn)
             pthread_mutex_unlock(&self.lock)
 
     # --- the thread ---------------------------------------------------------------------
+
+    cdef bint take_turn(self) noexcept nogil:
+        # The monitor for one message, after any control caller holding or waiting for it;
+        # False where the thread is to stop instead.
+        pthread_mutex_lock(&self.lock)
+        while (self.held or self.wanting) and not self.stopping:
+            pthread_cond_wait(&self.thread_turn, &self.lock)
+        self.busy = not self.stopping
+        pthread_mutex_unlock(&self.lock)
+        return self.busy
+
+    cdef void end_turn(self) noexcept nogil:
+        pthread_mutex_lock(&self.lock)
+        self.busy = False
+        if self.wanting:
+            pthread_cond_broadcast(&self.control_turn)
+        pthread_mutex_unlock(&self.lock)
+
+    cdef bint going(self) noexcept nogil:
+        # Not stopped, and the context still up (a shutdown, whoever made it, ends the
+        # thread: the node's handles may go with it).
+        return not self.stopping and rcl_context_is_valid(self.context)
 
     cdef void loop(self) noexcept nogil:
         cdef size_t index
         cdef int k, any_taken
         cdef bint pending[3]
         cdef rcl_ret_t ret
-        while not self.stopping:
+        while self.going():
             ret = rcl_wait_set_clear(&self.ws)
             for k in range(3):
                 if ret == RCL_RET_OK:
@@ -337,7 +455,7 @@ cdef class Plane:
             if ret == RCL_RET_OK:
                 ret = rcl_wait_set_add_guard_condition(&self.ws, &self.wake, &index)
             if ret != RCL_RET_OK:
-                if not self.error('rcl_wait_set_add_subscription'):
+                if not self.error('rcl_wait_set_add_subscription', True):
                     return
                 continue
             ret = rcl_wait(&self.ws, WAIT_NS)
@@ -346,7 +464,7 @@ cdef class Plane:
             if ret == RCL_RET_TIMEOUT:
                 continue
             if ret != RCL_RET_OK:
-                if not self.error('rcl_wait'):
+                if not self.error('rcl_wait', True):
                     return
                 continue
             for k in range(3):
@@ -354,7 +472,7 @@ cdef class Plane:
             # What each ready subscription holds, one message of each in turn: the order
             # the messages came in, as near as the inputs' queues tell.
             any_taken = 1
-            while any_taken and not self.stopping:
+            while any_taken and self.going():
                 any_taken = 0
                 for k in range(3):
                     if not pending[k]:
@@ -365,23 +483,22 @@ cdef class Plane:
                         continue
                     if ret != RCL_RET_OK:
                         pending[k] = False
-                        if not self.error('rcl_take_serialized_message'):
+                        if not self.error('rcl_take_serialized_message', True):
                             return
                         continue
+                    self.pause_ns = 0
                     any_taken = 1
-                    pthread_mutex_lock(&self.lock)
+                    if not self.take_turn():
+                        return
                     if not self.handle(k):
                         self.handle_slowly(k)
-                    pthread_mutex_unlock(&self.lock)
+                    self.end_turn()
 
     cdef bint read_events(self) noexcept nogil:
         # Every input's events, once EVENTS_NS has passed since they were last read; whether
         # to go on.
-        cdef timespec now
-        cdef int64_t ns
+        cdef int64_t ns = monotonic_ns()
         cdef int k, e
-        clock_gettime(CLOCK_MONOTONIC, &now)
-        ns = <int64_t>now.tv_sec * 1000000000 + now.tv_nsec
         if ns - self.events_read < EVENTS_NS:
             return True
         self.events_read = ns
@@ -402,22 +519,20 @@ cdef class Plane:
                                                 and status.total_count_change <= 0):
             return True
         if ret != RCL_RET_OK:
-            return self.error('rcl_take_event')
+            return self.error('rcl_take_event', False)
         with gil:
             try:
                 self.event(k, e, status.total_count, status.total_count_change,
                            status.last_policy_kind)
             except BaseException as exc:   # noqa: B902  (nothing may leave the thread)
-                try:
-                    self.failed(f'an event in Python: {exc!r}')
-                except BaseException:   # noqa: B902
-                    pass
+                return self.say_exception('an event in Python', exc)
         return True
 
     cdef bint handle(self, int k) noexcept nogil:
         # The message just taken, of input k, converted and published in compiled code;
-        # False where Python has to see it.
-        cdef int kind = KINDS[k], j, code
+        # False where Python has to see it. Its NavSatFix `fix` goes first, then the frame
+        # outputs, as on the rclpy path: whoever has an output finds the rest done.
+        cdef int kind = KINDS[k], j, code, published = 0
         cdef Header hdr
         cdef Py_ssize_t size = 0
         cdef Py_ssize_t sizes[3]
@@ -433,21 +548,24 @@ cdef class Plane:
             size = max(size, sizes[j])
         if not self.room(size):
             return False
-        # A publish that fails is said (error); the message was converted and counts so.
-        for j in range(self.stream.n_out):
-            self.written.buffer_length = sizes[j]
-            self.stream.write_output(kind, j, p, &hdr, self.written.buffer)
-            self.publish(self.pubs[k][j])
         # The Odometry's NavSatFix counts as made, as the rclpy path counts it, whether or
-        # not a `fix` publisher exists.
+        # not a `fix` publisher exists; a publish that fails is said, and what it would
+        # have sent is not counted as published.
         if kind == KIND_ODOMETRY and self.stream.fix_out:
             size = self.stream.fix_size(p, &hdr)
             fixed = size != 0
             if fixed and self.fix_pub != NULL and self.room(size):
                 self.stream.write_fix(p, &hdr, self.written.buffer)
                 self.written.buffer_length = size
-                self.publish(self.fix_pub)
-        self.stream.tally(kind, (1 << self.stream.n_out) - 1, fixed)
+                fixed = self.publish(self.fix_pub)
+        for j in range(self.stream.n_out):
+            if self.stopping:
+                break
+            self.written.buffer_length = sizes[j]
+            self.stream.write_output(kind, j, p, &hdr, self.written.buffer)
+            if self.publish(self.pubs[k][j]):
+                published |= 1 << j
+        self.stream.tally(kind, published, fixed)
         self.fast_messages += 1
         return True
 
@@ -458,20 +576,71 @@ cdef class Plane:
         return rmw_serialized_message_resize(&self.written, <size_t>size) == RCL_RET_OK
 
     cdef bint publish(self, const rcl_publisher_t* publisher) noexcept nogil:
+        # Whether it was published; a failure is said, and stops the thread where failed()
+        # says so (after a shutdown every publish fails: nothing more is tried).
         if rcl_publish_serialized_message(publisher, &self.written, NULL) == RCL_RET_OK:
             return True
-        self.error('rcl_publish_serialized_message')
+        if not self.error('rcl_publish_serialized_message', False):
+            self.stopping = 1
         return False
 
-    cdef bint error(self, const char* what) noexcept nogil:
-        # An rcl error, said in Python; whether to go on (the context still up).
-        with gil:
-            words = rcl_get_error_string().str.decode('utf-8', 'replace')
+    cdef bint error(self, const char* what, bint pause) noexcept nogil:
+        # An rcl error: said in Python at most once per SAY_NS (the others counted in the
+        # next words), after a pause where the same call would fail again at once (the
+        # wait, a take); whether to go on (failed() says, or the context when unsaid).
+        cdef int64_t ns = monotonic_ns()
+        cdef bint go_on
+        self.errors += 1
+        if ns - self.said_ns < SAY_NS:
+            self.unsaid += 1
             rcl_reset_error()
-            try:
-                return bool(self.failed(f'{what.decode()} failed: {words}'))
-            except BaseException:   # noqa: B902  (nothing may leave the thread)
-                return False
+            go_on = self.going()
+        else:
+            self.said_ns = ns
+            with gil:
+                words = rcl_get_error_string().str.decode('utf-8', 'replace')
+                rcl_reset_error()
+                if self.unsaid:
+                    words += f' ({self.unsaid} more errors in the last second not said)'
+                self.unsaid = 0
+                try:
+                    go_on = bool(self.failed(f'{what.decode()} failed: {words}'))
+                except BaseException:   # noqa: B902  (nothing may leave the thread)
+                    go_on = False
+        if go_on and pause:
+            self.pause()
+        return go_on and self.going()
+
+    cdef void pause(self) noexcept nogil:
+        # The back-off before the next try, cut short by stop().
+        cdef timespec until
+        cdef int64_t ns
+        self.pause_ns = FIRST_PAUSE_NS if self.pause_ns == 0 else min(2 * self.pause_ns,
+                                                                       LAST_PAUSE_NS)
+        clock_gettime(CLOCK_REALTIME, &until)
+        ns = until.tv_nsec + self.pause_ns
+        until.tv_sec += ns // 1000000000
+        until.tv_nsec = ns % 1000000000
+        pthread_mutex_lock(&self.lock)
+        if not self.stopping:
+            pthread_cond_timedwait(&self.thread_turn, &self.lock, &until)
+        pthread_mutex_unlock(&self.lock)
+
+    cdef bint say_exception(self, str where, BaseException exc):
+        # An exception in the thread's Python, said with its traceback the first time it
+        # comes from its place, in one line after that; whether to go on.
+        tb = traceback.extract_tb(exc.__traceback__)
+        last = tb[len(tb) - 1] if tb else None
+        place = (type(exc), last.filename, last.lineno) if last else (type(exc),)
+        if place in self.tracebacks:
+            words = f'{where}: {exc!r} (again)'
+        else:
+            self.tracebacks.add(place)
+            words = f'{where}: ' + ''.join(traceback.format_exception(exc)).rstrip()
+        try:
+            return bool(self.failed(words))
+        except BaseException:   # noqa: B902  (nothing may leave the thread)
+            return False
 
     cdef void handle_slowly(self, int k) noexcept nogil:
         with gil:
@@ -480,9 +649,14 @@ cdef class Plane:
                                              self.taken.buffer_length)
             try:
                 self.slow(k, data)
-                self.use(self.follow())
             except BaseException as exc:   # noqa: B902  (nothing may leave the thread)
+                if not self.say_exception('a message in Python', exc):
+                    self.stopping = 1
+            finally:
+                # Whatever the message did, the next is decided by the pipeline's state.
                 try:
-                    self.failed(f'a message in Python: {exc!r}')
-                except BaseException:   # noqa: B902
-                    pass
+                    self.use(self.follow())
+                except BaseException as exc:   # noqa: B902
+                    self.use(None)
+                    if not self.say_exception('the Stream after a message', exc):
+                        self.stopping = 1

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -36,6 +37,7 @@ import time
 from typing import Any, Callable, Final, Iterator, Literal, Sequence
 
 import rclpy
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos, QosDurability, \
     QosHistory, QosLiveliness, QosReliability, QosTime
@@ -162,6 +164,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         'processes (default with --output-dir: the CPUs this process may use)')
     parser.add_argument('--scheduler', metavar='ADDRESS',
                         help='run on this running Dask scheduler (tcp://HOST:8786) instead')
+    parser.add_argument('--dashboard', action='store_true',
+                        help="serve the Dask cluster's dashboard and print its address")
     parser.add_argument('--params-file', type=Path,
                         help="the node's parameter file (keyed /** or by node name)")
     parser.add_argument('-r', '--remap', action='append', default=[], metavar='FROM:=TO',
@@ -274,16 +278,48 @@ def _batches(source: Input, parts: Sequence[int] | None = None) -> Iterator[Batc
 
 # --- the conversion ------------------------------------------------------------------------
 
-def _make_node(options: Options, context: rclpy.Context) -> FrameConverterNode:
-    # The node must not talk to anything: no discovery, no rosout, no parameter services.
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+# What the node's rcl context must not take from the environment: any discovery of peers
+# (ROS_LOCALHOST_ONLY, deprecated, overrides the range in rcl_init), and Fast DDS's own
+# discovery server. rclpy's InitOptions has no discovery options, so the environment is set
+# around rcl_init and the node's participant, and given back.
+DISCOVERY_OFF: Final = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF', 'ROS_LOCALHOST_ONLY': None,
+                        'ROS_STATIC_PEERS': None, 'ROS_DISCOVERY_SERVER': None}
+
+
+@contextmanager
+def _environment(values: dict[str, str | None]) -> Iterator[None]:
+    # os.environ set to `values` (None: unset) for the block, then as it was.
+    before = {name: os.environ.get(name) for name in values}
     try:
-        # No rclpy signal handlers: they would shut the context down and let the loop run
-        # on; main() turns SIGINT and SIGTERM into Interrupted, which cleans up.
-        rclpy.init(args=options.ros_args(), context=context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        return FrameConverterNode(context=context, namespace=options.namespace,
-                                  enable_rosout=False, start_parameter_services=False)
+        for name, value in values.items():
+            _set_env(name, value)
+        yield
+    finally:
+        for name, value in before.items():
+            _set_env(name, value)
+
+
+def _set_env(name: str, value: str | None) -> None:
+    if value is None:
+        os.environ.pop(name, None)
+    else:
+        os.environ[name] = value
+
+
+def _make_node(options: Options, context: rclpy.Context) -> FrameConverterNode:
+    # The node must talk to nobody and start no thread, whatever the environment and the
+    # parameters say: no discovery, no rosout, no parameter services, no data plane (a
+    # constructor override wins over --params-file and -p; the bag feeds the pipeline).
+    try:
+        with _environment(DISCOVERY_OFF):
+            # No rclpy signal handlers: they would shut the context down and let the loop
+            # run on; main() turns SIGINT and SIGTERM into Interrupted, which cleans up.
+            rclpy.init(args=options.ros_args(), context=context,
+                       signal_handler_options=SignalHandlerOptions.NO)
+            return FrameConverterNode(
+                context=context, namespace=options.namespace, enable_rosout=False,
+                start_parameter_services=False,
+                parameter_overrides=[Parameter('data_plane', value=False)])
     except BagError:
         raise
     except Exception as exc:  # noqa: B902 (ValueError, rclpy's parameter and name errors)
@@ -308,8 +344,8 @@ def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
         summary.types.setdefault(conn.topic, conn.msgtype)
         summary.read[conn.topic] += 0   # listed even when it holds no message
     if not any(conn.topic in summary.inputs for conn in connections):
-        raise BagError(f'the input has neither {summary.inputs[0]} nor {summary.inputs[1]} '
-                       '(remap with -r); its topics: ' + ', '.join(sorted(summary.types)))
+        raise _without_inputs(source.path, list(zip(summary.inputs, (ODOMETRY, IMU, NAVSATFIX))),
+                              summary.types)
     for (kind, msgtype, feed), topic in zip(kinds, summary.inputs):
         outputs = []
         if kind == 'gnss' and not any(conn.topic == topic for conn in connections):
@@ -395,6 +431,20 @@ def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
     summary.dropped.update(pipeline.dropped - before[0])
     summary.skipped.update(pipeline.skipped - before[1])
     summary.noted.update(pipeline.noted - before[2])
+
+
+def _without_inputs(path: Path, inputs: Sequence[tuple[str, str]],
+                    types: dict[str, str]) -> BagError:
+    # The error of a bag with none of the node's (resolved) inputs: they, the bag's topics,
+    # and a remap onto its first topic of each input's type.
+    wanted = ', '.join(f'{topic} ({msgtype.rsplit("/", 1)[1]})' for topic, msgtype in inputs)
+    topics = sorted(types)
+    remaps = [f'-r {topic}:={found}' for topic, msgtype in inputs
+              if (found := next((t for t in topics if types[t] == msgtype), None))]
+    return BagError(f'input {path} has none of the inputs {wanted}; its topics: ' + (
+        ', '.join(f'{t} ({types[t]})' for t in topics) or 'none') + '; ' + (
+        'remap with ' + ' '.join(remaps) if remaps
+        else 'none of them is an Odometry, Imu or NavSatFix to remap'))
 
 
 def _rebuild(source: Input, part: int, pipeline: Any, state: dict[int, Callable[[bytes], Fed]],

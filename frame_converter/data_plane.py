@@ -89,6 +89,14 @@ class DataPlane:
             _pointer(fix) if fix is not None else 0, slow,
             lambda: pipeline.direct_stream,
             lambda kind, what, *status: events[kind][what](EventStatus(*status)), failed)
+        # A shutdown of the context, whoever makes it, ends the thread (it also sees the
+        # context invalid within one wait). Not joined there: rclpy runs these callbacks
+        # under the context's lock, which the thread's failed() may be waiting for.
+        # (A bound method of this object: rclpy keeps it weakly.)
+        node.context.on_shutdown(self._shut_down)
+
+    def _shut_down(self) -> None:
+        self._plane.request_stop()
 
     def start(self) -> None:
         """Start the thread: the inputs' messages (queued until then) are carried from now."""
@@ -108,6 +116,19 @@ class DataPlane:
         """(messages carried in compiled code, messages handed to Python) so far."""
         return self._plane.fast_messages, self._plane.slow_messages
 
+    @property
+    def running(self) -> bool:
+        """Whether the thread runs: started, not stopped, and its context not shut down."""
+        return bool(self._plane.running)
+
+    @property
+    def errors(self) -> int:
+        """The rcl errors the thread met (said at most once a second)."""
+        return int(self._plane.errors)
+
     def stop(self) -> None:
-        """Stop the thread and wait for it (before the subscriptions are destroyed)."""
+        """Stop the thread and wait for it (before the subscriptions are destroyed).
+
+        From the thread itself (a slow message's Python), it ends after that message.
+        """
         self._plane.stop()

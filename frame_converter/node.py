@@ -32,6 +32,7 @@ from .parameters import declare_parameters, parameter_values, warn_unknown_overr
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, incompatible_type_handler, \
     INPUT_DEPTH, latched_qos, overriding_options, reliable_qos, tf_qos
+from .executable import StopSignals
 from .spinning import run
 
 __all__ = ['FrameConverterNode', 'main']
@@ -172,6 +173,19 @@ class FrameConverterNode(Node):
             self._plane = None
         super().destroy_node()
 
+    def destroy_subscription(self, subscription: Subscription) -> bool:
+        """Destroy a subscription; an input's stops the data plane first (said once).
+
+        The other inputs go through the executor from then on (without their QoS events).
+        """
+        if self._plane is not None and subscription in self._plane.subscriptions:
+            self._plane.stop()
+            self._plane = None
+            self.get_logger().warning(
+                f'input {subscription.topic_name} destroyed: the data plane stopped, the '
+                'other inputs go through rclpy')
+        return bool(super().destroy_subscription(subscription))
+
     def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
         return self.create_publisher(
             msg_type, topic, reliable_qos(), qos_overriding_options=overrides,
@@ -235,12 +249,26 @@ class FrameConverterNode(Node):
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """Set each parameter (rclpy's), between two messages of the data plane."""
+        with self._held():
+            return super().set_parameters(parameter_list)
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """Set the parameters at once (rclpy's), between two messages of the data plane.
+
+        One lock for a user's change and a fix's origin written into the parameters (from
+        the data plane's thread, which holds it): the one set after the other, whole.
+        """
+        with self._held():
+            return super().set_parameters_atomically(parameter_list)
+
     def _apply_parameters(self, params: list[Parameter]) -> None:
         if self._mirroring_origin == threading.get_ident():
             return   # the pipeline's own origin from a fix, already in use
-        values = parameter_values(self)
         names = {p.name for p in params}
         with self._held():
+            values = parameter_values(self)
             self.pipeline.configure(settings_from(values), str(values['origin']),
                                     origin_set=bool(names & set(ORIGIN_KEYS)))
             self.pipeline.origin_max_std = float(values['origin_max_std'])
@@ -378,10 +406,13 @@ def _announced() -> FrameConverterNode:
     return node
 
 
-def main(args: list[str] | None = None) -> int:
-    """Run the node until SIGINT or SIGTERM; return the process exit status."""
+def main(args: list[str] | None = None, stops: StopSignals | None = None) -> int:
+    """Run the node until SIGINT or SIGTERM; return the process exit status.
+
+    stops: the handler executable.main installed before these imports, or None.
+    """
     try:
-        run(_announced, args)
+        run(_announced, args, stops)
     except ValueError as exc:
         # An invalid configuration at start-up (ParameterError among them): say why in
         # one line, and fail.

@@ -27,7 +27,8 @@ __all__ = ['PACKAGE_FILES', 'copy_package', 'build_workspace', 'installed_config
            'die_with_parent', 'start_node', 'stop_node', 'run_installed', 'isolate_ros',
            'processes_using', 'SpinningNode', 'DaskScheduler']
 
-PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'frame_converter',
+PACKAGE_FILES = ['package.xml', 'setup.py', 'setup.cfg', 'resource', 'scripts',
+                 'frame_converter',
                  'config', 'launch', 'README.md']
 
 
@@ -181,38 +182,62 @@ class DaskScheduler:
     As a user starts them, for the tests and the benchmark of convert_bag's --scheduler.
     Started in `work` with the environment `env`, killed with this process if it dies;
     `address` is the scheduler's, `workers` the worker processes' pids once they all
-    joined; `close()` stops them all.
+    joined; `close()` stops them all. Their output goes to scheduler.log and workers.log
+    in `logs` (`work` unless given); if either does not start, a RuntimeError says whether
+    it exited (with what status) or ran out of `timeout`, and the last lines it wrote.
     """
 
     def __init__(self, work: Path, env: Mapping[str, str], workers: int = 2,
-                 timeout: float = 60.0) -> None:
+                 timeout: float = 60.0, logs: Path | None = None) -> None:
         from distributed import Client   # Dask is imported only where it is used
+        # Absolute: the processes run in `work`, where a relative path names another place
+        # (make bench's `--output bench_output`: the scheduler, told to write its address
+        # to bench_output/fleet_bench/scheduler.json from there, could not, and exited).
+        work = work.absolute()
+        logs = work if logs is None else logs.absolute()
+        logs.mkdir(parents=True, exist_ok=True)
         file = work / 'scheduler.json'
-        self.procs = [subprocess.Popen(
-            [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
-             '--port', '0', '--no-dashboard', '--dashboard-address', '127.0.0.1:0',
-             '--scheduler-file', str(file)], cwd=work, env=dict(env),
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=die_with_parent)]
+        no_dashboard = ['--no-dashboard', '--dashboard-address', '127.0.0.1:0']
+        self.procs: list[subprocess.Popen[bytes]] = []
         try:
+            scheduler = self._start(work, env, logs / 'scheduler.log', 'dask_scheduler',
+                                    '--host', '127.0.0.1', '--port', '0', *no_dashboard,
+                                    '--scheduler-file', str(file))
             deadline = time.monotonic() + timeout
-            while not file.exists():
-                if self.procs[0].poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError('the Dask scheduler did not start')
+            while True:
+                try:
+                    self.address: str = json.loads(file.read_text())['address']
+                    break
+                except (OSError, ValueError, KeyError):   # not there, or not whole yet
+                    pass
+                if scheduler.poll() is not None or time.monotonic() > deadline:
+                    raise _not_started('the Dask scheduler', scheduler,
+                                       logs / 'scheduler.log', timeout)
                 time.sleep(0.05)
-            time.sleep(0.1)   # written whole
-            self.address: str = json.loads(file.read_text())['address']
-            self.procs.append(subprocess.Popen(
-                [sys.executable, '-m', 'distributed.cli.dask_worker', self.address,
-                 '--nworkers', str(workers), '--nthreads', '1', '--host', '127.0.0.1',
-                 '--no-dashboard', '--dashboard-address', '127.0.0.1:0'], cwd=work,
-                env=dict(env), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                preexec_fn=die_with_parent))
-            with Client(self.address, timeout=30) as client:
-                client.wait_for_workers(workers, timeout=timeout)
-                self.workers: list[int] = list(client.run(os.getpid).values())
+            worker = self._start(work, env, logs / 'workers.log', 'dask_worker', self.address,
+                                 '--nworkers', str(workers), '--nthreads', '1',
+                                 '--host', '127.0.0.1', *no_dashboard)
+            try:
+                with Client(self.address, timeout=30) as client:
+                    client.wait_for_workers(workers, timeout=timeout)
+                    self.workers: list[int] = list(client.run(os.getpid).values())
+            except Exception as exc:
+                raise _not_started('the Dask workers', worker, logs / 'workers.log',
+                                   timeout) from exc
         except BaseException:
             self.close()
             raise
+
+    def _start(self, work: Path, env: Mapping[str, str], log: Path, command: str,
+               *args: str) -> subprocess.Popen[bytes]:
+        """Start distributed.cli.`command` in `work`, its stdout and stderr to `log`."""
+        with log.open('wb') as output:   # the child writes through a copy of its own
+            proc = subprocess.Popen(
+                [sys.executable, '-m', f'distributed.cli.{command}', *args], cwd=work,
+                env=dict(env), stdout=output, stderr=subprocess.STDOUT,
+                preexec_fn=die_with_parent)
+        self.procs.append(proc)
+        return proc
 
     def close(self) -> None:
         """Stop the workers, then the scheduler (SIGTERM, SIGKILL after 30 s)."""
@@ -223,3 +248,17 @@ class DaskScheduler:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+
+
+def _not_started(what: str, proc: subprocess.Popen[bytes], log: Path, timeout: float,
+                 lines: int = 20) -> RuntimeError:
+    """Say why `what` did not start: its exit status or the timeout, and what it wrote."""
+    status = proc.poll()
+    why = f'did not start within {timeout:g} s (stopped)' if status is None else \
+        f'exited with status {status}'
+    try:
+        tail = log.read_text(errors='replace').splitlines()[-lines:]
+    except OSError:
+        tail = []
+    return RuntimeError(f'{what} {why}; the last lines of its output ({log}):\n'
+                        + ('\n'.join(tail) if tail else '(none)'))

@@ -11,9 +11,7 @@ KeyboardInterrupt out of destroy_node() or an exit by signal.
 
 from __future__ import annotations
 
-import signal
 import time
-from types import FrameType
 from typing import Callable
 
 import rclpy
@@ -21,6 +19,8 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.task import Future
+
+from .executable import ignore_stop_signals, STOP_SIGNALS, StopSignals
 
 __all__ = ['EventsExecutor', 'EXECUTORS', 'SPIN_SLICE', 'SHUTDOWN_GRACE', 'STOP_SIGNALS',
            'spin_until_shutdown', 'run']
@@ -37,7 +37,6 @@ EXECUTORS = ('events', 'single_threaded')
 SPIN_SLICE = 1.0
 # How long an executor error may precede the context's shutdown and still be one, s.
 SHUTDOWN_GRACE = 1.0
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def _shut_down_within(seconds: float) -> bool:
@@ -102,48 +101,34 @@ def spin_until_shutdown(node: Node, events: bool = False) -> None:
             raise
 
 
-class _StopSignals:
-    """The Python-level handler of SIGINT and SIGTERM while run() runs: it records them.
-
-    Installed before rclpy.init(), so that rclpy's own handlers, which shut the context
-    down, chain to it (rclpy calls the handler it replaced). In place of Python's default
-    SIGINT handler, it raises no KeyboardInterrupt: the shutdown ends the spin, and a
-    second signal finds nothing to interrupt.
-    """
-
-    def __init__(self) -> None:
-        self.received: list[int] = []
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        self.received.append(signum)
-        # rclpy's handler has already shut the context down (it ran first, then chained
-        # here): a second signal could only race the teardown (an EventsExecutor aborted
-        # on a SIGTERM 50 ms after the SIGINT), so from now on both are ignored.
-        for sig in STOP_SIGNALS:
-            signal.signal(sig, signal.SIG_IGN)
-
-
 def _executor_of(node: Node) -> str:
     return str(node.get_parameter('executor').value) if node.has_parameter('executor') \
         else EXECUTORS[0]
 
 
-def run(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
+def run(make_node: Callable[[], Node], args: list[str] | None = None,
+        stops: StopSignals | None = None) -> None:
     """Run the node `make_node()` makes until SIGINT or SIGTERM, then destroy it cleanly.
 
-    args: the command line (rclpy.init's). The node's `executor` parameter, where it has
-    one, chooses what spins it (EXECUTORS; events without one). An exception out of
-    make_node() (an invalid configuration, say) is raised after the cleanup, unless a
-    stop signal came first. On return SIGINT and SIGTERM are left ignored: the process is
-    stopping, and a signal during the interpreter's exit would still kill it (Python
-    resets its own handlers to the default ones there).
+    args: the command line (rclpy.init's). stops: the stop-signal handler the executable
+    installed before its imports (executable.main), whose signals, if it heard any, stop
+    the run before the node is made; None: installed here. The node's `executor`
+    parameter, where it has one, chooses what spins it (EXECUTORS; events without one). An
+    exception out of make_node() (an invalid configuration, say) is raised after the
+    cleanup, unless a stop signal came first. On return SIGINT and SIGTERM are left
+    ignored: the process is stopping, and a signal during the interpreter's exit would
+    still kill it (Python resets its own handlers to the default ones there).
     """
-    stops = _StopSignals()
-    for sig in STOP_SIGNALS:
-        signal.signal(sig, stops)
-    rclpy.init(args=args)
+    if stops is None:
+        stops = StopSignals().install()
     node: Node | None = None
     try:
+        if stops.received:
+            return
+        rclpy.init(args=args)
+        # A signal before rclpy.init installed its handlers shut nothing down.
+        if stops.received:
+            return
         node = make_node()
         spin_until_shutdown(node, _executor_of(node) == 'events')
     except Exception:  # noqa: B902
@@ -157,5 +142,4 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
                 node.destroy_node()
             rclpy.try_shutdown()
         finally:
-            for sig in STOP_SIGNALS:
-                signal.signal(sig, signal.SIG_IGN)
+            ignore_stop_signals()

@@ -8,15 +8,23 @@ reset and destruction in the middle of a burst leave no thread and nothing incon
 
 from __future__ import annotations
 
+import json
 import math
+import os
+from pathlib import Path
+import subprocess
+import sys
 import threading
 import time
-from typing import Any
+from contextlib import contextmanager
+from typing import Any, Iterator
 
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 import rclpy
+import rclpy.executors
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, NavSatFix
@@ -24,6 +32,7 @@ from std_srvs.srv import Trigger
 
 import frame_converter as fc
 from frame_converter.data_plane import unavailable
+from frame_converter.node import FrameConverterNode
 from messages import make_imu, make_odom, stamp
 from node_harness import Harness, RELIABLE
 
@@ -36,6 +45,7 @@ TOPICS = [(f'{o}/{k}', t) for o in OUTPUTS for k, t in (('odom', Odometry), ('im
     [('fix', NavSatFix)]
 R = fc.geodetic2ecef(math.radians(45.0), math.radians(45.0), 100.0)
 TIMEOUT = 10.0   # s: for a few messages through DDS on loopback
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def navsatfix(t: float) -> NavSatFix:
@@ -180,3 +190,298 @@ def test_control_plane_and_destruction_in_the_middle_of_a_burst():
         rclpy.try_shutdown(context=sender_context)
         h.close()
 
+
+
+# --- under faults ------------------------------------------------------------------------
+
+def plane_thread_alive() -> bool:
+    return any(t.name == 'frame_converter data plane' for t in threading.enumerate())
+
+
+def sender_on(context: rclpy.Context, n: int) -> tuple[Any, list[bytes]]:
+    """Return an Odometry publisher on its own node of `context`, and n messages for it."""
+    node = rclpy.create_node('sender', context=context)
+    odom = [serialize_message(make_odom(R, v=[1.0, 0.0, 0.0], t=(10 + k, 0)))
+            for k in range(n)]
+    return node.create_publisher(Odometry, 'ecef/odom', RELIABLE), odom
+
+
+@pytest.mark.parametrize('data_plane', [True, False])
+def test_fix_goes_before_the_frame_outputs(data_plane):
+    # One order on both paths: `fix` written before eci/ned/enu odom (the writers' source
+    # timestamps tell the order of the publishes, whatever order the probe reads them in).
+    h = Harness({'outputs': OUTPUTS, 'fix_output': True, 'latitude': 45.0,
+                 'longitude': 45.0, 'max_odom_age': 3600.0, 'data_plane': data_plane})
+    written: dict[str, list[int]] = {}
+    try:
+        for topic in ['fix', *(f'{o}/odom' for o in OUTPUTS)]:
+            written[topic] = []
+            h.probe.create_subscription(
+                NavSatFix if topic == 'fix' else Odometry, topic,
+                lambda msg, info, topic=topic: written[topic].append(info['source_timestamp']),
+                RELIABLE, raw=True)
+        h.wait_connected()
+        for k in range(5):
+            h.odom_pub.publish(make_odom(R, v=[1.0, 0.0, 0.0], t=(10 + k, 0)))
+        assert h.spin_until(lambda: all(len(w) == 5 for w in written.values()), TIMEOUT)
+        assert (h.node.data_plane is not None) == data_plane
+    finally:
+        h.close()
+    for k in range(5):
+        assert written['fix'][k] < min(written[f'{o}/odom'][k] for o in OUTPUTS)
+
+
+def test_a_shutdown_without_destroy_node_ends_the_plane_and_counts_nothing_more():
+    h = Harness({'outputs': ['eci', 'ned'], 'latitude': 45.0, 'longitude': 45.0,
+                 'max_odom_age': 3600.0})
+    try:
+        pub, odom = sender_on(h.context, 200)
+        assert h.spin_until(lambda: pub.get_subscription_count() > 0, TIMEOUT)
+        plane = h.node.data_plane
+        assert plane is not None and plane.running
+        # A backlog queued while the plane is held, then the context shut down under it.
+        with plane.held():
+            for data in odom:
+                pub.publish(data)
+            time.sleep(0.3)
+            published = dict(h.node.pipeline.published)
+            rclpy.try_shutdown(context=h.context)
+        deadline = time.monotonic() + 2.0
+        while plane.running and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert not plane.running and not plane_thread_alive()
+        assert dict(h.node.pipeline.published) == published
+        assert plane.errors == 0
+    finally:
+        h.close()
+
+
+def test_destroying_an_input_stops_the_plane_and_the_others_go_through_rclpy():
+    h = Harness({'outputs': ['ned'], 'latitude': 45.0, 'longitude': 45.0,
+                 'max_odom_age': 3600.0})
+    try:
+        h.listen('ned/odom', Odometry)
+        h.wait_connected()
+        imu = next(s for s in h.node.input_subscriptions if s.topic_name.endswith('/imu'))
+        assert h.node.destroy_subscription(imu)
+        assert h.node.data_plane is None and not plane_thread_alive()
+        got = h.exchange([make_odom(R, t=(10 + k, 0)) for k in range(3)], {'ned/odom': 3})
+        assert len(got['ned/odom']) == 3
+    finally:
+        h.close()
+
+
+class BlockedMirror(FrameConverterNode):
+    """Holds a fix's origin, on its way into the parameters, until `go` is set."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        self.mirroring, self.go = threading.Event(), threading.Event()
+        super().__init__(**kwargs)
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> Any:
+        if threading.current_thread().name == 'frame_converter data plane':
+            self.mirroring.set()
+            self.go.wait(TIMEOUT)
+        return super().set_parameters_atomically(parameter_list)
+
+
+@contextmanager
+def node_of(node_type: type[FrameConverterNode], **parameters: Any) -> Iterator[Any]:
+    """Yield a node of `node_type` on a Context of its own, a probe and an Odometry sender."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = node_type(context=context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in parameters.items()])
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    probe = rclpy.create_node('probe', context=context)
+    try:
+        executor.add_node(probe)
+        yield node, probe, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def connected(executor: Any, pub: Any) -> None:
+    deadline = time.monotonic() + TIMEOUT
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+    assert pub.get_subscription_count() > 0
+
+
+def test_a_users_origin_and_a_fixs_origin_are_set_one_after_the_other():
+    with node_of(BlockedMirror, origin='first_fix', max_odom_age=3600.0) as (
+            node, probe, executor):
+        assert node.data_plane is not None
+        origins: list[NavSatFix] = []
+        probe.create_subscription(NavSatFix, 'origin', origins.append, RELIABLE)
+        pub = probe.create_publisher(Odometry, 'ecef/odom', RELIABLE)
+        connected(executor, pub)
+        try:
+            pub.publish(make_odom(R, t=(10, 0)))      # becomes the origin
+            assert node.mirroring.wait(TIMEOUT)
+            # The user's latitude, set while the fix's origin is on its way into the
+            # parameters; one is set after the other, whole.
+            user = threading.Thread(target=node.set_parameters,
+                                    args=([Parameter('latitude', value=10.0)],))
+            user.start()
+            time.sleep(0.3)
+        finally:
+            node.go.set()
+        user.join(TIMEOUT)
+        settings = node.pipeline.settings
+        parameters = (node.get_parameter('latitude').value,
+                      node.get_parameter('longitude').value)
+        assert parameters[0] == 10.0
+        assert (settings.latitude, settings.longitude) == parameters
+        deadline = time.monotonic() + TIMEOUT
+        while time.monotonic() < deadline and len(origins) < 2:
+            executor.spin_once(timeout_sec=0.01)
+        assert (origins[-1].latitude, origins[-1].longitude) == parameters
+
+
+class FailingMirror(FrameConverterNode):
+    """Its fix's origin fails on its way into the parameters (in the data plane's Python)."""
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> Any:
+        if threading.current_thread().name == 'frame_converter data plane':
+            raise RuntimeError('the mirror failed')
+        return super().set_parameters_atomically(parameter_list)
+
+
+def test_after_an_exception_in_python_the_next_messages_are_fast_and_it_is_said_once(capfd):
+    with node_of(FailingMirror, origin='first_fix', max_odom_age=3600.0) as (
+            node, probe, executor):
+        plane = node.data_plane
+        assert plane is not None
+        pub = probe.create_publisher(Odometry, 'ecef/odom', RELIABLE)
+        connected(executor, pub)
+        for n in (1, 2):
+            for k in range(20):
+                pub.publish(make_odom(R, t=(10 * n + k, 0)))
+            deadline = time.monotonic() + TIMEOUT
+            while sum(plane.messages) < 20 * n and time.monotonic() < deadline:
+                time.sleep(0.01)
+            # The fix that became the origin went to Python, which failed; the Stream of
+            # the pipeline's state took the rest.
+            assert plane.messages == (19 * n, n)
+            with plane.held():
+                node.pipeline.reset_origin()   # the next fix fails the same way
+    err = capfd.readouterr().err
+    assert err.count('Traceback') == 1, err
+    assert "RuntimeError('the mirror failed') (again)" in err, err
+
+
+def test_a_parameter_change_waits_for_one_message_not_for_a_burst():
+    # The control plane's hold, against a sender that never pauses: the thread takes no
+    # message while a caller waits, so each change waits for the message in hand only.
+    with node_of(FrameConverterNode, latitude=45.0, longitude=45.0,
+                 max_odom_age=3600.0) as (node, probe, executor):
+        plane = node.data_plane
+        assert plane is not None
+        pub = probe.create_publisher(Odometry, 'ecef/odom', RELIABLE)
+        odom = [serialize_message(make_odom(R, v=[1.0, 0.0, 0.0], t=(10 + k, 0)))
+                for k in range(100)]
+        connected(executor, pub)
+        stop = threading.Event()
+
+        def send() -> None:
+            k = 0
+            while not stop.is_set():
+                pub.publish(odom[k % 100])
+                k += 1
+
+        inside: list[int] = []
+        node.add_on_set_parameters_callback(
+            lambda params: (inside.append(sum(plane.messages)),
+                            SetParametersResult(successful=True))[1])
+        thread = threading.Thread(target=send)
+        thread.start()
+        waits = []
+        try:
+            deadline = time.monotonic() + TIMEOUT
+            while sum(plane.messages) < 2000 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            for k in range(20):
+                before = sum(plane.messages)
+                start = time.monotonic()
+                node.set_parameters([Parameter('max_odom_age', value=1800.0 + k)])
+                waits.append(time.monotonic() - start)
+                assert inside[-1] - before <= 50, (inside[-1] - before, waits)
+                time.sleep(0.01)
+        finally:
+            stop.set()
+            thread.join()
+        print(f'set_parameters during a burst: max {max(waits) * 1e3:.1f} ms, '
+              f'median {sorted(waits)[10] * 1e3:.1f} ms, {sum(plane.messages)} messages')
+
+
+# A node on the data plane under an rcl fault (test/faults/rcl_faults.c, preloaded):
+# 50 Odometry through it, then its counts and the plane's after FAULT_SECONDS.
+UNDER_FAULT = """
+import json, sys, time
+import rclpy
+from rclpy.parameter import Parameter
+from frame_converter.node import FrameConverterNode
+from messages import make_odom
+from nav_msgs.msg import Odometry
+from test_data_plane import R, RELIABLE
+
+rclpy.init()
+node = FrameConverterNode(parameter_overrides=[
+    Parameter('latitude', value=45.0), Parameter('longitude', value=45.0),
+    Parameter('max_odom_age', value=3600.0), Parameter('outputs', value=['eci', 'ned', 'enu'])])
+sender = rclpy.create_node('sender')
+pub = sender.create_publisher(Odometry, 'ecef/odom', RELIABLE)
+odom = [make_odom(R, t=(10 + k, 0)) for k in range(50)]
+while pub.get_subscription_count() == 0:
+    time.sleep(0.01)
+start = time.process_time()
+for data in odom:
+    pub.publish(data)
+time.sleep(float(sys.argv[1]))
+print(json.dumps({'received': sum(node.pipeline.received.values()),
+                  'published': sum(node.pipeline.published.values()),
+                  'errors': node.data_plane.errors, 'running': node.data_plane.running,
+                  'cpu': time.process_time() - start}), flush=True)
+node.destroy_node()
+rclpy.shutdown()
+"""
+FAULT_SECONDS = 2.0
+
+
+@pytest.fixture(scope='module')
+def rcl_faults(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """Return the path of the built rcl fault library."""
+    library = tmp_path_factory.mktemp('faults') / 'librcl_faults.so'
+    subprocess.run(['gcc', '-shared', '-fPIC', '-O1', '-o', str(library),
+                    str(ROOT / 'test' / 'faults' / 'rcl_faults.c'), '-ldl'], check=True)
+    return str(library)
+
+
+def under_fault(library: str, failing: str) -> tuple[dict[str, Any], str]:
+    env = {**os.environ, 'LD_PRELOAD': library, 'FRAME_CONVERTER_FAIL': failing,
+           'PYTHONPATH': os.pathsep.join([str(ROOT), str(ROOT / 'test')])}
+    result = subprocess.run([sys.executable, '-c', UNDER_FAULT, str(FAULT_SECONDS)],
+                            capture_output=True, text=True, env=env, timeout=60.0)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout), result.stderr
+
+
+def test_a_failed_take_is_retried_after_a_pause_and_said_once_a_second(rcl_faults):
+    counts, log = under_fault(rcl_faults, 'rcl_take_serialized_message')
+    said = log.count('data plane: rcl_take_serialized_message failed')
+    # Pauses from 1 ms doubling to 256 ms: about 15 tries in 2 s, said at most 3 times.
+    assert counts['running'] and counts['received'] == 0
+    assert 1 <= said <= FAULT_SECONDS + 1 and 5 <= counts['errors'] <= 30, (counts, said)
+    assert counts['cpu'] < 0.5 * FAULT_SECONDS, counts
+
+
+def test_a_failed_publish_is_said_and_not_counted(rcl_faults):
+    counts, log = under_fault(rcl_faults, 'rcl_publish_serialized_message')
+    said = log.count('data plane: rcl_publish_serialized_message failed')
+    assert counts['running'] and counts['received'] == 50, counts
+    assert counts['published'] == 0 and counts['errors'] == 50 * 3, counts
+    assert 1 <= said <= FAULT_SECONDS + 1, log

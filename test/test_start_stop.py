@@ -261,3 +261,41 @@ def test_the_executable_exits_0_after_two_signals(install, executor, second, gap
     out = seen + out
     assert proc.returncode == 0, out
     assert 'Traceback' not in out, out
+
+
+# --- a stop signal during the start -----------------------------------------------------------
+
+# s after the node's script is executed: its interpreter's start (some 10 ms, where SIGINT
+# still has its default action: the process ends by the signal, no traceback, status 130 in
+# a shell), the ROS wheels' re-execution of Python, the imports (0.4 s), rclpy.init, the spin.
+START_DELAYS = [0.0, 0.01, 0.02, 0.04, 0.07, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5]
+INTERPRETER_START = 0.04   # s, at most, before the script's first line
+SCRIPT = b'lib/frame_converter/frame_converter'
+
+
+def wait_for_exec(proc: subprocess.Popen[str]) -> None:
+    """Wait until `proc` (a shell sourcing the workspace) has executed the node's script."""
+    deadline = time.monotonic() + START_TIMEOUT
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if SCRIPT in Path(f'/proc/{proc.pid}/cmdline').read_bytes():
+                return
+        except OSError:
+            pass
+        time.sleep(0.0005)
+    raise AssertionError('the node was never executed')
+
+
+@pytest.mark.parametrize('delay', START_DELAYS)
+def test_a_sigint_while_the_node_starts_stops_it_without_a_traceback(install, delay):
+    proc = start_node(install)
+    try:
+        wait_for_exec(proc)
+        time.sleep(delay)
+        rc, out = stop_node(proc, timeout=STOP_TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert 'Traceback' not in out, out
+    assert rc == 0 or (rc == -signal.SIGINT and delay < INTERPRETER_START), out

@@ -1,0 +1,66 @@
+"""The executables' first steps: stop signals heard before anything heavy is imported.
+
+`frame_converter` (the node's executable) starts here. Its imports (numpy, the compiled
+core, rclpy and the message types) take some 0.4 s; a SIGINT in that time used to find
+Python's default handler and end in a KeyboardInterrupt traceback and exit -2. This module
+imports nothing but the standard library's `signal`, so the handler that records a stop is
+installed within milliseconds of the interpreter's start; the node's `main` then sees a
+signal that came during its imports and stops at once, with status 0.
+
+The installed script (scripts/frame_converter) holds both signals blocked from its first
+line, before site and the ROS wheels' re-execution of Python; what remains is the
+interpreter's own start to that line, some 10 ms.
+"""
+
+from __future__ import annotations
+
+import signal
+from types import FrameType
+
+__all__ = ['STOP_SIGNALS', 'StopSignals', 'main']
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopSignals:
+    """The Python-level handler of SIGINT and SIGTERM while an executable runs: it records.
+
+    Installed before rclpy.init(), so that rclpy's own handlers, which shut the context
+    down, chain to it (rclpy calls the handler it replaced). In place of Python's default
+    SIGINT handler, it raises no KeyboardInterrupt: the shutdown ends the spin, and a
+    second signal finds nothing to interrupt.
+    """
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+
+    def install(self) -> StopSignals:
+        """Make this the handler of SIGINT and SIGTERM; return self."""
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, self)
+        return self
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        """Record `signum`; ignore both signals from now on."""
+        self.received.append(signum)
+        # rclpy's handler has already shut the context down (it ran first, then chained
+        # here): a second signal could only race the teardown (an EventsExecutor aborted
+        # on a SIGTERM 50 ms after the SIGINT), so from now on both are ignored.
+        ignore_stop_signals()
+
+
+def ignore_stop_signals() -> None:
+    """Ignore SIGINT and SIGTERM from now on (a process that is stopping)."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the frame_converter node (frame_converter.node.main); return the exit status."""
+    stops = StopSignals().install()
+    # The installed script blocks both until now: one that came is delivered here.
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    if stops.received:
+        return 0
+    from .node import main as node_main   # the heavy imports, with the handler in place
+    return node_main(args, stops)
