@@ -11,27 +11,39 @@ here pools, queues or retries. One conversion to do, or one input with --jobs 1,
 this process.
 
 Each task writes its bag in the output's staging directory (a hidden `.NAME.*.partial`
-beside it, made and removed by this process), and the output is renamed into place when
-every task of its input is complete (a split input's files, each a one-file bag, become one
-split bag with one file per input file and one metadata.yaml): a failure, a killed worker
-or Ctrl-C leaves no partial output under an output's name. An output that is complete is
-skipped by a rerun (`--overwrite` converts it again). A bag that fails is reported with its
-one-line reason and the others go on; the exit status is then 1.
+beside it, made and removed by this process, which holds an flock on its `lock` file for
+as long as it runs), and the output is renamed into place when every task of its input is
+complete (a split input's files, each a one-file bag, become one split bag with one file
+per input file and one metadata.yaml): a failure, a killed worker or Ctrl-C leaves no
+partial output under an output's name, and --overwrite's old output is put back if the run
+stops before the new one is in place. A rerun removes the staging of its outputs that no
+live run holds (left by a killed run, or by one whose remote workers went on writing), and
+skips an output that is complete (`--overwrite` converts it again). A bag that fails is
+reported with its one-line reason and the others go on; the exit status is then 1. With
+--scheduler, every worker must see the inputs and the output directory at this process's
+paths (a shared filesystem): that is checked before any task is submitted.
 """
 
 from __future__ import annotations
 
 import argparse
-from contextlib import contextmanager, ExitStack
+from contextlib import contextmanager, ExitStack, suppress
 from dataclasses import dataclass, field
+import fcntl
+from importlib.util import find_spec
 import logging
 import os
-from pathlib import Path
+from pathlib import Path, PurePath
+import re
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
-from typing import Any, Iterator, Sequence
+from types import FrameType
+from typing import Any, Callable, Iterator, Sequence
+import uuid
 
 import dask
 from distributed import as_completed, Client, LocalCluster, WorkerPlugin
@@ -49,8 +61,15 @@ __all__ = ['Job', 'Task', 'Outcome', 'convert_task', 'find_inputs', 'merge_metad
 
 SUFFIX = '_converted'
 BAG_FILES = ('.mcap', '.db3', '.bag')
-# s to wait for a scheduler given by --scheduler (distributed's connect timeout).
+# s to wait for a scheduler given by --scheduler (distributed's connect timeout), and for
+# it to have a worker.
 CONNECT_TIMEOUT = 5.0
+# In a staging directory: the file its run holds an flock on, and an old output that
+# --overwrite moved aside.
+LOCK = 'lock'
+ASIDE = 'replaced'
+# A staging directory's name: the output's, then mkdtemp's 8 characters.
+STAGING = re.compile(r'\.(.+)\.[a-z0-9_]{8}\.partial')
 
 
 @dataclass(frozen=True)
@@ -85,8 +104,10 @@ class Job:
     input: Path
     output: Path
     parts: int = 1
+    files: list[str] = field(default_factory=list)
     messages: int = 0
     staging: Path | None = None
+    lock: int | None = None
     tasks: list[Task] = field(default_factory=list)
     outcomes: list[Outcome] = field(default_factory=list)
     summary: Summary | None = None
@@ -194,6 +215,11 @@ def _prepare(job: Job, options: Options, skip_complete: bool) -> None:
         source.close()
     except BagError as exc:
         job.error = str(exc)
+        return
+    if job.parts > 1:   # a split rosbag2, opened: its metadata.yaml names its files
+        meta = yaml.safe_load((job.input / 'metadata.yaml').read_text())
+        job.files = [PurePath(f).name
+                     for f in meta['rosbag2_bagfile_information']['relative_file_paths']]
 
 
 # --- the output ------------------------------------------------------------------------------
@@ -244,7 +270,9 @@ def _finish(job: Job) -> None:
     outcomes = sorted(job.outcomes, key=lambda o: o.task.part or 0)
     failed = [o for o in outcomes if o.error is not None]
     if failed:
-        job.error = failed[0].error
+        part = failed[0].task.part
+        job.error = failed[0].error if part is None else \
+            f'file {job.files[part]}: {failed[0].error}'
         return
     summary: Summary | None = None
     for outcome in outcomes:
@@ -262,11 +290,162 @@ def _finish(job: Job) -> None:
         else:
             staged = job.staging / job.output.name
             _assemble(outcomes, staged)
-        replace_output(staged, job.output, job.staging / 'replaced')
+        replace_output(staged, job.output, job.staging / ASIDE)
     except OSError as exc:
         job.error = f'cannot write {job.output}: {one_line(exc)}'
         return
     job.summary = summary
+
+
+def _stage(job: Job) -> None:
+    # The job's staging directory beside its output, owned by this run: an flock on its
+    # lock file, held until the run is over, tells a rerun that it is live, whoever writes
+    # in it (remote workers too). The lock file is locked before it takes its name, so that
+    # no rerun finds it unlocked. (On a filesystem without flock it stays unlocked and no
+    # rerun can lock it: never removed as stale.)
+    try:
+        job.staging = Path(tempfile.mkdtemp(prefix=f'.{job.output.name}.', suffix='.partial',
+                                            dir=job.output.parent.absolute()))
+        job.lock, name = tempfile.mkstemp(dir=job.staging)
+        with suppress(OSError):
+            fcntl.flock(job.lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        os.rename(name, job.staging / LOCK)
+    except OSError as exc:
+        raise BagError(f'cannot write beside {job.output}: {one_line(exc)}') from None
+
+
+def _discard(staging: Path, output: Path) -> bool:
+    # Remove a staging directory; return if it put back an old output that --overwrite had
+    # moved aside (the run stopped between the two renames). The lock file goes last, once
+    # nothing else is left: a remote worker still writing keeps the directory, and its
+    # lock, for a rerun to remove.
+    aside = staging / ASIDE
+    restored = False
+    if (aside.exists() or aside.is_symlink()) and not (output.exists() or output.is_symlink()):
+        with suppress(OSError):
+            aside.rename(output)
+            restored = True
+    with suppress(OSError):
+        for entry in staging.iterdir():
+            if entry.name == LOCK:
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
+        if [e.name for e in staging.iterdir()] == [LOCK]:
+            (staging / LOCK).unlink()
+            staging.rmdir()
+    return restored
+
+
+def _sweep(jobs: Sequence[Job]) -> None:
+    # Remove the staging of these outputs that earlier runs left (killed, or stopped while
+    # remote workers were still writing): those whose lock no process holds. Without a
+    # lock file (convert_bag INPUT OUTPUT's own, or a run's in its first microseconds) or
+    # with a held one, it is a live run's: left alone.
+    outputs = {j.output.parent.absolute() / j.output.name: j.output for j in jobs}
+    for directory in {path.parent for path in outputs}:
+        try:
+            entries = sorted(directory.iterdir())
+        except OSError:
+            continue
+        for staging in entries:
+            found = STAGING.fullmatch(staging.name)
+            output = outputs.get(directory / found[1]) if found else None
+            if output is None:
+                continue
+            try:
+                fd = os.open(staging / LOCK, os.O_RDWR)
+            except OSError:
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            size = _size(staging)
+            restored = _discard(staging, output)
+            os.close(fd)
+            print(f'convert_bag: removed {staging} ({size}), the staging of a run that '
+                  'stopped', file=sys.stderr)
+            if restored:
+                print(f'convert_bag: put back {output}, which that run had moved aside to '
+                      'replace it (--overwrite)', file=sys.stderr)
+
+
+def _size(directory: Path) -> str:
+    # The bytes of the files below `directory`, as a person reads them (340 kB, 2.1 GB).
+    size = 0
+    for root, _, names in os.walk(directory):
+        for name in names:
+            with suppress(OSError):
+                size += os.lstat(os.path.join(root, name)).st_size
+    for unit, scale in (('GB', 1e9), ('MB', 1e6), ('kB', 1e3)):
+        if size >= scale:
+            return f'{size / scale:.1f} {unit}'
+    return f'{size} bytes'
+
+
+# --- a shared filesystem ---------------------------------------------------------------------
+
+def _files(path: Path) -> list[tuple[str, int]]:
+    # An input's files and their sizes: what a worker must see as this process does.
+    if path.is_dir():
+        return sorted((p.name, p.stat().st_size) for p in path.iterdir() if p.is_file())
+    return [(path.name, path.stat().st_size)]
+
+
+def worker_view(inputs: Sequence[tuple[str, list[tuple[str, int]]]],
+                stagings: Sequence[str]) -> str | None:
+    """Return what this worker misses of a run's paths, or None (client.run on each worker).
+
+    `inputs`: each input's path and files with their sizes as the client sees them;
+    `stagings`: a staging directory the client made in each output directory.
+    """
+    for path, files in inputs:
+        if not os.path.exists(path):
+            return f'does not see input {path}'
+        try:
+            mine = _files(Path(path))
+        except OSError as exc:
+            return f'cannot read input {path}: {one_line(exc)}'
+        if mine != files:
+            return f'sees input {path} with other files or sizes than this machine does'
+    for staging in stagings:
+        directory = os.path.dirname(staging)
+        if not os.path.isdir(staging):
+            return f'does not see output directory {directory} as this machine does'
+        try:
+            fd, probe = tempfile.mkstemp(dir=staging)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as exc:
+            return f'cannot write in output directory {directory}: {one_line(exc)}'
+    return None
+
+
+def _check_shared(client: Client, scheduler: str, jobs: Sequence[Job]) -> None:
+    # With --scheduler the tasks carry this machine's paths: BagError unless every worker
+    # sees the inputs (the same files, the same sizes) and can write in the staging
+    # directories made here, on a filesystem shared at the same paths.
+    try:
+        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+    except TimeoutError:
+        raise BagError(f'scheduler {scheduler} has no worker (none joined within '
+                       f'{CONNECT_TIMEOUT:.0f} s)') from None
+    inputs = [(str(j.input.absolute()), _files(j.input)) for j in jobs]
+    stagings = {str(j.staging.parent): str(j.staging) for j in jobs if j.staging is not None}
+    views = client.run(worker_view, inputs, list(stagings.values()), on_error='return')
+    for worker, missing in sorted(views.items()):
+        if isinstance(missing, Exception):   # no frame_converter there, say
+            raise BagError(f'worker {worker} cannot run convert_bag: {one_line(missing)}; '
+                           'with --scheduler, every worker needs this package installed, and '
+                           "this machine's Dask")
+        if missing is not None:
+            raise BagError(f'worker {worker} {missing}; with --scheduler, the inputs and the '
+                           'output directory must be on a filesystem the workers share, at '
+                           'the same paths')
 
 
 # --- running ---------------------------------------------------------------------------------
@@ -284,9 +463,41 @@ class IgnoreInterrupt(WorkerPlugin):
 
 
 @contextmanager
-def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
+def _signals_deferred() -> Iterator[None]:
+    # SIGINT and SIGTERM (bag.main's Interrupted) wait for the block's end: a LocalCluster
+    # stopped half started is never closed, and its worker processes run on until this
+    # process exits. A second signal does not wait. The signal is delivered whatever the
+    # block raised: Ctrl-C on a terminal also stops the workers starting, and so the start.
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    handlers: dict[int, Callable[[int, FrameType | None], Any]] = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if callable(handler):
+            handlers[sig] = handler
+    caught: list[int] = []
+
+    def defer(signum: int, frame: FrameType | None) -> None:
+        caught.append(signum)
+        if len(caught) > 1:
+            handlers[signum](signum, frame)
+
+    for signum in handlers:
+        signal.signal(signum, defer)
+    try:
+        yield
+    finally:
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+        if caught:
+            handlers[caught[0]](caught[0], None)
+
+
+@contextmanager
+def _client(scheduler: str | None, workers: int, dashboard: bool = False) -> Iterator[Client]:
     # A client of the running scheduler, or of a LocalCluster of `workers` single-threaded
-    # worker processes on loopback, without a dashboard, closed on the way out.
+    # worker processes on loopback, with a dashboard only if asked, closed on the way out.
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
@@ -302,11 +513,22 @@ def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
     # conversion, which allocates and frees a chunk's megabyte per chunk, ran 1.3 to 1.5
     # times slower on a worker than in a thread of this process (200,000 messages: 1.8 s
     # against 1.3 s). None unsets it (distributed's documented override).
-    with dask.config.set({'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host='127.0.0.1', scheduler_port=0,
-                               dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
+    settings: dict[str, Any] = {'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_':
+                                None}
+    if not dashboard:
+        # The scheduler and each worker start an HTTP server whatever they are told (the
+        # scheduler's on 8787 unless given an address): on a free loopback port, with no
+        # pages (not even /health and /metrics), it serves nothing.
+        settings['distributed.scheduler.http.routes'] = []
+        settings['distributed.worker.http.routes'] = []
+    cluster: LocalCluster | None = None
     try:
+        with dask.config.set(settings), _signals_deferred():
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   host='127.0.0.1', scheduler_port=0,
+                                   dashboard_address='127.0.0.1:0',
+                                   scheduler_kwargs={'dashboard': dashboard},
+                                   silence_logs=logging.ERROR)
         client = Client(cluster)
         try:
             client.register_plugin(IgnoreInterrupt())
@@ -314,7 +536,9 @@ def _client(scheduler: str | None, workers: int) -> Iterator[Client]:
         finally:
             client.close()
     finally:
-        cluster.close()
+        if cluster is not None:
+            with _signals_deferred():
+                cluster.close()
 
 
 def _done(job: Job, out: Any) -> None:
@@ -333,20 +557,22 @@ def _run_dask(client: Client, jobs: Sequence[Job]) -> None:
     bar = tqdm(total=sum(j.messages for j in jobs), unit='msg', file=sys.stderr,
                disable=not sys.stderr.isatty())
     futures = {}
-    # The largest inputs first: the last task to start is then a short one.
+    # The largest inputs first: the last task to start is then a short one. Each task's key
+    # names its output (file), as Dask's dashboard and logs show it.
     for job in sorted(jobs, key=lambda j: -j.messages):
         for task in job.tasks:
-            futures[client.submit(convert_task, task, pure=False)] = job
+            key = f'convert-{task.name}-{uuid.uuid4().hex}'
+            futures[client.submit(convert_task, task, key=key)] = (job, task)
     try:
         for future in as_completed(futures):
-            job = futures.pop(future)
+            job, task = futures.pop(future)
             try:
                 outcome = future.result()
             except KilledWorker:
-                outcome = Outcome(job.tasks[0], error='its worker died during the '
-                                  'conversion as often as Dask allows (allowed-failures)')
+                outcome = Outcome(task, error='its worker died during the conversion as '
+                                  'often as Dask allows (allowed-failures)')
             except Exception as exc:  # noqa: B902 (Dask's errors, or a bug: one line)
-                outcome = Outcome(job.tasks[0], error=f'{INTERNAL_ERROR}: {one_line(exc)}')
+                outcome = Outcome(task, error=f'{INTERNAL_ERROR}: {one_line(exc)}')
             job.outcomes.append(outcome)
             bar.update(outcome.summary.messages if outcome.summary else 0)
             if len(job.outcomes) == len(job.tasks):
@@ -361,10 +587,12 @@ def run_fleet(args: argparse.Namespace) -> int:
     """Convert the command line's inputs (bag.parse_args); print the summary; 0, 1 or 128+.
 
     Raises BagError for a problem of the whole run (a bad input or option, a scheduler
-    that does not answer), before anything is converted.
+    that does not answer or whose workers do not share this machine's filesystem), before
+    anything is converted.
     """
     started = time.monotonic()
     options = Options.from_args(args)
+    dashboard: bool = args.dashboard
     output_dir: Path | None = args.output_dir
     if output_dir is None:      # INPUT OUTPUT, on Dask
         source, output = args.paths
@@ -384,6 +612,7 @@ def run_fleet(args: argparse.Namespace) -> int:
                 output_dir.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise BagError(f'cannot make {output_dir}: {one_line(exc)}') from None
+        _sweep(jobs)
         for job in jobs:
             _prepare(job, options, skip_complete=output_dir is not None)
         todo = [j for j in jobs if not j.skipped and j.error is None]
@@ -400,7 +629,14 @@ def run_fleet(args: argparse.Namespace) -> int:
                     _done(job, print)
             elif todo:
                 if client is None:
-                    client = stack.enter_context(_client(None, workers))
+                    client = stack.enter_context(_client(None, workers, dashboard))
+                else:
+                    _check_shared(client, args.scheduler, todo)
+                if dashboard:   # Bokeh is the scheduler's: here for the LocalCluster's
+                    bokeh = '' if args.scheduler or find_spec('bokeh') else \
+                        ' (its plots need Bokeh, which is not installed: pip install bokeh)'
+                    print(f'convert_bag: dashboard at {client.dashboard_link}{bokeh}',
+                          file=sys.stderr)
                 _run_dask(client, todo)
         except Interrupted as exc:
             print(f'convert_bag: stopped by {exc}; no partial output written (outputs '
@@ -410,22 +646,22 @@ def run_fleet(args: argparse.Namespace) -> int:
             stack.close()   # the cluster stopped before the staging directories go
             for job in todo:
                 if job.staging is not None:
-                    shutil.rmtree(job.staging, ignore_errors=True)
+                    _discard(job.staging, job.output)
+                if job.lock is not None:
+                    os.close(job.lock)
     print(report(jobs, time.monotonic() - started))
     return 1 if any(j.error is not None for j in jobs) else 0
 
 
 def _tasks(job: Job, options: Options, whole: bool) -> list[Task]:
-    # The job's staging directory beside its output, and its tasks: the whole input, or
-    # each file of a split one.
-    try:
-        job.staging = Path(tempfile.mkdtemp(prefix=f'.{job.output.name}.', suffix='.partial',
-                                            dir=job.output.parent))
-    except OSError as exc:
-        raise BagError(f'cannot write beside {job.output}: {one_line(exc)}') from None
+    # The job's staging directory, and its tasks: the whole input, or each file of a split
+    # one. Absolute paths: a remote worker's working directory is not this process's.
+    _stage(job)
+    assert job.staging is not None
     parts: list[int | None] = [None] if whole or job.parts == 1 else list(range(job.parts))
-    return [Task(job.input, job.output.name if k is None else f'{job.output.name}_{k}',
-                 job.staging, options, k, progress=whole) for k in parts]
+    return [Task(job.input.absolute(), job.output.name if k is None
+                 else f'{job.output.name}_{k}', job.staging, options, k, progress=whole)
+            for k in parts]
 
 
 def _dropped(dropped: Any) -> str:

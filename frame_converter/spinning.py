@@ -2,15 +2,18 @@
 
 `run(make_node)` is an executable's main loop: rclpy.init, the node, the spin on the
 executor its `executor` parameter names (rclpy's EventsExecutor, or rclpy.spin), and a
-clean stop on SIGINT or SIGTERM. The first such signal ends the spin (rclpy's handler
-shuts the context down); any further one is ignored until the process has exited, so a
-second SIGINT (a launch's process group gets one from the terminal or supervisor and
-another forwarded by `ros2 launch`, 10-50 ms apart) cannot turn the clean stop into a
-KeyboardInterrupt out of destroy_node() or an exit by signal.
+clean stop on SIGINT or SIGTERM. The first such signal ends the spin (StopOnSignal), the
+context shut down once the executor is gone; any further one is ignored until the process
+has exited, so a second SIGINT (a launch's process group gets one from the terminal or
+supervisor and another forwarded by `ros2 launch`, 10-50 ms apart) cannot turn the clean
+stop into a KeyboardInterrupt out of destroy_node(), an exit by signal or an abort.
 """
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
 import time
 from typing import Callable
 
@@ -18,12 +21,13 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from .executable import ignore_stop_signals, STOP_SIGNALS, StopSignals
 
 __all__ = ['EventsExecutor', 'EXECUTORS', 'SPIN_SLICE', 'SHUTDOWN_GRACE', 'STOP_SIGNALS',
-           'spin_until_shutdown', 'run']
+           'spin_until_shutdown', 'StopOnSignal', 'run']
 
 EventsExecutor: Callable[..., Executor] | None
 try:   # rclpy's C++ events executor: Jazzy from rclpy 7.1.4 (the backport of ros2/rclpy#1391)
@@ -48,37 +52,75 @@ def _shut_down_within(seconds: float) -> bool:
     return True
 
 
-def _spin(node: Node, events: bool) -> None:
+class StopOnSignal:
+    """SIGINT and SIGTERM seen by the spin at once, with the context left up until it ends.
+
+    rclpy's own handlers shut the context down from their signal thread, whatever the
+    executor is doing: an EventsExecutor that is building its wait set then raises
+    ("failed to initialize wait set: the given context is not valid"), keeps the node's
+    callbacks registered, and aborts the process when it is destroyed ("Destroying callback
+    manager with callbacks remaining": 7 runs in 1,800 with two SIGINTs 10 ms apart). So
+    run() starts rclpy without them, and this, made in the main thread, has the signal
+    module write each signal to a pipe (signal.set_wakeup_fd): a thread reads it and
+    completes `stopped`, the future the spin waits on; the executor returns, is taken
+    down, and only then is the context shut down.
+    """
+
+    def __init__(self) -> None:
+        self.stopped: Future = Future()
+        self._read, self._write = os.pipe()
+        os.set_blocking(self._write, False)
+        self._previous = signal.set_wakeup_fd(self._write, warn_on_full_buffer=False)
+        self._thread = threading.Thread(target=self._watch, daemon=True,
+                                        name='frame_converter stop signals')
+        self._thread.start()
+
+    def _watch(self) -> None:
+        while True:
+            data = os.read(self._read, 64)
+            if not data or 0 in data:   # close() writes a 0, which no signal is
+                return
+            if any(signum in STOP_SIGNALS for signum in data) and not self.stopped.done():
+                self.stopped.set_result(True)
+
+    def close(self) -> None:
+        """Give the wakeup fd back and end the thread."""
+        signal.set_wakeup_fd(self._previous)
+        os.write(self._write, b'\0')
+        self._thread.join()
+        os.close(self._read)
+        os.close(self._write)
+
+
+def _spin(node: Node, events: bool, stopped: Future) -> None:
     # The executor is made, and said, before the spin: a signal that comes once the node
     # says it spins finds no executor half made (rclpy's Executor.__del__ fails on one
     # whose __init__ met a shut-down context, and says so on stderr).
+    executor: Executor
     if not events or EventsExecutor is None:
-        single = SingleThreadedExecutor(context=node.context)
-        node.get_logger().info('spinning with rclpy.spin')
-        try:
-            rclpy.spin(node, single)
-        finally:
-            single.shutdown()
-        return
-    executor = EventsExecutor(context=node.context)
+        executor = SingleThreadedExecutor(context=node.context)
+        said = 'spinning with rclpy.spin'
+    else:
+        executor = EventsExecutor(context=node.context)
+        said = 'spinning with the EventsExecutor'
     executor.add_node(node)
-    node.get_logger().info('spinning with the EventsExecutor')
-    never: Future = Future()
     try:
+        node.get_logger().info(said)
         # Never spin() or spin_once() without a timeout (see SPIN_SLICE).
-        while node.context.ok():
-            executor.spin_until_future_complete(never, timeout_sec=SPIN_SLICE)
+        while node.context.ok() and not stopped.done():
+            executor.spin_until_future_complete(stopped, timeout_sec=SPIN_SLICE)
     finally:
         # Shut down even when removing the node fails: an EventsExecutor destroyed with a
-        # node's callbacks still registered aborts the process (seen once, rclpy 7.1.6).
+        # node's callbacks still registered aborts the process.
         try:
             executor.remove_node(node)
         finally:
             executor.shutdown(timeout_sec=SHUTDOWN_GRACE)
 
 
-def spin_until_shutdown(node: Node, events: bool = False) -> None:
-    """Spin `node` until SIGINT or SIGTERM shuts rclpy down; a clean stop returns.
+def spin_until_shutdown(node: Node, events: bool = False,
+                        stopped: Future | None = None) -> None:
+    """Spin `node` until rclpy shuts down or `stopped` is done; a clean stop returns.
 
     With `events`, on rclpy's EventsExecutor where this rclpy has one (it dispatches each
     message from the middleware's event without rebuilding a wait set over every entity);
@@ -87,7 +129,7 @@ def spin_until_shutdown(node: Node, events: bool = False) -> None:
     if events and EventsExecutor is None:
         node.get_logger().info('this rclpy has no EventsExecutor')
     try:
-        _spin(node, events)
+        _spin(node, events, Future() if stopped is None else stopped)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (_rclpy.RCLError, RuntimeError):
@@ -122,15 +164,15 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
     if stops is None:
         stops = StopSignals().install()
     node: Node | None = None
+    watch: StopOnSignal | None = None
     try:
         if stops.received:
             return
-        rclpy.init(args=args)
-        # A signal before rclpy.init installed its handlers shut nothing down.
-        if stops.received:
-            return
+        watch = StopOnSignal()
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
-        spin_until_shutdown(node, _executor_of(node) == 'events')
+        if not stops.received:
+            spin_until_shutdown(node, _executor_of(node) == 'events', watch.stopped)
     except Exception:  # noqa: B902
         # After a stop signal, whatever the shut-down context makes rclpy raise (a node
         # made on it, say) is part of the stop.
@@ -143,3 +185,5 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
             rclpy.try_shutdown()
         finally:
             ignore_stop_signals()
+            if watch is not None:
+                watch.close()

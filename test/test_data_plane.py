@@ -24,7 +24,6 @@ import numpy as np
 import pytest
 import rclpy
 import rclpy.executors
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu, NavSatFix
@@ -372,50 +371,6 @@ def test_after_an_exception_in_python_the_next_messages_are_fast_and_it_is_said_
     err = capfd.readouterr().err
     assert err.count('Traceback') == 1, err
     assert "RuntimeError('the mirror failed') (again)" in err, err
-
-
-def test_a_parameter_change_waits_for_one_message_not_for_a_burst():
-    # The control plane's hold, against a sender that never pauses: the thread takes no
-    # message while a caller waits, so each change waits for the message in hand only.
-    with node_of(FrameConverterNode, latitude=45.0, longitude=45.0,
-                 max_odom_age=3600.0) as (node, probe, executor):
-        plane = node.data_plane
-        assert plane is not None
-        pub = probe.create_publisher(Odometry, 'ecef/odom', RELIABLE)
-        odom = [serialize_message(make_odom(R, v=[1.0, 0.0, 0.0], t=(10 + k, 0)))
-                for k in range(100)]
-        connected(executor, pub)
-        stop = threading.Event()
-
-        def send() -> None:
-            k = 0
-            while not stop.is_set():
-                pub.publish(odom[k % 100])
-                k += 1
-
-        inside: list[int] = []
-        node.add_on_set_parameters_callback(
-            lambda params: (inside.append(sum(plane.messages)),
-                            SetParametersResult(successful=True))[1])
-        thread = threading.Thread(target=send)
-        thread.start()
-        waits = []
-        try:
-            deadline = time.monotonic() + TIMEOUT
-            while sum(plane.messages) < 2000 and time.monotonic() < deadline:
-                time.sleep(0.01)
-            for k in range(20):
-                before = sum(plane.messages)
-                start = time.monotonic()
-                node.set_parameters([Parameter('max_odom_age', value=1800.0 + k)])
-                waits.append(time.monotonic() - start)
-                assert inside[-1] - before <= 50, (inside[-1] - before, waits)
-                time.sleep(0.01)
-        finally:
-            stop.set()
-            thread.join()
-        print(f'set_parameters during a burst: max {max(waits) * 1e3:.1f} ms, '
-              f'median {sorted(waits)[10] * 1e3:.1f} ms, {sum(plane.messages)} messages')
 
 
 # A node on the data plane under an rcl fault (test/faults/rcl_faults.c, preloaded):

@@ -47,7 +47,8 @@ def test_colcon_build_installs_the_ros_layout(install):
     # colcon-ros adds this hook to ament_python packages only: proof it saw one.
     assert (prefix / 'share/frame_converter/hook/ament_prefix_path.dsv').is_file()
     # The interpreter colcon ran with (the same file, whichever symlink names it).
-    assert os.path.samefile(exe.read_text().splitlines()[0][2:], sys.executable)
+    interpreter, *flags = exe.read_text().splitlines()[0][2:].split()
+    assert os.path.samefile(interpreter, sys.executable) and flags == ['-S']
 
 
 def first_conversion(topic_in: str, topic_out: str, proc: subprocess.Popen) -> Odometry:

@@ -85,7 +85,8 @@ def test_readme_build_line_builds_the_package(workspace):
     exe = prefix / 'lib' / 'frame_converter' / 'frame_converter'
     assert exe.is_file() and os.access(exe, os.X_OK)
     # The venv's Python runs it (the same file, whichever symlink names it).
-    assert os.path.samefile(exe.read_text().splitlines()[0][2:], sys.executable)
+    interpreter, *flags = exe.read_text().splitlines()[0][2:].split()
+    assert os.path.samefile(interpreter, sys.executable) and flags == ['-S']
     share = prefix / 'share' / 'frame_converter'
     for path in ('package.xml', 'config/frame_converter.yaml',
                  'launch/frame_converter.launch.xml'):

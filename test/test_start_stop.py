@@ -9,6 +9,7 @@ signals itself at chosen moments) and with the installed executable.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import select
@@ -299,3 +300,67 @@ def test_a_sigint_while_the_node_starts_stops_it_without_a_traceback(install, de
             proc.communicate()
     assert 'Traceback' not in out, out
     assert rc == 0 or (rc == -signal.SIGINT and delay < INTERPRETER_START), out
+
+
+# --- two stop signals, 200 times --------------------------------------------------------------
+
+# A parent that has imported the node forks each run: the node's main in the child, which
+# says it spins; the parent, 0-3 ms later (where the EventsExecutor builds its wait set,
+# which rclpy's own signal handler used to invalidate), sends SIGINT and another 10 ms on.
+DOUBLE_SIGNALS = """
+import json, os, random, select, signal, sys, time
+from rclpy.type_support import check_for_type_support
+from frame_converter import node
+from frame_converter.node import FrameConverterNode
+
+RUNS, EXECUTOR = int(sys.argv[1]), sys.argv[2]
+# The node's message types loaded once, here, not in each child.
+import diagnostic_msgs.msg, nav_msgs.msg, rcl_interfaces.msg, rcl_interfaces.srv
+import sensor_msgs.msg, std_srvs.srv, tf2_msgs.msg, type_description_interfaces.srv
+for t in [nav_msgs.msg.Odometry, sensor_msgs.msg.Imu, sensor_msgs.msg.NavSatFix,
+          diagnostic_msgs.msg.DiagnosticArray, std_srvs.srv.Trigger, tf2_msgs.msg.TFMessage,
+          rcl_interfaces.msg.ParameterEvent, rcl_interfaces.msg.Log,
+          type_description_interfaces.srv.GetTypeDescription]:
+    check_for_type_support(t)
+statuses, said = {}, []
+for run in range(RUNS):
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        os.dup2(write, 1)
+        os.dup2(write, 2)
+        os._exit(node.main(['frame_converter', '--ros-args', '-p', f'executor:={EXECUTOR}']))
+    os.close(write)
+    out = b''
+    deadline = time.monotonic() + 10.0
+    while b'spinning with' not in out and time.monotonic() < deadline:
+        if select.select([read], [], [], 0.5)[0]:
+            chunk = os.read(read, 65536)
+            if not chunk:
+                break
+            out += chunk
+    time.sleep(random.uniform(0.0, 0.003))
+    os.kill(pid, signal.SIGINT)
+    time.sleep(0.01)
+    os.kill(pid, signal.SIGINT)
+    status = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    while chunk := os.read(read, 65536):
+        out += chunk
+    os.close(read)
+    statuses[status] = statuses.get(status, 0) + 1
+    if status != 0 or b'Traceback' in out or b'remaining' in out:
+        said.append(out.decode(errors='replace')[-2000:])
+print(json.dumps({'statuses': statuses, 'said': said[:3]}))
+"""
+
+
+def test_two_sigints_10_ms_apart_200_times_stop_the_node_cleanly():
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join([str(ROOT), os.environ.get(
+        'PYTHONPATH', '')])}
+    result = subprocess.run([sys.executable, '-c', DOUBLE_SIGNALS, '200', 'events'],
+                            capture_output=True, text=True, env=env, timeout=120.0,
+                            preexec_fn=die_with_parent)
+    assert result.returncode == 0, result.stderr
+    found = json.loads(result.stdout.splitlines()[-1])
+    assert found == {'statuses': {'0': 200}, 'said': []}, found['said']
