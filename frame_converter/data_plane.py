@@ -12,16 +12,20 @@ messages (`held`). `unavailable()` says why it cannot run here.
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from typing import Any, Callable, Iterator, NamedTuple, Sequence
 
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 
 from .pipeline import Pipeline
 
-__all__ = ['DataPlane', 'EventStatus', 'RMW_WITH_SERIALIZED_TAKE', 'unavailable']
+__all__ = ['DataPlane', 'EventStatus', 'PlaneNode', 'RMW_WITH_SERIALIZED_TAKE', 'unavailable']
 
 try:
     from . import _plane
@@ -132,3 +136,136 @@ class DataPlane:
         From the thread itself (a slow message's Python), it ends after that message.
         """
         self._plane.stop()
+
+
+class PlaneNode(Node):
+    """A Node whose input subscriptions a DataPlane may carry: the plane's wiring in rclpy.
+
+    carry_inputs() makes the inputs' subscriptions (raw, without rclpy's event handlers
+    when the plane reads the events) and the plane, or says in one line why every message
+    goes through rclpy; the executor then waits only on what the plane does not carry.
+    Parameter changes take the plane's hold (`_held`), so that a user's change and a fix's
+    origin mirrored from the plane's thread are set one after the other, whole. Destroying
+    the node, or one of the inputs, stops the thread before the handles go.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self._plane: DataPlane | None = None
+        # Per input: how to subscribe to it, and its events' callbacks.
+        self._specs: list[tuple[Any, ...]] = []
+        self._events: list[tuple[Callable[[EventStatus], None], ...]] = []
+        self._inputs: list[Subscription] = []
+        super().__init__(*args, **kwargs)
+
+    def add_input(self, msg_type: Any, topic: str, callback: Callable[[bytes], None],
+                  qos: Any, overrides: QoSOverridingOptions,
+                  events: tuple[Callable[[EventStatus], None], ...]) -> None:
+        """Add an input (subscribed by carry_inputs), in the data plane's order.
+
+        callback: what the rclpy path does with one of its messages (CDR bytes); events:
+        the callbacks of its incompatible-QoS and incompatible-type events.
+        """
+        self._specs.append((msg_type, topic, callback, qos, overrides))
+        self._events.append(events)
+
+    def carry_inputs(self, wanted: bool, pipeline: Pipeline,
+                     publishers: Sequence[Sequence[Publisher]], fix: Publisher | None) -> None:
+        """Subscribe to the inputs, carried by a DataPlane if `wanted` and it can run here.
+
+        pipeline: the node's; publishers: per input, its outputs; fix: the `fix` publisher
+        or None. The plane is started by start_plane(), once the node is whole.
+        """
+        why = unavailable() if wanted else None
+        if wanted and why is None:
+            inputs = self._subscribe(events=False)
+            try:
+                self._plane = DataPlane(
+                    self, pipeline, list(zip(inputs, publishers)), fix,
+                    lambda kind, data: self._specs[kind][2](data), self._events,
+                    self._plane_failed)
+            except RuntimeError as exc:
+                why = str(exc)
+                for sub in inputs:
+                    self.destroy_subscription(sub)
+        if self._plane is None:
+            self._subscribe(events=True)
+        if why is not None:
+            self.get_logger().warning(f'every message goes through rclpy: {why}')
+
+    def _subscribe(self, events: bool) -> list[Subscription]:
+        # The inputs' subscriptions, raw: the callbacks take the CDR bytes, and publish
+        # bytes, with no message objects. events: with rclpy's handlers of the events (else
+        # none at all: the data plane reads the events itself).
+        self._inputs = [self.create_subscription(
+            msg_type, topic, callback, qos, raw=True, qos_overriding_options=overrides,
+            event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=self._events[k][0], incompatible_type=self._events[k][1])
+            if events else SubscriptionEventCallbacks(use_default_callbacks=False))
+            for k, (msg_type, topic, callback, qos, overrides) in enumerate(self._specs)]
+        return self._inputs
+
+    @property
+    def input_subscriptions(self) -> tuple[Subscription, ...]:
+        """The input subscriptions (ecef/odom, ecef/imu, gnss/fix), whoever carries them."""
+        return tuple(self._inputs)
+
+    def start_plane(self) -> None:
+        """Start the data plane's thread, if the inputs are carried by one."""
+        if self._plane is not None:
+            self._plane.start()
+
+    def _plane_failed(self, words: str) -> bool:
+        # An rcl error in the data plane's thread: said, unless the context is going down
+        # (a stop); the thread goes on while the context is up.
+        if self.context.ok():
+            self.get_logger().error(f'data plane: {words}')
+        return self.context.ok()
+
+    @property
+    def subscriptions(self) -> Iterator[Subscription]:
+        """The subscriptions an executor waits on: the inputs not carried by the data plane."""
+        taken = self._plane.subscriptions if self._plane is not None else ()
+        return (s for s in super().subscriptions if s not in taken)
+
+    @property
+    def data_plane(self) -> DataPlane | None:
+        """The compiled data plane carrying the inputs, or None (data_plane off, or here not)."""
+        return self._plane
+
+    def _held(self) -> AbstractContextManager[None]:
+        # The control plane's changes of the pipeline, made between two messages.
+        return self._plane.held() if self._plane is not None else nullcontext()
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
+        """Set each parameter (rclpy's), between two messages of the data plane."""
+        with self._held():
+            return super().set_parameters(parameter_list)
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """Set the parameters at once (rclpy's), between two messages of the data plane.
+
+        One lock for a user's change and a fix's origin written into the parameters (from
+        the data plane's thread, which holds it): the one set after the other, whole.
+        """
+        with self._held():
+            return super().set_parameters_atomically(parameter_list)
+
+    def destroy_node(self) -> None:
+        """Stop the data plane's thread, then destroy the node and its entities."""
+        if self._plane is not None:
+            self._plane.stop()
+            self._plane = None
+        super().destroy_node()
+
+    def destroy_subscription(self, subscription: Subscription) -> bool:
+        """Destroy a subscription; an input's stops the data plane first (said once).
+
+        The other inputs go through the executor from then on (without their QoS events).
+        """
+        if self._plane is not None and subscription in self._plane.subscriptions:
+            self._plane.stop()
+            self._plane = None
+            self.get_logger().warning(
+                f'input {subscription.topic_name} destroyed: the data plane stopped, the '
+                'other inputs go through rclpy')
+        return bool(super().destroy_subscription(subscription))

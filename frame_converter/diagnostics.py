@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from .converter import INTERNAL_ERROR, REASONS
 from .pipeline import Fed, Pipeline
 
-__all__ = ['WARN_PERIOD', 'WAITING_FOR_ORIGIN', 'Reporter']
+__all__ = ['WARN_PERIOD', 'WAITING_FOR_ORIGIN', 'Reporter', 'describe']
 
 # A dropped message is warned about at most this often per reason, seconds.
 WARN_PERIOD = 5.0
@@ -104,3 +104,29 @@ class Reporter:
         if reported:
             self._drops_since_status = 0
         return status
+
+
+def describe(pipeline: Pipeline, inputs: list[str], outputs: list[str]) -> str:
+    """Return the node's line at start, as `pipeline` is configured.
+
+    Its inputs and outputs (resolved names), the origin, ECI and the Imu's handling.
+    """
+    settings = pipeline.settings
+    said = ', '.join(outputs) + (' and /tf, /tf_static' if pipeline.publish_tf else '')
+    if pipeline.awaiting_origin:
+        origin = 'the NED/ENU origin waits for the first fix'
+    else:
+        origin = (f'the NED/ENU origin at latitude {settings.latitude} deg, longitude '
+                  f'{settings.longitude} deg, altitude {settings.altitude} m')
+    origin += f' ({settings.ned_mode} axes)'
+    if 'eci' not in settings.outputs:
+        eci = 'no ECI output'
+    elif settings.eci_model == 'gcrs':
+        eci = f'ECI: GCRS (IAU 2006/2000A, stamps UTC, dut1 {settings.dut1} s)'
+    else:
+        eci = (f'ECI: Groves eq. 2.145 from t0 {settings.t0} s at {settings.earth_rate} '
+               'rad/s')
+    imu = (f"a sensor-framed Imu's orientation relative to "
+           f'{settings.imu_orientation_reference.upper()}, its acceleration '
+           f'{settings.imu_acceleration}, its outputs {settings.imu_outputs}')
+    return f"converting {', '.join(inputs)} into {said}; {origin}; {eci}; {imu}"

@@ -2,32 +2,29 @@
 
 Thin glue: the parameters (`parameters`), topics and their QoS (`qos`), the ~/reset_origin
 service and the diagnostics timer; every message goes to the node's `pipeline.Pipeline`, and
-what it returns is published; `spinning` runs it. Run with `ros2 run frame_converter
-frame_converter` or `ros2 launch frame_converter frame_converter.launch.xml`.
+what it returns is published, by the data plane (`data_plane.PlaneNode`, the plane's
+wiring) or here; `spinning` runs it. Run with `ros2 run frame_converter frame_converter`.
 """
 
 from __future__ import annotations
 
-from contextlib import AbstractContextManager, nullcontext
 from functools import partial
 import sys
 import threading
-from typing import Any, Iterator
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.node import Node
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from rclpy.subscription import Subscription
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
 from .conversions import origin_fix, tf_cdr, TF_MESSAGE
-from .data_plane import DataPlane, unavailable
-from .diagnostics import Reporter
+from .data_plane import PlaneNode
+from .diagnostics import describe, Reporter
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, incompatible_type_handler, \
@@ -40,7 +37,7 @@ __all__ = ['FrameConverterNode', 'main']
 DIAGNOSTICS_PERIOD = 1.0
 
 
-class FrameConverterNode(Node):
+class FrameConverterNode(PlaneNode):
     """Subscribe to ecef/odom and ecef/imu; publish eci/*, ned/* and enu/* conversions.
 
     Parameters, topics, the ~/reset_origin service and the diagnostics timer; every message
@@ -66,14 +63,9 @@ class FrameConverterNode(Node):
         self._odom_pubs = tuple(self._output(Odometry, f'{o}/odom', overrides) for o in outputs)
         self._imu_pubs = tuple(self._output(Imu, f'{o}/imu', overrides) for o in outputs)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        # Per input, in the data plane's order (odom, imu, gnss): how to subscribe to it
-        # (its subscription is made last, once it is known who carries it; the callback is
-        # what the rclpy path does with one of its messages), and the callbacks of its
-        # incompatible-QoS and incompatible-type events.
-        self._specs: list[tuple[Any, ...]] = []
-        self._input_events: list[Any] = []
-        self._inputs: list[Subscription] = []
-        self._plane: DataPlane | None = None
+        # The inputs, in the data plane's order (odom, imu, gnss), each callback what the
+        # rclpy path does with one of its messages; subscribed once it is known who carries
+        # them.
         self._input(Odometry, 'ecef/odom', partial(
             self._on_message, self._odom_pubs, self.pipeline.odometry, 'Odometry'),
             reliable_qos(INPUT_DEPTH), overrides)
@@ -82,7 +74,8 @@ class FrameConverterNode(Node):
             overrides)
         self._init_gnss(overrides)
         # Before the parameter callbacks: the subscriptions declare their qos_overrides.
-        self._carry_inputs(bool(values['data_plane']))
+        self.carry_inputs(bool(values['data_plane']), self.pipeline, (
+            self._odom_pubs, self._imu_pubs, self._gnss_pubs), self._fix_pub)
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -93,98 +86,14 @@ class FrameConverterNode(Node):
         self._static_sent: tuple[Transform, ...] = ()
         self._refresh_tf()
         warn_unknown_overrides(self)
-        if self._plane is not None:
-            self._plane.start()
+        self.start_plane()
 
     def _input(self, msg_type: Any, topic: str, callback: Any, qos: Any,
                overrides: QoSOverridingOptions) -> None:
-        self._specs.append((msg_type, topic, callback, qos, overrides))
         resolved = self.resolve_topic_name(topic)
-        self._input_events.append((self._qos_handler('subscription', resolved),
-                                   incompatible_type_handler(self.get_logger(), resolved)))
-
-    def _subscribe(self, events: bool) -> None:
-        # The inputs' subscriptions, raw: the callbacks take the CDR bytes, and publish
-        # bytes, with no message objects. events: with rclpy's handlers of the events (else
-        # none at all: the data plane reads the events itself).
-        self._inputs = [self.create_subscription(
-            msg_type, topic, callback, qos, raw=True, qos_overriding_options=overrides,
-            event_callbacks=SubscriptionEventCallbacks(
-                incompatible_qos=self._input_events[k][0],
-                incompatible_type=self._input_events[k][1]) if events
-            else SubscriptionEventCallbacks(use_default_callbacks=False))
-            for k, (msg_type, topic, callback, qos, overrides) in enumerate(self._specs)]
-
-    # --- the data plane -----------------------------------------------------------------
-
-    def _carry_inputs(self, wanted: bool) -> None:
-        # The inputs' subscriptions, carried by the compiled data plane (started at the end
-        # of __init__) where it can run; else, said in one line, by the executor as before.
-        why = unavailable() if wanted else None
-        if wanted and why is None:
-            self._subscribe(events=False)
-            try:
-                self._plane = DataPlane(
-                    self, self.pipeline, list(zip(self._inputs, (
-                        self._odom_pubs, self._imu_pubs, self._gnss_pubs))), self._fix_pub,
-                    lambda kind, data: self._specs[kind][2](data), self._input_events,
-                    self._plane_failed)
-            except RuntimeError as exc:
-                why = str(exc)
-                for sub in self._inputs:
-                    self.destroy_subscription(sub)
-        if self._plane is None:
-            self._subscribe(events=True)
-        if why is not None:
-            self.get_logger().warning(f'every message goes through rclpy: {why}')
-
-    def _plane_failed(self, words: str) -> bool:
-        # An rcl error in the data plane's thread: said, unless the context is going down
-        # (a stop); the thread goes on while the context is up.
-        if self.context.ok():
-            self.get_logger().error(f'data plane: {words}')
-        return self.context.ok()
-
-    @property
-    def subscriptions(self) -> Iterator[Subscription]:
-        """The subscriptions an executor waits on: the inputs not carried by the data plane."""
-        plane = getattr(self, '_plane', None)
-        taken = plane.subscriptions if plane is not None else ()
-        return (s for s in super().subscriptions if s not in taken)
-
-    @property
-    def input_subscriptions(self) -> tuple[Subscription, ...]:
-        """The input subscriptions (ecef/odom, ecef/imu, gnss/fix), whoever carries them."""
-        return tuple(self._inputs)
-
-    @property
-    def data_plane(self) -> DataPlane | None:
-        """The compiled data plane carrying the inputs, or None (data_plane off, or here not)."""
-        return self._plane
-
-    def _held(self) -> AbstractContextManager[None]:
-        # The control plane's changes of the pipeline, made between two messages.
-        return self._plane.held() if self._plane is not None else nullcontext()
-
-    def destroy_node(self) -> None:
-        """Stop the data plane's thread, then destroy the node and its entities."""
-        if self._plane is not None:
-            self._plane.stop()
-            self._plane = None
-        super().destroy_node()
-
-    def destroy_subscription(self, subscription: Subscription) -> bool:
-        """Destroy a subscription; an input's stops the data plane first (said once).
-
-        The other inputs go through the executor from then on (without their QoS events).
-        """
-        if self._plane is not None and subscription in self._plane.subscriptions:
-            self._plane.stop()
-            self._plane = None
-            self.get_logger().warning(
-                f'input {subscription.topic_name} destroyed: the data plane stopped, the '
-                'other inputs go through rclpy')
-        return bool(super().destroy_subscription(subscription))
+        self.add_input(msg_type, topic, callback, qos, overrides, (
+            self._qos_handler('subscription', resolved),
+            incompatible_type_handler(self.get_logger(), resolved)))
 
     def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
         return self.create_publisher(
@@ -207,31 +116,12 @@ class FrameConverterNode(Node):
 
     def describe(self) -> str:
         """Return the line said at start: the inputs, the outputs, the origin, ECI, the Imu."""
-        settings = self.pipeline.settings
-        inputs = ', '.join(f'{self.input_topic(kind)} ({name})' for kind, name in (
-            ('odom', 'Odometry'), ('imu', 'Imu'), ('gnss', 'NavSatFix')))
+        inputs = [f'{self.input_topic(kind)} ({name})' for kind, name in (
+            ('odom', 'Odometry'), ('imu', 'Imu'), ('gnss', 'NavSatFix'))]
         publishers = [p for kind in ('odom', 'imu', 'gnss') for p in self.output_publishers(kind)]
         if self._fix_pub is not None:
             publishers.append(self._fix_pub)
-        outputs = ', '.join(p.topic_name for p in publishers) + (
-            ' and /tf, /tf_static' if self.pipeline.publish_tf else '')
-        if self.pipeline.awaiting_origin:
-            origin = 'the NED/ENU origin waits for the first fix'
-        else:
-            origin = (f'the NED/ENU origin at latitude {settings.latitude} deg, longitude '
-                      f'{settings.longitude} deg, altitude {settings.altitude} m')
-        origin += f' ({settings.ned_mode} axes)'
-        if 'eci' not in settings.outputs:
-            eci = 'no ECI output'
-        elif settings.eci_model == 'gcrs':
-            eci = f'ECI: GCRS (IAU 2006/2000A, stamps UTC, dut1 {settings.dut1} s)'
-        else:
-            eci = (f'ECI: Groves eq. 2.145 from t0 {settings.t0} s at {settings.earth_rate} '
-                   'rad/s')
-        imu = (f"a sensor-framed Imu's orientation relative to "
-               f'{settings.imu_orientation_reference.upper()}, its acceleration '
-               f'{settings.imu_acceleration}, its outputs {settings.imu_outputs}')
-        return f'converting {inputs} into {outputs}; {origin}; {eci}; {imu}'
+        return describe(self.pipeline, inputs, [p.topic_name for p in publishers])
 
     @property
     def executor_choice(self) -> str:
@@ -248,20 +138,6 @@ class FrameConverterNode(Node):
         except (ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
-
-    def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
-        """Set each parameter (rclpy's), between two messages of the data plane."""
-        with self._held():
-            return super().set_parameters(parameter_list)
-
-    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
-        """Set the parameters at once (rclpy's), between two messages of the data plane.
-
-        One lock for a user's change and a fix's origin written into the parameters (from
-        the data plane's thread, which holds it): the one set after the other, whole.
-        """
-        with self._held():
-            return super().set_parameters_atomically(parameter_list)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         if self._mirroring_origin == threading.get_ident():
@@ -407,10 +283,7 @@ def _announced() -> FrameConverterNode:
 
 
 def main(args: list[str] | None = None, stops: StopSignals | None = None) -> int:
-    """Run the node until SIGINT or SIGTERM; return the process exit status.
-
-    stops: the handler executable.main installed before these imports, or None.
-    """
+    """Run the node until SIGINT or SIGTERM (`stops`: executable.main's handler); exit status."""
     try:
         run(_announced, args, stops)
     except ValueError as exc:
