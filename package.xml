@@ -52,6 +52,7 @@
   <test_depend>python3-catkin-pkg</test_depend>
   <!-- An independent MCAP reader and writer, for the tests of convert_bag's MCAP. -->
   <test_depend>python3-mcap-pip</test_depend>
+  <test_depend>python3-psutil</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

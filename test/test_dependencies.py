@@ -38,6 +38,7 @@ MODULE_KEYS = {
     'mcap': 'python3-mcap-pip',
     'dask': 'python3-dask-pip',
     'distributed': 'python3-distributed-pip',
+    'psutil': 'python3-psutil',
     **{name: name for name in ('rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs',
                                'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'std_msgs',
                                'builtin_interfaces', 'tf2_msgs')},
@@ -49,7 +50,7 @@ MODULE_KEYS = {
 ROSDISTRO_KEYS = {'python3-numpy', 'python3-matplotlib', 'python3-yaml', 'python3-pymap3d',
                   'python3-catkin-pkg', 'python3-pytest', 'python3-hypothesis',
                   'python3-astropy', 'cython3', 'python3-tqdm', 'python3-dev',
-                  'python3-setuptools', 'python3-rosbags-pip'}
+                  'python3-setuptools', 'python3-rosbags-pip', 'python3-psutil'}
 # ROS packages released for Jazzy (rosdistro jazzy/distribution.yaml, same snapshot).
 JAZZY_PACKAGES = {'rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs',
                   'rcl_interfaces', 'std_srvs', 'std_msgs', 'builtin_interfaces',
