@@ -40,6 +40,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <!-- convert_bag over many bags in parallel (frame_converter.fleet): Dask distributed. -->
   <exec_depend>python3-dask-pip</exec_depend>
+  <exec_depend>python3-apsw-pip</exec_depend>
   <exec_depend>python3-distributed-pip</exec_depend>
   <!-- launch/frame_converter.launch.xml -->
   <exec_depend>launch_xml</exec_depend>

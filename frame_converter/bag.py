@@ -65,6 +65,9 @@ TF = 'tf2_msgs/msg/TFMessage'
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 # Jazzy's rosbag2 writes metadata version 8 (version 9 changed the QoS format after Jazzy).
 BAG_VERSION: Final[Literal[8]] = 8
+# The exit status of a conversion whose input is damaged (docs/bad-input.md): converted
+# what it still holds, and said per file what is lost.
+DAMAGED: Final = 3
 
 
 Input = Rosbag2Input | Ros1Input
@@ -102,6 +105,7 @@ class Summary:
     skipped: Counter[str] = field(default_factory=Counter)
     noted: Counter[str] = field(default_factory=Counter)
     warnings: list[str] = field(default_factory=list)
+    damaged: list[str] = field(default_factory=list)    # a line per damaged input file
     seconds: float = 0.0
 
     @property
@@ -119,6 +123,7 @@ class Summary:
             self.types.setdefault(topic, msgtype)
         self.inputs = self.inputs or other.inputs
         self.warnings += [w for w in other.warnings if w not in self.warnings]
+        self.damaged += other.damaged
         self.seconds += other.seconds
 
     def text(self) -> str:
@@ -143,6 +148,7 @@ class Summary:
             f'{o}/imu {n}' for o, n in sorted(self.skipped.items())) or 'none'))
         lines.append('  noted: ' + (', '.join(
             f"{k.replace('_', ' ')} {n}" for k, n in sorted(self.noted.items())) or 'none'))
+        lines += [f'  {line}' for line in self.damaged]
         return '\n'.join(lines)
 
 
@@ -418,6 +424,7 @@ def _convert(source: Input, node: FrameConverterNode, writer: BagWriter,
             bar.update(len(ids))
     finally:
         bar.close()
+    summary.damaged = source.damaged(None if part is None else [part])
     storage = writer.fast
     storage.flush()
     topics = {conn.id: conn.topic for conn in writer.connections}
@@ -648,12 +655,13 @@ def run(argv: Sequence[str] | None = None) -> Summary:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run convert_bag; print the summary; return 0, or 1 with one line on stderr.
+    """Run convert_bag; print the summary; return 0, 3 (DAMAGED), or 1 with one line on stderr.
 
     INPUT OUTPUT converts in this process, as run() (with --jobs above 1 or --scheduler, on
     Dask, as fleet.py); INPUT... --output-dir DIR converts them all (fleet.py), on Dask
     unless there is one conversion to do or --jobs 1 with one input. SIGINT and SIGTERM
-    stop it with 128 + the signal's number, no partial output written.
+    stop it with 128 + the signal's number, no partial output written. A damaged input
+    converts what it still holds; the summary says per file what is lost, and it returns 3.
     """
     args = parse_args(argv)
     handled = (signal.SIGINT, signal.SIGTERM)
@@ -675,7 +683,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for warning in summary.warnings:
         print(f'convert_bag: warning: {warning}', file=sys.stderr)
     print(summary.text())
-    return 0
+    return DAMAGED if summary.damaged else 0
 
 
 if __name__ == '__main__':

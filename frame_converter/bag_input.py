@@ -17,24 +17,29 @@ data) batches. A topic of a bag without definitions (Humble and Iron never store
 SQLite) takes the definition of Jazzy's type store; one whose type is not there is copied
 byte for byte without a definition, as rosbag2 writes a type it has no definition of, with
 a warning line.
+
+A rosbag2's storage files are read by bag_reader's salvaging readers: a damaged file (a
+truncated or corrupt MCAP or SQLite file) gives every message it still holds, and
+`damaged()` says afterwards, a line per file, what is damaged, where, and how many messages
+are lost against its summary's or metadata.yaml's count.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any, Final, Iterator, Sequence
 
 from rosbags.convert.converter import create_connections_converters
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection, ConnectionExtRosbag2
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2.reader import DirectoryReader
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import get_typestore, Stores
 
-from .bag_reader import BagMessages, Batch, batched
+from .bag_reader import BagMessages, Batch, batched, Damage, SalvageReader
 from .bag_storage import BagWriter
 
-__all__ = ['InputError', 'Rosbag2Input', 'Ros1Input', 'open_input', 'JAZZY']
+__all__ = ['InputError', 'Rosbag2Input', 'Ros1Input', 'damage_line', 'open_input', 'JAZZY']
 
 JAZZY: Final = get_typestore(Stores.ROS2_JAZZY)
 
@@ -56,7 +61,8 @@ class Rosbag2Input:
             raise InputError(f'input {path} is no rosbag2 (a directory without metadata.yaml)')
         self.path = path
         try:
-            self.reader = Reader(path)
+            # A damaged storage file gives what it still holds; damaged() says what is lost.
+            self.reader = SalvageReader(path)
             self.reader.open()
         except Exception as exc:  # noqa: B902 (rosbags, yaml, sqlite, zstd and OS errors)
             raise InputError(f'input {path} is not a readable rosbag2: {one_line(exc)}') \
@@ -115,9 +121,58 @@ class Rosbag2Input:
         """Yield file `part`'s chunks, the last first (bag_reader); None if it cannot."""
         return BagMessages(self.reader).last_first(part)
 
+    def damaged(self, parts: Sequence[int] | None = None) -> list[str]:
+        """Return a line for each damaged storage file (of these parts), after reading it.
+
+        Which file, that it is truncated or corrupt, where (the first damaged byte found),
+        in words, and how many messages its last whole pass did not read against the count
+        its summary (MCAP) or metadata.yaml gives.
+        """
+        storages = getattr(self.reader.storage, 'storages', [self.reader.storage])
+        lines = []
+        for k, storage in enumerate(storages):
+            damage = getattr(storage, 'damage', None)
+            if (parts is None or k in parts) and isinstance(damage, Damage) and damage.found:
+                lines.append(damage_line(Path(str(storage.path)), damage,
+                                         *self._expected(storage)))
+        return lines
+
+    def _expected(self, storage: Any) -> tuple[int | None, str]:
+        # The messages the file holds: as its summary says, or else metadata.yaml.
+        count = getattr(storage, 'summary_count', None)
+        if count is not None:
+            return count, "the bag's summary"
+        bag = self.reader.storage
+        if isinstance(bag, DirectoryReader):
+            name = Path(str(storage.path)).name
+            for info in bag.files:
+                if PurePath(info['path']).name == name:
+                    return info['message_count'], 'metadata.yaml'
+            if len(bag.storages) == 1:
+                return bag.metadata.message_count, 'metadata.yaml'
+        return None, ''
+
     def close(self) -> None:
         """Close the reader."""
         self.reader.close()
+
+
+def damage_line(path: Path, damage: Damage, expected: int | None, source: str) -> str:
+    """Say a storage file's damage in one line (see Rosbag2Input.damaged)."""
+    said = []
+    if damage.truncated is not None:
+        said.append(f'truncated at byte {damage.truncated[0]} ({damage.truncated[1]})')
+    if damage.places:
+        first = min(damage.places)
+        more = len(damage.places) - 1
+        said.append(f'corrupt at byte {first} ({damage.places[first]}' + (
+            f'; {more} more damaged place{"s" if more > 1 else ""}' if more else '') + ')')
+    if expected is None:
+        lost = f'{damage.read:,} messages read; how many are lost is unknown (no summary, ' \
+            'no metadata.yaml)'
+    else:
+        lost = f'{max(expected - damage.read, 0):,} of {expected:,} messages ({source}) not read'
+    return f'input {path} is {" and ".join(said)}: {lost}'
 
 
 class Ros1Input:
@@ -162,6 +217,10 @@ class Ros1Input:
     def last_first(self, part: int) -> Iterator[Batch] | None:
         """None: a ROS 1 bag is read forwards only."""
         return None
+
+    def damaged(self, parts: Sequence[int] | None = None) -> list[str]:
+        """Nothing: a ROS 1 bag that cannot be read is refused (rosbags' error)."""
+        return []
 
     def close(self) -> None:
         """Close the reader."""

@@ -51,8 +51,8 @@ from distributed.scheduler import KilledWorker
 from tqdm import tqdm
 import yaml
 
-from .bag import BagError, check_output, check_parameters, convert_source, Interrupted, \
-    open_source, Options, replace_output, Summary
+from .bag import BagError, check_output, check_parameters, convert_source, DAMAGED, \
+    Interrupted, open_source, Options, replace_output, Summary
 from .bag_input import one_line
 from .converter import INTERNAL_ERROR, REASONS
 
@@ -584,7 +584,10 @@ def _run_dask(client: Client, jobs: Sequence[Job]) -> None:
 
 
 def run_fleet(args: argparse.Namespace) -> int:
-    """Convert the command line's inputs (bag.parse_args); print the summary; 0, 1 or 128+.
+    """Convert the command line's inputs (bag.parse_args); print the summary; the status.
+
+    0; 1 if an input failed; 3 (DAMAGED) if none failed but a damaged one converted what it
+    holds; 128 + N when stopped by signal N.
 
     Raises BagError for a problem of the whole run (a bad input or option, a scheduler
     that does not answer or whose workers do not share this machine's filesystem), before
@@ -650,7 +653,9 @@ def run_fleet(args: argparse.Namespace) -> int:
                 if job.lock is not None:
                     os.close(job.lock)
     print(report(jobs, time.monotonic() - started))
-    return 1 if any(j.error is not None for j in jobs) else 0
+    if any(j.error is not None for j in jobs):
+        return 1
+    return DAMAGED if any(j.summary is not None and j.summary.damaged for j in jobs) else 0
 
 
 def _tasks(job: Job, options: Options, whole: bool) -> list[Task]:
@@ -698,4 +703,6 @@ def report(jobs: Sequence[Job], seconds: float) -> str:
                  f'{sum(total.converted.values()):>10} {seconds:>7.1f} {rate:>10.0f}  '
                  f'{_dropped(total.dropped)}')
     lines += [f'  failed: {j.input}: {j.error}' for j in failed]
+    lines += [f'  damaged: {line}' for j in done if j.summary is not None
+              for line in j.summary.damaged]
     return '\n'.join(lines)

@@ -76,3 +76,19 @@ python3-distributed-pip:
 build-essential:
   debian: [build-essential]
   ubuntu: [build-essential]
+
+# apsw, the SQLite binding rosbags reads rosbag2 SQLite with (PyPI's, as rosbags is), for
+# convert_bag's salvage of a damaged SQLite bag. pip on every platform.
+python3-apsw-pip:
+  debian:
+    pip:
+      packages: [apsw]
+  ubuntu:
+    pip:
+      packages: [apsw]
+  fedora:
+    pip:
+      packages: [apsw]
+  osx:
+    pip:
+      packages: [apsw]

@@ -408,14 +408,6 @@ def assert_refused(tmp_path: Path, capsys, argv: list[str], words: str) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
-@pytest.mark.parametrize('storage', STORAGES)
-@pytest.mark.parametrize('how', ['truncated', 'corrupted'])
-def test_a_damaged_bag_is_refused(tmp_path, capsys, storage, how):
-    source = many_bag(tmp_path / 'in', storage)
-    damage(source, how)
-    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')], 'input')
-
-
 def test_a_missing_input_is_refused(tmp_path, capsys):
     assert_refused(tmp_path, capsys, [str(tmp_path / 'nothing'), str(tmp_path / 'out')],
                    'does not exist')

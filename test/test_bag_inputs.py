@@ -299,15 +299,23 @@ def test_a_compressed_bag_converts_as_the_uncompressed_one(tmp_path, storage, mo
     assert read_bag(tmp_path / 'out') == read_bag(tmp_path / 'plain_out')
 
 
-def test_a_compressed_chunk_that_does_not_decompress_is_refused(tmp_path, capsys):
+def test_a_compressed_chunk_that_does_not_decompress_is_said_lost(tmp_path, capsys):
     source = compressed_bag(tmp_path / 'zstd', 'mcap', CompressionMode.STORAGE)
     data = source / 'zstd.mcap'
     raw = bytearray(data.read_bytes())
     start = raw.index(b'\x28\xb5\x2f\xfd')     # the zstd frame's magic, in the first chunk
     raw[start + 8:start + 40] = b'\xa5' * 32
     data.write_bytes(bytes(raw))
-    assert_refused(tmp_path, capsys, [str(source), str(tmp_path / 'out')],
-                   f'input {source} is damaged: Unable to decompress')
+    assert bag.main([str(source), str(tmp_path / 'out')]) == bag.DAMAGED
+    out, err = capsys.readouterr()
+    assert err == '', err
+    # Where: the chunk's record, which begins before its zstd frame.
+    said = f'  input {data} is corrupt at byte '
+    assert said in out, out
+    at, words = out.split(said, 1)[1].split(' ', 1)
+    assert int(at) < start
+    assert words.startswith("(a chunk that does not decompress): 13 of 13 messages (the "
+                            "bag's summary) not read\n"), out
 
 
 def test_a_truncated_ros1_bag_is_refused(tmp_path, capsys):

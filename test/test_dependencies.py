@@ -39,6 +39,7 @@ MODULE_KEYS = {
     'dask': 'python3-dask-pip',
     'distributed': 'python3-distributed-pip',
     'psutil': 'python3-psutil',
+    'apsw': 'python3-apsw-pip',
     **{name: name for name in ('rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs',
                                'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'std_msgs',
                                'builtin_interfaces', 'tf2_msgs')},

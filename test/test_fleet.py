@@ -28,7 +28,7 @@ import urllib.error
 import urllib.request
 import uuid
 
-from distributed import Client
+from distributed import Client, WorkerPlugin
 from mcap.reader import make_reader
 import numpy as np
 import psutil
@@ -220,51 +220,58 @@ def test_bags_and_split_bags_convert_on_a_local_cluster_as_in_one_process(tmp_pa
     assert len(imus) == 4 and not partials(out)
 
 
-def test_a_running_scheduler_converts_them_and_a_bad_bag_fails_alone(tmp_path, scheduler,
-                                                                     capsys):
+def test_a_running_scheduler_converts_them_and_a_damaged_bag_says_what_it_lost(tmp_path,
+                                                                             scheduler,
+                                                                             capsys):
     records = state_records()
     good = [write_bag(tmp_path / f'good_{k}', 'mcap', records) for k in range(2)]
     split = split_bag(tmp_path / 'split', 'mcap', [4, 6], records)
-    # Readable at the start (its summary is whole), damaged within: it fails on a worker.
+    # Readable at the start (its summary is whole), damaged within: converted on a worker
+    # as far as it reads, the loss said, status 3.
     bad = write_bag(tmp_path / 'bad', 'mcap', records * 300)
     damage(bad, 'corrupted')
     out = tmp_path / 'out'
     argv = [*map(str, [*good, bad, split]), '--output-dir', str(out), '--scheduler', scheduler,
             *STATE_ARGS]
-    assert bag.main(argv) == 1
+    assert bag.main(argv) == bag.DAMAGED
     printed, err = capsys.readouterr()
-    assert f'convert_bag: {bad}: input {bad} is damaged: ' in err and 'Traceback' not in err
-    assert f'  failed: {bad}: input {bad} is damaged' in printed
-    assert 'convert_bag: 4 inputs: 3 converted, 0 skipped (complete), 1 failed' in printed
-    assert sorted(p.name for p in out.iterdir()) == ['good_0_converted', 'good_1_converted',
-                                                     'split_converted']
+    assert 'Traceback' not in err
+    assert f'  damaged: input {bad}/bad.mcap is corrupt at byte ' in printed, printed
+    assert "messages (the bag's summary) not read" in printed
+    assert 'convert_bag: 4 inputs: 4 converted, 0 skipped (complete), 0 failed' in printed
+    assert sorted(p.name for p in out.iterdir()) == ['bad_converted', 'good_0_converted',
+                                                     'good_1_converted', 'split_converted']
     want = read_bag(serial(good[0], tmp_path / 'serial', *STATE_ARGS))
     for name in ('good_0', 'good_1', 'split'):
         assert read_bag(out / f'{name}_converted') == want, name
-    # A rerun converts only what is missing: the bad bag again (and fails again).
-    assert bag.main(argv) == 1
-    assert 'convert_bag: 4 inputs: 0 converted, 3 skipped (complete), 1 failed' in \
+    # A rerun skips them all.
+    assert bag.main(argv) == 0
+    assert 'convert_bag: 4 inputs: 0 converted, 4 skipped (complete), 0 failed' in \
         capsys.readouterr().out
 
 
-def stall_first_conversion(marker: str) -> None:
-    """Make this worker's conversion wait to be killed, if no worker's did before (client.run)."""
-    def stalled(*args, **kwargs):
+class StallFirstTask(WorkerPlugin):
+    """The first task to start on any worker holds its worker until the test kills it.
+
+    The worker that takes it writes its pid to `marker` and waits in the transition to
+    'executing': whatever the task's thread does, the scheduler hears of no result before
+    the kill, and sees the task's worker die with it.
+    """
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def transition(self, key, start, finish, **kwargs):
+        if finish != 'executing':
+            return
         try:
-            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            fd = os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
         except FileExistsError:
-            return stalled.original(*args, **kwargs)
+            return
         os.write(fd, str(os.getpid()).encode())
         os.close(fd)
         time.sleep(300)
         raise AssertionError('not killed')
-
-    stalled.original = bag._convert
-    bag._convert = stalled
-
-
-def unstall() -> None:
-    bag._convert = getattr(bag._convert, 'original', bag._convert)
 
 
 def test_a_worker_killed_during_a_task_is_replaced_and_the_task_rerun(tmp_path, scheduler):
@@ -273,7 +280,7 @@ def test_a_worker_killed_during_a_task_is_replaced_and_the_task_rerun(tmp_path, 
     marker = tmp_path / 'stalled_pid'
     out = tmp_path / 'out'
     with Client(scheduler, timeout=30) as client:
-        client.run(stall_first_conversion, str(marker))
+        client.register_plugin(StallFirstTask(str(marker)), name='stall')
         try:
             proc = subprocess.Popen(
                 [sys.executable, '-m', 'frame_converter.bag', *map(str, sources),
@@ -293,7 +300,7 @@ def test_a_worker_killed_during_a_task_is_replaced_and_the_task_rerun(tmp_path, 
                     proc.kill()
                     proc.communicate()
         finally:
-            client.run(unstall)
+            client.unregister_worker_plugin('stall')
         client.wait_for_workers(2, timeout=60)   # the nanny has started a new one
     assert proc.returncode == 0, err
     assert 'convert_bag: 3 inputs: 3 converted, 0 skipped (complete), 0 failed' in printed
