@@ -567,12 +567,18 @@ def replace_output(staged: Path, output: Path, aside: Path) -> None:
     if not (output.exists() or output.is_symlink()):
         staged.rename(output)
         return
-    output.rename(aside)
+    # SIGINT and SIGTERM wait for both renames (main's handler raises Interrupted, which
+    # would leave the old bag aside in the staging directory the caller then removes).
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
     try:
-        staged.rename(output)
-    except OSError:
-        aside.rename(output)
-        raise
+        output.rename(aside)
+        try:
+            staged.rename(output)
+        except OSError:
+            aside.rename(output)
+            raise
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def check_parameters(options: Options) -> None:

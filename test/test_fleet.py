@@ -391,19 +391,21 @@ def test_bad_input_is_refused_in_one_line(tmp_path, capsys, case, words):
 
 # --- the outputs of a run that stopped ---------------------------------------------------------
 
-def test_ctrl_c_between_overwrites_two_renames_keeps_the_old_output(tmp_path, capsys,
-                                                                     monkeypatch):
+@pytest.mark.parametrize('fleet', [True, False], ids=['output_dir', 'input_output'])
+def test_ctrl_c_between_overwrites_two_renames_leaves_a_whole_output(tmp_path, capsys,
+                                                                      monkeypatch, fleet):
     # --overwrite moves the old output aside into the staging directory, then renames the
-    # new one into place: Ctrl-C in between (here delivered right after the first rename,
-    # through a wrapper of Path.rename, there being no other seam at that instant) must
-    # put the old output back, not remove it with the staging directory.
+    # new one into place: a Ctrl-C in between (here raised right after the first rename,
+    # through a wrapper of Path.rename, there being no other seam at that instant) waits
+    # for the second, and the output is the new bag, whole; never neither.
     source = write_bag(tmp_path / 'drive', 'mcap', state_records())
     out = tmp_path / 'out'
-    argv = [str(source), '--output-dir', str(out), '--jobs', '1']
-    assert bag.main(argv) == 0
     output = out / 'drive_converted'
+    argv = [str(source), '--output-dir', str(out), '--jobs', '1'] if fleet else \
+        [str(source), str(output)]
+    out.mkdir()
+    assert bag.main(argv) == 0
     old = read_bag(output)
-    names = sorted(p.name for p in output.iterdir())
     capsys.readouterr()
     rename = Path.rename
     moved = []
@@ -420,12 +422,9 @@ def test_ctrl_c_between_overwrites_two_renames_keeps_the_old_output(tmp_path, ca
     monkeypatch.undo()
     err = capsys.readouterr().err
     assert moved and err.splitlines()[-1].startswith('convert_bag: stopped by SIGINT'), err
-    assert sorted(p.name for p in output.iterdir()) == names   # the old one, .mcap
+    assert sorted(p.name for p in output.iterdir()) == ['drive_converted.db3', 'metadata.yaml']
     assert read_bag(output) == old
     assert sorted(p.name for p in out.iterdir()) == ['drive_converted']   # no staging left
-    # The next --overwrite replaces it.
-    assert bag.main([*argv, '--overwrite', '--storage', 'sqlite3']) == 0
-    assert sorted(p.name for p in output.iterdir()) == ['drive_converted.db3', 'metadata.yaml']
 
 
 def staging_of(output: Path, attempt_bytes: int = 0, lock: bool = True) -> Path:
