@@ -351,7 +351,7 @@ class BagWriter(Writer):
         if msgtype not in self.added_types:
             self.storage.add_msgtype(connection)
             self.added_types.add(msgtype)
-        # Version 8's QoS string: convert_bag writes version 8 (bag.BAG_VERSION) only.
+        # Version 8's QoS string: convert_bag writes version 8 (bag_conversion.BAG_VERSION) only.
         self.storage.add_connection(connection, dump_qos_v8(list(offered_qos_profiles)))
         self.connections.append(connection)
         self.counts[connection.id] = 0

@@ -2,7 +2,7 @@
 
 `convert_bag INPUT... --output-dir DIR` converts each input (a bag, or each bag found in a
 directory) into `DIR/<its name>_converted`, with the same options. The work is tasks, one
-per input, or one per file of a split rosbag2 (bag.convert_source with `part`: a file's
+per input, or one per file of a split rosbag2 (bag_conversion.convert_source with `part`: a file's
 task first rebuilds the state the earlier files leave, so its outputs are exactly those of
 the whole bag converted in one process), run by Dask distributed: on a `LocalCluster` of
 `--jobs` single-threaded worker processes that this run starts and stops, or on a running
@@ -51,8 +51,8 @@ from distributed.scheduler import KilledWorker
 from tqdm import tqdm
 import yaml
 
-from .bag import BagError, check_output, check_parameters, convert_source, DAMAGED, \
-    Interrupted, open_source, Options, replace_output, Summary
+from .bag_conversion import BagError, check_output, check_parameters, convert_source, \
+    DAMAGED, Interrupted, open_source, Options, replace_output, Summary
 from .bag_input import one_line
 from .converter import INTERNAL_ERROR, REASONS
 

@@ -14,6 +14,7 @@ import random
 import re
 import shutil
 import struct
+import os
 import threading
 import time
 
@@ -28,7 +29,7 @@ from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.rosbag2.storage_mcap import McapReader
 from sensor_msgs.msg import NavSatFix
 
-from frame_converter import bag
+from frame_converter import bag, bag_conversion
 from messages import make_imu, make_odom
 from node_harness import RELIABLE
 from test_bag import assert_refused, EPOCH, LOG_START, read_bag, ros_records, string_msg, \
@@ -87,7 +88,7 @@ def test_a_conversion_beside_a_live_robot_talks_to_nobody(tmp_path, monkeypatch,
     robot = Robot()
     nodes: list = []
     threads: set[str] = set()
-    make_node, batches = bag._make_node, bag._batches
+    make_node, batches = bag_conversion._make_node, bag_conversion._batches
 
     def recording_node(*args, **kwargs):
         nodes.append(make_node(*args, **kwargs))
@@ -106,8 +107,8 @@ def test_a_conversion_beside_a_live_robot_talks_to_nobody(tmp_path, monkeypatch,
             first = False
             yield batch
 
-    monkeypatch.setattr(bag, '_make_node', recording_node)
-    monkeypatch.setattr(bag, '_batches', waiting_batches)
+    monkeypatch.setattr(bag_conversion, '_make_node', recording_node)
+    monkeypatch.setattr(bag_conversion, '_batches', waiting_batches)
     try:
         bag.run([str(source), str(tmp_path / 'beside'), '-p', 'data_plane:=true'])
         time.sleep(0.5)    # what the conversion published, were it so, has arrived
@@ -119,7 +120,7 @@ def test_a_conversion_beside_a_live_robot_talks_to_nobody(tmp_path, monkeypatch,
     assert read_bag(tmp_path / 'beside') == read_bag(alone)
     # The process's environment is the caller's again.
     for name, value in env.items():
-        assert bag.os.environ[name] == value
+        assert os.environ[name] == value
 
 
 # --- a bag without the inputs ------------------------------------------------------------------

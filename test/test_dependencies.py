@@ -57,9 +57,9 @@ JAZZY_PACKAGES = {'rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnost
                   'rcl_interfaces', 'std_srvs', 'std_msgs', 'builtin_interfaces',
                   'launch_xml', 'launch_ros', 'tf2_msgs'}
 # Code that other work adds, whose imports must be declared already: the bag converter
-# (frame_converter/bag.py), the compiled core's build (setup.py) and the node's TF
+# (frame_converter/bag_conversion.py), the compiled core's build (setup.py) and the node's TF
 # (issue 21: tf2_msgs, which the venv builds from interfaces/tf2_msgs).
-COMING = {'frame_converter/bag.py': {'rosbags', 'tqdm'}, 'setup.py': {'Cython'},
+COMING = {'frame_converter/bag_conversion.py': {'rosbags', 'tqdm'}, 'setup.py': {'Cython'},
           'frame_converter/node.py': {'tf2_msgs'}}
 # The platforms the own rosdep keys must cover: Ubuntu 24.04 and Debian 12.
 PLATFORMS = {'ubuntu': 'noble', 'debian': 'bookworm'}

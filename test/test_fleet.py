@@ -35,7 +35,7 @@ import psutil
 import pytest
 
 import frame_converter as fc
-from frame_converter import bag, bag_storage, fleet
+from frame_converter import bag, bag_conversion, bag_storage, fleet
 from frame_converter.processes import DaskScheduler, die_with_parent
 from messages import make_imu, make_odom
 from test_bag import assert_refused, damage, EPOCH, read_bag, ros_records, string_msg, \
@@ -97,7 +97,7 @@ def big_bag(path: Path) -> Path:
     (odom, imu) = big_records()
     writer = bag_storage.BagWriter(path, version=8, storage_plugin=bag.STORAGES['mcap'])
     writer.open()
-    ids = [writer.add_connection(topic, msgtype, typestore=bag.JAZZY).id
+    ids = [writer.add_connection(topic, msgtype, typestore=bag_conversion.JAZZY).id
            for topic, msgtype, _ in (odom, imu)]
     for k in range(BIG):
         writer.fast.record(ids[k % 2], 10 ** 18 + k * 1_000_000, (odom, imu)[k % 2][2])
@@ -167,13 +167,14 @@ def test_a_split_files_task_reads_the_earlier_files_back_from_their_end(tmp_path
     source = split_bag(tmp_path / 'split', 'mcap', [2, 6], records, bag_storage.BagWriter)
     args = ['-p', 'outputs:=[eci, ned]']
     whole = read_bag(serial(source, tmp_path / 'whole', *args))
-    options = bag.Options.from_args(bag.parse_args([str(source), str(tmp_path / 'x'), *args]))
+    options = bag_conversion.Options.from_args(
+        bag.parse_args([str(source), str(tmp_path / 'x'), *args]))
     got = []
     for part in range(3):
-        opened = bag.open_source(source)
+        opened = bag_conversion.open_source(source)
         try:
             assert len(list(opened.last_first(part) or [])) == [2, 4, 3][part]   # chunks
-            bag.convert_source(opened, tmp_path / f'part{part}', options, part=part)
+            bag_conversion.convert_source(opened, tmp_path / f'part{part}', options, part=part)
         finally:
             opened.close()
         got += read_bag(tmp_path / f'part{part}')[1]

@@ -24,7 +24,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
 
-from frame_converter import bag
+from frame_converter import bag, bag_conversion
 
 DATA = Path(__file__).parent / 'data'
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
@@ -49,7 +49,7 @@ def vec(v: Any) -> np.ndarray:
 def converted(tmp_path_factory):
     """Convert test/data/NAME with ARGS once per module; return the summary and the output."""
     @cache
-    def run(name: str, *args: str) -> tuple[bag.Summary, Path]:
+    def run(name: str, *args: str) -> tuple[bag_conversion.Summary, Path]:
         out = tmp_path_factory.mktemp('converted') / 'out'
         return bag.run([str(DATA / name), str(out), *args]), out
     return run

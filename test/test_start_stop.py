@@ -266,9 +266,11 @@ def test_the_executable_exits_0_after_two_signals(install, executor, second, gap
 
 # --- a stop signal during the start -----------------------------------------------------------
 
-# s after the node's script is executed: its interpreter's start (some 10 ms, where SIGINT
-# still has its default action: the process ends by the signal, no traceback, status 130 in
-# a shell), the ROS wheels' re-execution of Python, the imports (0.4 s), rclpy.init, the spin.
+# s after the node's script is executed: its interpreter's start (some 10 ms before the
+# script's first line, which no Python code can cover: SIGINT ends the process by the signal,
+# status 130 in a shell, or, once the interpreter has its handler, with the one word
+# 'KeyboardInterrupt' and status 1; never a traceback), the ROS wheels' re-execution of
+# Python, the imports (0.4 s), rclpy.init, the spin.
 START_DELAYS = [0.0, 0.01, 0.02, 0.04, 0.07, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5]
 INTERPRETER_START = 0.04   # s, at most, before the script's first line
 SCRIPT = b'lib/frame_converter/frame_converter'
@@ -299,7 +301,8 @@ def test_a_sigint_while_the_node_starts_stops_it_without_a_traceback(install, de
             proc.kill()
             proc.communicate()
     assert 'Traceback' not in out, out
-    assert rc == 0 or (rc == -signal.SIGINT and delay < INTERPRETER_START), out
+    assert rc == 0 or delay < INTERPRETER_START and (
+        rc == -signal.SIGINT or (rc, out) == (1, 'KeyboardInterrupt\n')), out
 
 
 # --- two stop signals, 200 times --------------------------------------------------------------
