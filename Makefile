@@ -12,9 +12,10 @@ EXT_SUFFIX := $(shell $(PYTHON) -c "import sysconfig; print(sysconfig.get_config
 CORE := frame_converter/_core$(EXT_SUFFIX) frame_converter/_state$(EXT_SUFFIX) \
 	frame_converter/_pipeline$(EXT_SUFFIX) \
 	frame_converter/_cdr$(EXT_SUFFIX) frame_converter/_plane$(EXT_SUFFIX)
-# tf2_msgs, which PyPI has no wheel of, built into the venv from interfaces/tf2_msgs with
-# the ament and rosidl wheels; again after each reinstall of the requirements.
-TF2_MSGS := $(VENV)/.tf2_msgs-built
+# tf2_msgs, geographic_msgs and robot_localization's services, which PyPI has no wheel
+# of, built into the venv from interfaces/ with the ament and rosidl wheels; again after
+# each reinstall of the requirements.
+TF2_MSGS := $(VENV)/.interfaces-built
 
 .PHONY: venv core test lint typecheck pytest demo bench clean
 
@@ -28,9 +29,9 @@ $(STAMP): requirements.txt constraints.txt
 	rm -f $(VENV)/.installed-*
 	touch $@
 
-$(TF2_MSGS): $(STAMP) interfaces/install_tf2_msgs.sh interfaces/tf2_msgs/package.xml \
-		interfaces/tf2_msgs/CMakeLists.txt interfaces/tf2_msgs/msg/TFMessage.msg
-	sh interfaces/install_tf2_msgs.sh $(PY)
+$(TF2_MSGS): $(STAMP) interfaces/install_interfaces.sh $(wildcard interfaces/*/package.xml \
+		interfaces/*/CMakeLists.txt interfaces/*/msg/*.msg interfaces/*/srv/*.srv)
+	sh interfaces/install_interfaces.sh $(PY)
 	touch $@
 
 $(CORE) &: $(STAMP) setup.py $(wildcard frame_converter/*.pyx frame_converter/*.pxd)

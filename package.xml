@@ -31,6 +31,11 @@
   <!-- publish_tf's /tf and /tf_static. Every ROS install has it; the pip route's venv builds
        it from interfaces/tf2_msgs (PyPI has no wheel of it). -->
   <exec_depend>tf2_msgs</exec_depend>
+  <!-- The fromLL, fromLLArray, toLL and datum services' types (robot_localization/srv,
+       geographic_msgs); the node runs without the services where they are missing, and the
+       venv route builds them from interfaces/. -->
+  <exec_depend>geographic_msgs</exec_depend>
+  <exec_depend>robot_localization</exec_depend>
   <exec_depend>python3-erfa</exec_depend>
   <!-- The demo (frame_converter.demo): its plot and the parameter file. -->
   <exec_depend>python3-matplotlib</exec_depend>

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike
 from . import _core
 from ._arrays import all_finite, as_matrices, as_scalars, as_vectors, batch, check_batch, \
     FloatArray, refuse_non_finite, unbatch
-from .wgs84 import Ellipsoid, geodetic2ecef, WGS84
+from .wgs84 import ecef2geodetic, Ellipsoid, geodetic2ecef, WGS84
 
 __all__ = [
     'elapsed_seconds', 'split_seconds',
@@ -32,6 +32,7 @@ __all__ = [
     'ned_dcm', 'ecef2ned', 'ned_displacement', 'ned2ecef', 'ecef2nedv', 'ned2ecefv',
     'transport_rate',
     'ecef2ned_rate', 'ned2ecef_rate', 'ecef2ned_attitude', 'C_NED_ENU', 'ned2enu', 'enu2ned',
+    'geodetic2enu', 'enu2geodetic',
 ]
 
 _NS = 1_000_000_000
@@ -421,3 +422,24 @@ def ned2enu(v_ned: ArrayLike) -> FloatArray:
 def enu2ned(v_enu: ArrayLike) -> FloatArray:
     """Reorder ENU components (E, N, U) of vectors (3,) or (N, 3) as NED (N, E, D)."""
     return ned2enu(v_enu)
+
+
+def geodetic2enu(lat: ArrayLike, lon: ArrayLike, h: ArrayLike, lat0: float, lon0: float,
+                 h0: float, ellipsoid: Ellipsoid = WGS84) -> FloatArray:
+    """ENU displacement (m) of geodetic points (lat, lon rad, h m) from (lat0, lon0 rad, h0 m).
+
+    REP 103's local frame with axes fixed at the origin, as robot_localization's fromLL
+    answers: Groves eq. 2.112 to ECEF, then r^n = C_e^n(lat0, lon0) (r_eb^e - r_e0^e) reordered as
+    ENU. Scalars give shape (3,), arrays of shape (N,) give (N, 3).
+    """
+    return ned2enu(ecef2ned(geodetic2ecef(lat, lon, h, ellipsoid), lat0, lon0, h0, ellipsoid))
+
+
+def enu2geodetic(r_enu: ArrayLike, lat0: float, lon0: float, h0: float,
+                 ellipsoid: Ellipsoid = WGS84) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Geodetic latitude, longitude (rad), height (m) of ENU displacements (m) from an origin.
+
+    The inverse of geodetic2enu (robot_localization's toLL), the origin (lat0, lon0 rad, h0
+    m). Raises ValueError for a displacement within 100 km of the Earth's centre.
+    """
+    return ecef2geodetic(ned2ecef(enu2ned(r_enu), lat0, lon0, h0, ellipsoid), ellipsoid)

@@ -25,6 +25,7 @@ from std_srvs.srv import Trigger
 from .conversions import origin_fix, tf_cdr, TF_MESSAGE
 from .data_plane import PlaneNode
 from .diagnostics import describe, Reporter
+from .geographic import geographic_services
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, incompatible_type_handler, \
@@ -77,6 +78,7 @@ class FrameConverterNode(PlaneNode):
         self.carry_inputs(bool(values['data_plane']), self.pipeline, (
             self._odom_pubs, self._imu_pubs, self._gnss_pubs), self._fix_pub)
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
+        self._geographic = geographic_services(self, self.pipeline)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)

@@ -42,7 +42,8 @@ MODULE_KEYS = {
     'apsw': 'python3-apsw-pip',
     **{name: name for name in ('rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs',
                                'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'std_msgs',
-                               'builtin_interfaces', 'tf2_msgs')},
+                               'builtin_interfaces', 'tf2_msgs', 'geographic_msgs',
+                               'robot_localization')},
 }
 # Keys of rosdistro's rosdep/python.yaml (none of base.yaml is used), checked against
 # ros/rosdistro at 8468e88 (2026-08-22). Neither file has python3-erfa (nor any erfa) or a
@@ -55,7 +56,8 @@ ROSDISTRO_KEYS = {'python3-numpy', 'python3-matplotlib', 'python3-yaml', 'python
 # ROS packages released for Jazzy (rosdistro jazzy/distribution.yaml, same snapshot).
 JAZZY_PACKAGES = {'rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs',
                   'rcl_interfaces', 'std_srvs', 'std_msgs', 'builtin_interfaces',
-                  'launch_xml', 'launch_ros', 'tf2_msgs'}
+                  'launch_xml', 'launch_ros', 'tf2_msgs', 'geographic_msgs',
+                  'robot_localization'}
 # Code that other work adds, whose imports must be declared already: the bag converter
 # (frame_converter/bag_conversion.py), the compiled core's build (setup.py) and the node's TF
 # (issue 21: tf2_msgs, which the venv builds from interfaces/tf2_msgs).

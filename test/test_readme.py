@@ -23,8 +23,10 @@ LINK = re.compile(r'\[[^\]]*\]\(([^)\s]+)\)')
 def test_python_example_runs():
     blocks = [(path, block) for path, text in PAGES.items()
               for block in re.findall(r'```python\n(.*?)```', text, flags=re.S)]
-    assert len(blocks) == 2
-    assert {path.name for path, _ in blocks} == {'library.md'}
+    # geographic.md's client example runs against a node in test_geographic.py.
+    assert sorted(path.name for path, _ in blocks) == ['geographic.md', 'library.md',
+                                                       'library.md']
+    blocks = [(path, block) for path, block in blocks if path.name == 'library.md']
     namespace: dict = {}
     for path, block in blocks:   # the second continues the first
         exec(compile(block, str(path.relative_to(ROOT)), 'exec'), namespace)   # noqa: S102

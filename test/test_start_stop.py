@@ -266,43 +266,55 @@ def test_the_executable_exits_0_after_two_signals(install, executor, second, gap
 
 # --- a stop signal during the start -----------------------------------------------------------
 
-# s after the node's script is executed: its interpreter's start (some 10 ms before the
-# script's first line, which no Python code can cover: SIGINT ends the process by the signal,
-# status 130 in a shell, or, once the interpreter has its handler, with the one word
-# 'KeyboardInterrupt' and status 1; never a traceback), the ROS wheels' re-execution of
-# Python, the imports (0.4 s), rclpy.init, the spin.
-START_DELAYS = [0.0, 0.01, 0.02, 0.04, 0.07, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5]
-INTERPRETER_START = 0.04   # s, at most, before the script's first line
+# s after the node's script has run its first line, which blocks SIGINT and SIGTERM (its
+# signal mask says so; the block is inherited by the Python the ROS wheels' bootstrapper
+# re-executes): from there a signal at any moment waits for the node's handler, through
+# site, the re-execution, the imports (0.4 s), rclpy.init and the spin. Before the first
+# line is the interpreter's own start (some 10 ms), which no Python code can cover
+# (docs/running.md).
+START_DELAYS = [0.0, 0.005, 0.01, 0.02, 0.04, 0.07, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5]
+STOP_BLOCKED = (1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1))
 SCRIPT = b'lib/frame_converter/frame_converter'
 
 
-def wait_for_exec(proc: subprocess.Popen[str]) -> None:
-    """Wait until `proc` (a shell sourcing the workspace) has executed the node's script."""
+def wait_for_the_block(proc: subprocess.Popen[str], at_most: float = 0.3) -> None:
+    """Wait until `proc` (a shell that executes the node) has SIGINT and SIGTERM blocked.
+
+    At most `at_most` s after it executed the node's script (a node that never blocks them,
+    as before this was fixed, is signalled from then on, within its imports).
+    """
     deadline = time.monotonic() + START_TIMEOUT
+    executed = None
     while time.monotonic() < deadline and proc.poll() is None:
         try:
-            if SCRIPT in Path(f'/proc/{proc.pid}/cmdline').read_bytes():
-                return
+            status = Path(f'/proc/{proc.pid}/status').read_text()
+            cmdline = Path(f'/proc/{proc.pid}/cmdline').read_bytes()
         except OSError:
-            pass
+            status, cmdline = '', b''
+        if executed is None and SCRIPT in cmdline:
+            executed = time.monotonic()
+        blocked = [int(line.split()[1], 16) for line in status.splitlines()
+                   if line.startswith('SigBlk:')]
+        if blocked and blocked[0] & STOP_BLOCKED == STOP_BLOCKED:
+            return
+        if executed is not None and time.monotonic() - executed > at_most:
+            return
         time.sleep(0.0005)
     raise AssertionError('the node was never executed')
 
 
 @pytest.mark.parametrize('delay', START_DELAYS)
-def test_a_sigint_while_the_node_starts_stops_it_without_a_traceback(install, delay):
+def test_a_sigint_while_the_node_starts_stops_it_with_status_0(install, delay):
     proc = start_node(install)
     try:
-        wait_for_exec(proc)
+        wait_for_the_block(proc)
         time.sleep(delay)
         rc, out = stop_node(proc, timeout=STOP_TIMEOUT)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert 'Traceback' not in out, out
-    assert rc == 0 or delay < INTERPRETER_START and (
-        rc == -signal.SIGINT or (rc, out) == (1, 'KeyboardInterrupt\n')), out
+    assert (rc, 'Traceback' in out) == (0, False), out
 
 
 # --- two stop signals, 200 times --------------------------------------------------------------
