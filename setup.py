@@ -75,7 +75,7 @@ setup(
     ext_modules=extensions,
     cmdclass={'build_ext': BuildCore},
     # The core's sources beside it: its kernels (.pxd) for whoever cimports them.
-    package_data={package_name: ['*.pyx', '*.pxd', '*.pyi']},
+    package_data={package_name: ['*.pyx', '*.pxd', '*.pyi', 'data/*.npz']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

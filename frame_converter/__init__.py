@@ -1,8 +1,9 @@
 """frame_converter: Earth-frame conversions (ECEF, ECI, NED, ENU) for ROS 2 navigation.
 
-The math modules (`wgs84`, `rotations`, `frames`, `covariance`, `gravity`) use numpy only,
-`gcrs` (the GCRS motion the ECEF <-> ECI conversions take) ERFA too; the ROS node lives in
-`frame_converter.node` and the message boundary in `frame_converter.conversions`.
+The math modules (`wgs84`, `rotations`, `frames`, `covariance`, `gravity`, `geoid`) use
+numpy only, `gcrs` (the GCRS motion the ECEF <-> ECI conversions take) ERFA too; the ROS
+node lives in `frame_converter.node` and the message boundary in
+`frame_converter.conversions`.
 
 The names below are imported on first use (PEP 562): importing the package, as every
 executable's entry point does, costs nothing, so that `frame_converter.executable` can
@@ -49,6 +50,7 @@ if TYPE_CHECKING:
         split_seconds,
         transport_rate,
     )
+    from .geoid import ellipsoid2msl, geoid_height, msl2ellipsoid
     from .gravity import gravity_ecef, gravity_ned, normal_gravity
     from .rotations import (
         compose_rotations,
@@ -71,9 +73,9 @@ __all__ = [
     'ecef2eci_kinematics',
     'ecef2eci_rate', 'ecef2ecia', 'ecef2eciv', 'ecef2geodetic', 'ecef2ned', 'ecef2ned_attitude',
     'ecef2ned_rate', 'ecef2nedv', 'eci2ecef', 'eci2ecef_attitude', 'eci2ecef_rate', 'eci2ecefa',
-    'eci2ecefv', 'eci_dcm', 'EciTime', 'elapsed_seconds', 'Ellipsoid', 'enu2geodetic',
-    'enu2ned', 'euler2dcm', 'FrameMotion', 'geodetic2ecef', 'geodetic2enu', 'gravity_ecef',
-    'gravity_ned', 'groves_motion', 'ned2ecef',
+    'eci2ecefv', 'eci_dcm', 'EciTime', 'elapsed_seconds', 'ellipsoid2msl', 'Ellipsoid',
+    'enu2geodetic', 'enu2ned', 'euler2dcm', 'FrameMotion', 'geodetic2ecef', 'geodetic2enu',
+    'geoid_height', 'gravity_ecef', 'gravity_ned', 'groves_motion', 'msl2ellipsoid', 'ned2ecef',
     'ned2ecef_rate', 'ned2ecefv', 'ned2enu', 'ned_dcm', 'normal_gravity',
     'normalize_quaternion', 'orthonormalize', 'propagate_covariance',
     'quat2dcm', 'radii_of_curvature', 'rot1', 'rot2', 'rot3', 'rotate_covariance',
@@ -82,7 +84,7 @@ __all__ = [
 
 
 # Where the names above live, searched in this order on first use.
-_MODULES = ('covariance', 'frames', 'gravity', 'rotations', 'wgs84')
+_MODULES = ('covariance', 'frames', 'geoid', 'gravity', 'rotations', 'wgs84')
 
 
 def __getattr__(name: str) -> object:

@@ -7,8 +7,9 @@ ed. Every equation is coded once, per state, as an inline nogil kernel in a head
 .pxd, by the math: _ellipsoid (the WGS-84 model, eqs 2.105, 2.106, 2.112), _rotation
 (section 2.2), _inertial (ECEF <-> ECI, eqs 2.145-2.149, for any model of the inertial frame
 through its C_e^i and derivatives), _local_level (ECEF <-> NED, eqs 2.150-2.153, and the
-transport rate, eq. 5.44), _linalg (3x3 / 6x6 algebra) and _message (one message's
-conversion on the buffers of _layout).
+transport rate, eq. 5.44), _linalg (3x3 / 6x6 algebra), _geoid (EGM96's height above the
+ellipsoid, from its grid) and _message (one message's conversion on the buffers of
+_layout).
 
 Here: `def` batch loops over those kernels, which the Python modules call once their
 arguments are checked (each batched array has a leading axis of N or 1, a length-1 axis
@@ -24,6 +25,7 @@ from ._cdr cimport CDR_OK, Header, KIND_IMU, KIND_ODOMETRY, message_size, read_m
     write_message
 from ._ellipsoid cimport bowring_1, ecef2geodetic_1, geodetic2ecef_1, min_geocentric_radius, \
     radii_1
+from ._geoid cimport geoid_height_1
 from ._gravity cimport Gravity, gravity_ecef_1, gravity_model_1, gravity_ned_1
 from ._inertial cimport ClockNode, Motion, clock_motion_1, gcrs_motion_1, groves_motion_1, \
     inertial_a_1, inertial_attitude_1, inertial_op, inertial_r_1, inertial_rate_1, \
@@ -55,6 +57,16 @@ def radii_of_curvature(const double[::1] lat, double R0, double e2, double[::1] 
     with nogil:
         for i in range(n):
             radii_1(lat[i * sl], R0, e2, &r_n[i], &r_e[i])
+
+
+def geoid_height(const float[:, ::1] grid, double lat0, double lon0, double step,
+                 const double[::1] lat, const double[::1] lon, double[::1] out):
+    cdef Py_ssize_t i, n = out.shape[0]
+    cdef Py_ssize_t sa = lat.shape[0] > 1, so = lon.shape[0] > 1
+    with nogil:
+        for i in range(n):
+            out[i] = geoid_height_1(&grid[0, 0], grid.shape[0], grid.shape[1], lat0, lon0,
+                                    step, lat[i * sa], lon[i * so])
 
 
 def geodetic2ecef(const double[::1] lat, const double[::1] lon, const double[::1] h,
