@@ -7,12 +7,17 @@
     # or first_fix (the first valid Odometry, and the next one after each call of the
     # ~/reset_origin service; the node then sets latitude, longitude and altitude to it).
     origin: parameters
-    # NED/ENU origin: geodetic latitude and longitude (degrees), height above WGS-84 (m).
-    # Run-time changeable; set all three at once with `ros2 param set` per value, or a
+    # NED/ENU origin: geodetic latitude and longitude (degrees), height (m) above
+    # altitude_reference. Run-time changeable; set all three at once with `ros2 param set` per value, or a
     # SetParametersAtomically call to move the origin in one step.
     latitude: 45.0
     longitude: 45.0
     altitude: 0.0
+    # What every geographic height read or written is above (altitude, NavSatFix in and
+    # out, origin, the fromLL/toLL/datum services): ellipsoid (WGS-84, as NavSatFix defines
+    # it) or msl (mean sea level, the EGM96 geoid; MAVLink, NMEA GGA). ECEF, ECI, NED and ENU
+    # stay geometric. Switching it at run time keeps the origin and restates its altitude.
+    altitude_reference: ellipsoid
     # Stamp time (s) at which ECI and ECEF coincide, and the Earth rate (rad/s).
     t0: 0.0
     earth_rate: 7.292115e-05

@@ -14,6 +14,16 @@ Units: radians, metres. Every function is inline and nogil.
 from libc.math cimport floor, fmod
 
 
+# A grid as geoid_height_1 reads it (see there), for code that carries one.
+cdef struct Geoid:
+    const float* grid
+    Py_ssize_t nlat
+    Py_ssize_t nlon
+    double lat0
+    double lon0
+    double step
+
+
 cdef inline void catmull_rom_weights(double t, double* w) noexcept nogil:
     # The weights of the nodes at -1, 0, 1 and 2 for a point at t in [0, 1).
     cdef double t2 = t * t, t3 = t2 * t
@@ -63,3 +73,11 @@ cdef inline double geoid_height_1(const float* grid, Py_ssize_t nlat, Py_ssize_t
             row = row + wj[b] * grid[i * nlon + j]
         out = out + wi[a] * row
     return out
+
+
+cdef inline double geoid_at(const Geoid* g, double lat, double lon) noexcept nogil:
+    # N (m) at latitude and longitude (rad) on the grid `g`; 0 with no grid (NULL): the
+    # heights are then the ellipsoid's.
+    if g == NULL:
+        return 0.0
+    return geoid_height_1(g.grid, g.nlat, g.nlon, g.lat0, g.lon0, g.step, lat, lon)

@@ -11,6 +11,7 @@ radians here; heights are metres above the WGS-84 ellipsoid; covariances square 
 from libc.math cimport fabs, M_PI
 
 from ._ellipsoid cimport ecef2geodetic_1, geodetic2ecef_1
+from ._geoid cimport Geoid, geoid_at
 from ._layout cimport C_BAD_COVARIANCE, C_NO_FIX, C_NON_FINITE, C_OK, C_OUT_OF_RANGE, \
     F_GEO, F_HAS_GEO, F_HAS_R_COV, F_NO_V, F_R, F_R_COV, F_SIZE, N_ALT, N_COV, N_COV_TYPE, \
     N_LAT, N_LON, N_SERVICE, N_SIZE, N_STATUS, O_POSE, O_Q, O_SIZE, O_TWIST
@@ -40,13 +41,14 @@ cdef inline double symmetry_tolerance() noexcept nogil:
 
 
 cdef inline int navsatfix_1(const double* nav, double h_min, double h_max, double R0,
-                            double e2, double* odom, double* fix, int* fix_flags,
-                            int* field, double* detail) noexcept nogil:
+                            double e2, const Geoid* geoid, double* odom, double* fix,
+                            int* fix_flags, int* field, double* detail) noexcept nogil:
     # nav (N_*) into a position-only Odometry row (O_*: r, q identity, no twist; the pose
     # covariance's position block in ECEF axes, element 0 -1 for a covariance of type
     # UNKNOWN, twist element 0 -1) and the fix (F_*: r, its ECEF covariance, the geodetic
     # position, F_NO_V: no velocity). On a refusal `field` is the N_* index at fault and
-    # `detail` its value.
+    # `detail` its value. geoid: the grid its altitude is above (mean sea level), or NULL
+    # (the ellipsoid); the range is the altitude's, as the receiver gave it.
     cdef double lat, lon, h, scale
     cdef double s_enu[9]
     cdef double s_e[9]
@@ -99,7 +101,8 @@ cdef inline int navsatfix_1(const double* nav, double h_min, double h_max, doubl
                 if i % 4:
                     s_enu[i] = 0.0
 
-    lat, lon, h = nav[N_LAT] * (M_PI / 180.0), nav[N_LON] * (M_PI / 180.0), nav[N_ALT]
+    lat, lon = nav[N_LAT] * (M_PI / 180.0), nav[N_LON] * (M_PI / 180.0)
+    h = nav[N_ALT] + geoid_at(geoid, lat, lon)     # h = H + N above mean sea level
     for i in range(O_SIZE):
         odom[i] = 0.0
     for i in range(F_SIZE):
@@ -149,11 +152,12 @@ cdef inline void not_provided_1(double* row) noexcept nogil:
 
 
 cdef inline bint odometry_navsatfix_1(const double* odom, bint has_pose, double R0, double e2,
-                                      double* nav) noexcept nogil:
+                                      const Geoid* geoid, double* nav) noexcept nogil:
     # An ECEF Odometry row's r_eb^e and position covariance into a NavSatFix row: status
     # FIX, service 0 (unknown), the geodetic position in degrees, the covariance in ENU
     # axes at the position (KNOWN), or zero and UNKNOWN without a pose covariance. False
-    # near the Earth's centre, where the latitude is not unique.
+    # near the Earth's centre, where the latitude is not unique. geoid: the altitude is given
+    # above it (mean sea level, H = h - N), or NULL (above the ellipsoid).
     cdef double lat, lon, h
     cdef double s_e[9]
     cdef double c_e_n[9]
@@ -167,7 +171,7 @@ cdef inline bint odometry_navsatfix_1(const double* odom, bint has_pose, double 
     nav[N_SERVICE] = 0.0
     nav[N_LAT] = lat * (180.0 / M_PI)
     nav[N_LON] = lon * (180.0 / M_PI)
-    nav[N_ALT] = h
+    nav[N_ALT] = h - geoid_at(geoid, lat, lon)
     for i in range(9):
         nav[N_COV + i] = 0.0
     nav[N_COV_TYPE] = COV_UNKNOWN

@@ -9,6 +9,7 @@ the Python face (`Stream.odometry`, `imu`, `navsatfix`) calls the same code with
 from libc.stdint cimport int32_t, int64_t, uint32_t
 
 from ._cdr cimport Header
+from ._geoid cimport Geoid
 from ._layout cimport F_SIZE, N_SIZE, O_SIZE
 from ._message cimport ConfigC
 from ._state cimport Counts, EciMotion, Fix
@@ -64,6 +65,11 @@ cdef class Stream:
     # (`navsatfix_out`, its bytes, None where r has no geodetic position); the last
     # NavSatFix's status.status.
     cdef double h_min, h_max
+    # With altitude_reference msl: the geoid the NavSatFix altitudes are above (`geo`,
+    # over the grid `geoid_grid` holds), else NULL.
+    cdef Geoid geo
+    cdef const Geoid* geoid
+    cdef object geoid_grid
     cdef readonly bint fix_out
     cdef readonly object navsatfix_out
     cdef readonly int gnss_status

@@ -174,6 +174,7 @@ cdef class Stream:
         self.drop_p, self.drop_n = NULL, 0
         # Until gnss() says otherwise: no NavSatFix height is in range, no NavSatFix out.
         self.h_min, self.h_max, self.fix_out = 1.0, -1.0, False
+        self.geoid, self.geoid_grid = NULL, None
         self.navsatfix_out, self.gnss_status = None, 0
         self.notes = 0
 
@@ -295,8 +296,8 @@ cdef class Stream:
             return code
         self.gnss_status = <int>self.nav[N_STATUS] if finite_all(self.nav + N_STATUS, 1) \
             else STATUS_UNKNOWN_VALUE
-        code = navsatfix_1(self.nav, self.h_min, self.h_max, self.c.R0, self.c.e2, self.inp,
-                           fix, &flags, &field, &detail)
+        code = navsatfix_1(self.nav, self.h_min, self.h_max, self.c.R0, self.c.e2,
+                           self.geoid, self.inp, fix, &flags, &field, &detail)
         if code == C_NON_FINITE:
             for k in range(N_SIZE):
                 if not finite_all(self.nav + k, 1):
@@ -401,7 +402,7 @@ cdef class Stream:
         # The converted Odometry (self.inp, ECEF) as a NavSatFix framed by its child frame:
         # made, and its size; 0 where r has no geodetic position.
         if not odometry_navsatfix_1(self.inp, self.inp[O_POSE] != -1.0, self.c.R0, self.c.e2,
-                                    self.nav):
+                                    self.geoid, self.nav):
             return 0
         return message_size(KIND_NAVSATFIX, hdr.child_len, 0)
 
@@ -570,16 +571,30 @@ cdef class Stream:
 
     # --- GNSS: NavSatFix in and out ------------------------------------------------------
 
-    def gnss(self, double h_min, double h_max, bint fix_out):
-        """Configure the NavSatFix rules: the height range (m) and the Odometry's NavSatFix."""
+    def gnss(self, double h_min, double h_max, bint fix_out, geoid=None):
+        """Configure the NavSatFix rules: the height range (m) and the Odometry's NavSatFix.
+
+        geoid: None (NavSatFix altitudes above the ellipsoid), or (grid, lat0, lon0, step),
+        the grid (float32, C-contiguous, metres) of the geoid they are above (mean sea
+        level), as _geoid.geoid_height_1 reads it.
+        """
+        cdef const float[:, ::1] grid
         if not h_min <= h_max:
             raise ValueError('Stream.gnss: the height range is empty')
         self.h_min, self.h_max, self.fix_out = h_min, h_max, fix_out
         self.navsatfix_out = None
+        self.geoid, self.geoid_grid = NULL, None
+        if geoid is not None:
+            grid = geoid[0]
+            self.geoid_grid = geoid[0]
+            self.geo.grid = &grid[0, 0]
+            self.geo.nlat, self.geo.nlon = grid.shape[0], grid.shape[1]
+            self.geo.lat0, self.geo.lon0, self.geo.step = geoid[1], geoid[2], geoid[3]
+            self.geoid = &self.geo
 
     def navsatfix_position(self):
         """(latitude, longitude, altitude) of the last decided NavSatFix, as it held them
-        (degrees, degrees, metres above the ellipsoid).
+        (degrees, degrees, metres above the ellipsoid, or mean sea level with a geoid).
         """
         return self.nav[N_LAT], self.nav[N_LON], self.nav[N_ALT]
 

@@ -25,9 +25,11 @@ from ._arrays import FloatArray
 from ._state import Fix
 from .frames import split_seconds
 from .gcrs import EarthOrientation, ERA_RATE, GcrsClock
+from .geoid import ellipsoid2msl, grid as geoid_grid, msl2ellipsoid
 from .wgs84 import MIN_GEOCENTRIC_RADIUS, NEAR_CENTRE, WGS84
 
-__all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'OUTPUT_BITS',
+__all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'ALTITUDE_REFERENCES', 'OUTPUT_FRAMES',
+           'OUTPUT_BITS',
            'OUTPUT_ROWS', 'LATITUDE_RANGE', 'LONGITUDE_RANGE', 'ALTITUDE_RANGE', 'REASONS',
            'INTERNAL_ERROR', 'ConversionError', 'Settings',
            'OdometryState', 'ImuState', 'Fix', 'refusal', 'convert_odometry', 'convert_imu',
@@ -37,6 +39,9 @@ __all__ = ['TWIST_FRAMES', 'ECI_MODELS', 'NED_MODES', 'OUTPUT_FRAMES', 'OUTPUT_B
 TWIST_FRAMES = ('child', 'parent')
 ECI_MODELS = ('groves', 'gcrs')
 NED_MODES = ('fixed', 'local_level')
+# What every geographic height read or written is above: the WGS-84 ellipsoid, or mean sea
+# level (the EGM96 geoid, frame_converter.geoid).
+ALTITUDE_REFERENCES = ('ellipsoid', 'msl')
 OUTPUT_FRAMES = ('eci', 'ned', 'enu')
 # What a sensor-framed Imu's orientation is relative to (REP 145: the local-level ENU or NED
 # axes at the body; ecef the reading of an ECEF-framed one), and the core's code of each.
@@ -110,7 +115,9 @@ def _check_frame_id(name: str) -> None:
 class Settings:
     """Validated conversion settings, immutable so one message sees one consistent set.
 
-    latitude, longitude: NED/ENU origin, degrees; altitude: metres above the ellipsoid;
+    latitude, longitude: NED/ENU origin, degrees; altitude: metres above altitude_reference
+    (ALTITUDE_REFERENCES: the ellipsoid, or mean sea level, which NavSatFix altitudes in and
+    out are then above too);
     t0: seconds in the stamps' clock at which ECI and ECEF coincide; earth_rate: rad/s;
     max_odom_age: seconds; quaternion_tolerance: how far |q| may be from 1 and still be
     renormalised; eci_model: 'groves' (eq. 2.145, from t0 at earth_rate) or 'gcrs' (IAU
@@ -145,6 +152,7 @@ class Settings:
     imu_orientation_reference: str = 'enu'
     imu_acceleration: str = 'auto'
     imu_outputs: str = 'raw'
+    altitude_reference: str = 'ellipsoid'
     core: _state.Config = field(init=False, repr=False, compare=False)
     eop: EarthOrientation = field(init=False, repr=False, compare=False)
     motion: _state.EciMotion = field(init=False, repr=False, compare=False)
@@ -183,6 +191,9 @@ class Settings:
             raise ValueError("imu_outputs 'kinematic' removes gravity from a specific force: "
                              "with imu_acceleration 'kinematic' a sensor-framed Imu's "
                              'acceleration says relative to no frame')
+        if self.altitude_reference not in ALTITUDE_REFERENCES:
+            raise ValueError(f'altitude_reference must be one of {ALTITUDE_REFERENCES}, '
+                             f'got {self.altitude_reference!r}')
         if self.max_odom_age < 0.0:
             raise ValueError('max_odom_age must not be negative')
         if not 0.0 <= self.quaternion_tolerance < 1.0:
@@ -191,7 +202,7 @@ class Settings:
             self.twist_frame == 'child', self.ned_mode == 'local_level',
             self.eci_model == 'gcrs', sum(OUTPUT_BITS[o] for o in self.outputs),
             self.quaternion_tolerance, self.earth_rate, WGS84.R0, WGS84.e2, self.lat0,
-            self.lon0, self.altitude,
+            self.lon0, self.ellipsoid_altitude,
             imu_reference=_IMU_REF_CODES[self.imu_orientation_reference],
             imu_acceleration=_IMU_ACCEL_CODES[self.imu_acceleration],
             imu_outputs=_IMU_OUTPUTS_CODES[self.imu_outputs])
@@ -227,9 +238,27 @@ class Settings:
             tuple(frame_ids[o].encode() for o in self.outputs),
             tuple(OUTPUT_ROWS[o] for o in self.outputs), math.floor(self.max_odom_age * 1e9),
             self.motion, fix, counts)
-        # A NavSatFix's height takes the origin altitude's range.
-        stream.gnss(*ALTITUDE_RANGE, self.fix_output)
+        # A NavSatFix's height takes the origin altitude's range, above the same reference.
+        stream.gnss(*ALTITUDE_RANGE, self.fix_output,
+                    geoid_grid() if self.altitude_reference == 'msl' else None)
         return stream
+
+    @property
+    def ellipsoid_altitude(self) -> float:
+        """The origin's height above the WGS-84 ellipsoid, m (altitude, or altitude + N)."""
+        if self.altitude_reference == 'msl':
+            return float(msl2ellipsoid(self.lat0, self.lon0, self.altitude))
+        return self.altitude
+
+    def geographic_height(self, lat: float, lon: float, h: float) -> float:
+        """Return a height above the ellipsoid (m) at (lat, lon rad) as above the reference."""
+        return float(ellipsoid2msl(lat, lon, h)) if self.altitude_reference == 'msl' else h
+
+    def ellipsoid_height(self, lat: float, lon: float, height: float) -> float:
+        """Return a height above the reference (m) at (lat, lon rad) as above the ellipsoid."""
+        if self.altitude_reference == 'msl':
+            return float(msl2ellipsoid(lat, lon, height))
+        return height
 
     @property
     def lat0(self) -> float:

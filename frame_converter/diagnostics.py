@@ -106,18 +106,27 @@ class Reporter:
         return status
 
 
-def describe(pipeline: Pipeline, inputs: list[str], outputs: list[str]) -> str:
-    """Return the node's line at start, as `pipeline` is configured.
+def describe(node: Any) -> str:
+    """Return the node's line at start, as its pipeline is configured.
 
-    Its inputs and outputs (resolved names), the origin, ECI and the Imu's handling.
+    Its inputs and outputs (resolved names), the origin and what its height is above, ECI
+    and the Imu's handling.
     """
+    pipeline: Pipeline = node.pipeline
+    inputs = [f'{node.input_topic(kind)} ({name})' for kind, name in (
+        ('odom', 'Odometry'), ('imu', 'Imu'), ('gnss', 'NavSatFix'))]
+    publishers = [p for kind in ('odom', 'imu', 'gnss') for p in node.output_publishers(kind)]
+    if node.fix_publisher is not None:
+        publishers.append(node.fix_publisher)
+    outputs = [p.topic_name for p in publishers]
     settings = pipeline.settings
     said = ', '.join(outputs) + (' and /tf, /tf_static' if pipeline.publish_tf else '')
     if pipeline.awaiting_origin:
         origin = 'the NED/ENU origin waits for the first fix'
     else:
         origin = (f'the NED/ENU origin at latitude {settings.latitude} deg, longitude '
-                  f'{settings.longitude} deg, altitude {settings.altitude} m')
+                  f'{settings.longitude} deg, altitude {settings.altitude} m' +
+                  (' above mean sea level' if settings.altitude_reference == 'msl' else ''))
     origin += f' ({settings.ned_mode} axes)'
     if 'eci' not in settings.outputs:
         eci = 'no ECI output'

@@ -27,10 +27,11 @@ from rclpy.parameter import Parameter
 
 from .converter import ALTITUDE_RANGE
 from .frames import enu2geodetic, geodetic2enu
+from .geoid import msl2ellipsoid
 from .pipeline import Pipeline
 
 __all__ = ['GeographicServices', 'geographic_services', 'll_refusal', 'map_refusal',
-           'UNAVAILABLE']
+           'reexpressed_altitude', 'UNAVAILABLE']
 
 try:
     from geographic_msgs.msg import GeoPoint
@@ -63,6 +64,20 @@ def map_refusal(x: float, y: float, z: float) -> str | None:
     return None
 
 
+def reexpressed_altitude(before: Any, after: Any) -> tuple[float, str]:
+    """Return the origin's altitude above `after`'s altitude_reference, as `before` had it.
+
+    before, after: converter.Settings across a change of altitude_reference alone; returns
+    the altitude parameter's new value (m) and the words that say the change.
+    """
+    h = before.ellipsoid_altitude
+    altitude = after.geographic_height(before.lat0, before.lon0, h)
+    names = {'ellipsoid': 'the WGS-84 ellipsoid', 'msl': 'mean sea level (EGM96)'}
+    return altitude, (f'altitude_reference {after.altitude_reference}: the origin stays, its '
+                      f'altitude {before.altitude} m above {names[before.altitude_reference]} '
+                      f'is {altitude:.3f} m above {names[after.altitude_reference]}')
+
+
 def geographic_services(node: Any, pipeline: Pipeline) -> GeographicServices | None:
     """Return the services made on `node`, or None where they cannot be (said in one line)."""
     if UNAVAILABLE is not None:
@@ -89,7 +104,7 @@ class GeographicServices:
                       'answered NaN')
             return None
         s = self._pipeline.settings
-        return math.radians(s.latitude), math.radians(s.longitude), s.altitude
+        return s.lat0, s.lon0, s.ellipsoid_altitude
 
     def _say(self, service: str, words: str) -> None:
         self._node.get_logger().warning(f'{service}: {words}')
@@ -110,7 +125,10 @@ class GeographicServices:
                 self._say(service, f'point {k} refused, answered NaN: {why}')
         if good:
             ll = np.array([points[k] for k in good], dtype=float)
-            enu = geodetic2enu(np.radians(ll[:, 0]), np.radians(ll[:, 1]), ll[:, 2], *origin)
+            lat, lon = np.radians(ll[:, 0]), np.radians(ll[:, 1])
+            if self._pipeline.settings.altitude_reference == 'msl':
+                ll[:, 2] = msl2ellipsoid(lat, lon, ll[:, 2])
+            enu = geodetic2enu(lat, lon, ll[:, 2], *origin)
             for k, row in zip(good, enu.reshape(-1, 3)):
                 out[k] = tuple(float(v) for v in row)
         return out
@@ -140,7 +158,8 @@ class GeographicServices:
             except ValueError as exc:   # within 100 km of the Earth's centre
                 self._say('toLL', f'point refused, answered NaN: {exc}')
             else:
-                lat, lon, alt = math.degrees(float(la)), math.degrees(float(lo)), float(h)
+                lat, lon = math.degrees(float(la)), math.degrees(float(lo))
+                alt = self._pipeline.settings.geographic_height(float(la), float(lo), float(h))
         response.ll_point = GeoPoint(latitude=lat, longitude=lon, altitude=alt)
         return response
 

@@ -26,14 +26,14 @@ from numpy.typing import ArrayLike
 from . import _core
 from ._arrays import as_scalars, batch, check_batch, FloatArray, unbatch
 
-__all__ = ['GRID', 'geoid_height', 'msl2ellipsoid', 'ellipsoid2msl']
+__all__ = ['GRID', 'grid', 'geoid_height', 'msl2ellipsoid', 'ellipsoid2msl']
 
 GRID = Path(__file__).resolve().parent / 'data' / 'egm96_5.npz'
 
 
 @cache
-def _grid() -> tuple[np.ndarray, float, float, float]:
-    # The grid in metres (float32), its first latitude and longitude and its step, rad.
+def grid() -> tuple[np.ndarray, float, float, float]:
+    """Return the grid in metres (float32), its first latitude, longitude and step, rad."""
     with np.load(GRID) as data:
         # Stored as second differences of int16 centimetres (along longitude, then
         # latitude): two sums give the centimetres back, exactly.
@@ -53,9 +53,9 @@ def geoid_height(lat: ArrayLike, lon: ArrayLike) -> FloatArray:
     n, batched, (lat_, lon_) = batch((as_scalars(lat, 'lat'), 0), (as_scalars(lon, 'lon'), 0))
     if np.any(np.abs(lat_) > math.pi / 2):
         raise ValueError('lat must be within [-pi/2, pi/2] rad')
-    grid, lat0, lon0, step = _grid()
+    values, lat0, lon0, step = grid()
     out = np.empty(n)
-    _core.geoid_height(grid, lat0, lon0, step, lat_, lon_, out)
+    _core.geoid_height(values, lat0, lon0, step, lat_, lon_, out)
     return unbatch(out, batched)
 
 

@@ -25,7 +25,7 @@ from std_srvs.srv import Trigger
 from .conversions import origin_fix, tf_cdr, TF_MESSAGE
 from .data_plane import PlaneNode
 from .diagnostics import describe, Reporter
-from .geographic import geographic_services
+from .geographic import geographic_services, reexpressed_altitude
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, incompatible_type_handler, \
@@ -116,15 +116,6 @@ class FrameConverterNode(PlaneNode):
         """Return the publishers of kind 'odom', 'imu' or 'gnss', in the order of Fed.outputs."""
         return {'odom': self._odom_pubs, 'imu': self._imu_pubs, 'gnss': self._gnss_pubs}[kind]
 
-    def describe(self) -> str:
-        """Return the line said at start: the inputs, the outputs, the origin, ECI, the Imu."""
-        inputs = [f'{self.input_topic(kind)} ({name})' for kind, name in (
-            ('odom', 'Odometry'), ('imu', 'Imu'), ('gnss', 'NavSatFix'))]
-        publishers = [p for kind in ('odom', 'imu', 'gnss') for p in self.output_publishers(kind)]
-        if self._fix_pub is not None:
-            publishers.append(self._fix_pub)
-        return describe(self.pipeline, inputs, [p.topic_name for p in publishers])
-
     @property
     def executor_choice(self) -> str:
         """What spins the node: 'events' or 'single_threaded' (read-only parameter)."""
@@ -146,9 +137,14 @@ class FrameConverterNode(PlaneNode):
             return   # the pipeline's own origin from a fix, already in use
         names = {p.name for p in params}
         with self._held():
-            values = parameter_values(self)
+            values, before = parameter_values(self), self.pipeline.settings
             self.pipeline.configure(settings_from(values), str(values['origin']),
                                     origin_set=bool(names & set(ORIGIN_KEYS)))
+            if 'altitude_reference' in names and 'altitude' not in names:
+                # The same origin, its altitude said above the new reference (once).
+                altitude, words = reexpressed_altitude(before, self.pipeline.settings)
+                self.set_parameters([Parameter('altitude', value=altitude)])
+                self.get_logger().info(words)
             self.pipeline.origin_max_std = float(values['origin_max_std'])
             if names & {*ORIGIN_KEYS, 'origin'} and not self.pipeline.awaiting_origin:
                 self._publish_origin()
@@ -280,7 +276,7 @@ class FrameConverterNode(PlaneNode):
 def _announced() -> FrameConverterNode:
     # The node, having said what it converts (before the executor's line).
     node = FrameConverterNode()
-    node.get_logger().info(node.describe())
+    node.get_logger().info(describe(node))
     return node
 
 

@@ -20,7 +20,8 @@ from rclpy.parameter import Parameter
 from . import conversions
 from .converter import ALTITUDE_RANGE, ECI_MODELS, LATITUDE_RANGE, LONGITUDE_RANGE, NED_MODES, \
     OUTPUT_FRAMES, TWIST_FRAMES
-from .converter import IMU_ACCELERATIONS, IMU_ORIENTATION_REFERENCES, IMU_OUTPUTS
+from .converter import ALTITUDE_REFERENCES, IMU_ACCELERATIONS, IMU_ORIENTATION_REFERENCES, \
+    IMU_OUTPUTS
 from .pipeline import ORIGINS
 from .spinning import EXECUTORS
 from .wgs84 import WGS84
@@ -42,8 +43,12 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
                  _range(*LATITUDE_RANGE), False, ''),
     'longitude': (0.0, 'NED/ENU origin: longitude, degrees, positive east',
                   _range(*LONGITUDE_RANGE), False, ''),
-    'altitude': (0.0, 'NED/ENU origin: height above the WGS-84 ellipsoid, metres',
-                 _range(*ALTITUDE_RANGE), False, ''),
+    'altitude': (0.0, 'NED/ENU origin: height above altitude_reference (the WGS-84 '
+                 'ellipsoid, or mean sea level), metres', _range(*ALTITUDE_RANGE), False, ''),
+    'altitude_reference': ('ellipsoid', 'what every geographic height read or written is '
+                           'above (altitude, NavSatFix in and out, origin, the services): '
+                           'the WGS-84 ellipsoid, or msl (the EGM96 geoid)', None, False,
+                           'one of: ' + ', '.join(ALTITUDE_REFERENCES)),
     't0': (0.0, 'time at which ECI and ECEF coincide, seconds, in the clock of the stamps',
            None, False, ''),
     'earth_rate': (WGS84.omega_ie, 'rotation rate of ECEF relative to ECI, rad/s',

@@ -36,7 +36,7 @@ _FLOATS = ('latitude', 'longitude', 'altitude', 't0', 'earth_rate', 'max_odom_ag
            'quaternion_tolerance', 'dut1', 'polar_motion_x', 'polar_motion_y')
 _WORDS = ('twist_frame', 'ned_mode', 'eci_model', 'ecef_frame_id', 'eci_frame_id',
           'ned_frame_id', 'enu_frame_id', 'imu_orientation_reference', 'imu_acceleration',
-          'imu_outputs')
+          'imu_outputs', 'altitude_reference')
 # The notes of a converted Imu (Stream.notes), counted under their names in `noted`.
 NOTES = {_pipeline.ORIGIN_VERTICAL: 'imu_at_origin_vertical',
          _pipeline.NO_ORIENTATION_NOTE: 'imu_without_orientation'}
@@ -330,6 +330,7 @@ class Pipeline:
             else:
                 lat, lon, h = (float(c) for c in ecef2geodetic(self._fix.r))
                 lat_deg, lon_deg = math.degrees(lat), math.degrees(lon)
+                h = self._settings.geographic_height(lat, lon, h)
             candidate = dataclasses.replace(self._settings, latitude=lat_deg,
                                             longitude=lon_deg, altitude=h)
         except ValueError as exc:   # near the Earth's centre, or out of the origin's range

@@ -161,14 +161,22 @@ def test_known_overrides_are_not_warned_about():
 
 def wait_for_line(proc: subprocess.Popen, text: str, timeout: float = START_TIMEOUT) -> str:
     """Read the node's output until a line holding `text`; return what was read."""
-    seen = ''
+    # From the pipe's descriptor, not its buffered reader: readline() may take several lines
+    # into the reader's buffer, where select() no longer sees them (the line sought among
+    # them, a slow start on a busy machine waited for in vain).
+    seen = b''
     deadline = time.monotonic() + timeout
     assert proc.stdout is not None
-    while text not in seen and time.monotonic() < deadline and proc.poll() is None:
-        if select.select([proc.stdout], [], [], 0.1)[0]:
-            seen += proc.stdout.readline()
-    assert text in seen, seen
-    return seen
+    fd = proc.stdout.fileno()
+    while text.encode() not in seen and time.monotonic() < deadline:
+        if select.select([fd], [], [], 0.1)[0]:
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                break
+            seen += chunk
+    said = seen.decode(errors='replace')
+    assert text in said, said
+    return said
 
 
 def test_the_executable_warns_once_per_unknown_override_and_runs(install):
