@@ -14,16 +14,20 @@ from pathlib import Path
 from typing import Any
 
 from geographic_msgs.msg import GeoPoint
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
 from robot_localization.srv import FromLL
 
 import frame_converter as fc
+from frame_converter import bag
 from frame_converter.geographic import reexpressed_altitude
 from frame_converter.pipeline import Pipeline, settings_from
 from messages import make_odom, vec
 from node_harness import Harness
+from test_bag import read_bag, write_bag
 from test_geographic import call
 from test_gnss import navsatfix
 
@@ -153,3 +157,26 @@ def test_the_switch_is_said_in_the_words_the_docs_show():
     altitude, words = reexpressed_altitude(before, after)
     assert altitude == pytest.approx(h - n_at(lat, lon), abs=1e-9)
     assert words in (ROOT / 'docs' / 'heights.md').read_text()
+
+
+def test_convert_bag_takes_altitude_reference_too(tmp_path):
+    # A recording of MSL fixes converted with -p altitude_reference:=msl gives the NED
+    # outputs of the same fixes above the ellipsoid converted as they are.
+    lat0, lon0, h0 = ORIGIN
+    runs = {}
+    for reference in ('ellipsoid', 'msl'):
+        shift = (lambda lat, lon: n_at(lat, lon)) if reference == 'msl' else \
+            (lambda lat, lon: 0.0)
+        records = [('/gnss/fix', 'sensor_msgs/msg/NavSatFix', serialize_message(
+            navsatfix(lat, lon, h - shift(lat, lon), t=k)))
+            for k, (lat, lon, h) in enumerate(POINTS, start=1)]
+        source = write_bag(tmp_path / f'in_{reference}', 'mcap', records)
+        out = tmp_path / f'out_{reference}'
+        bag.run([str(source), str(out), '-p', f'altitude_reference:={reference}',
+                 '-p', f'latitude:={lat0}', '-p', f'longitude:={lon0}',
+                 '-p', f'altitude:={h0 - shift(lat0, lon0)}', '-p', 'outputs:=[ned]'])
+        _, messages = read_bag(out)
+        runs[reference] = [vec(deserialize_message(data, Odometry).pose.pose.position)
+                           for topic, _, data in messages if topic == '/ned/gnss']
+    assert len(runs['msl']) == len(POINTS)
+    np.testing.assert_allclose(runs['msl'], runs['ellipsoid'], rtol=0, atol=POSITION_TOL)
