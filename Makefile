@@ -30,7 +30,7 @@ $(STAMP): requirements.txt constraints.txt
 	touch $@
 
 $(TF2_MSGS): $(STAMP) interfaces/install_interfaces.sh $(wildcard interfaces/*/package.xml \
-		interfaces/*/CMakeLists.txt interfaces/*/msg/*.msg interfaces/*/srv/*.srv)
+		interfaces/*/CMakeLists.txt interfaces/*.cmake interfaces/*/msg/*.msg interfaces/*/srv/*.srv)
 	sh interfaces/install_interfaces.sh $(PY)
 	touch $@
 

@@ -1,11 +1,14 @@
 """The executables' first steps: stop signals heard before anything heavy is imported.
 
-`frame_converter` (the node's executable) starts here. Its imports (numpy, the compiled
+`frame_converter` (the node's executable, scripts/frame_converter) starts here, then runs
+`frame_converter.node.main` with the handler. The node's imports (numpy, the compiled
 core, rclpy and the message types) take some 0.4 s; a SIGINT in that time used to find
 Python's default handler and end in a KeyboardInterrupt traceback and exit -2. This module
 imports nothing but the standard library's `signal`, so the handler that records a stop is
-installed within milliseconds of the interpreter's start; the node's `main` then sees a
-signal that came during its imports and stops at once, with status 0.
+installed within milliseconds of the interpreter's start; a signal that came before the
+node's imports stops the script with status 0, one during them the node's `run` at once.
+It imports no module of the package: the node imports it (through spinning), not it the
+node.
 
 The installed script (scripts/frame_converter) holds both signals blocked from its first
 line, before site and the ROS wheels' re-execution of Python; what remains is the
@@ -17,7 +20,7 @@ from __future__ import annotations
 import signal
 from types import FrameType
 
-__all__ = ['STOP_SIGNALS', 'StopSignals', 'main']
+__all__ = ['STOP_SIGNALS', 'StopSignals', 'hold_stop_signals', 'ignore_stop_signals']
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -55,12 +58,12 @@ def ignore_stop_signals() -> None:
         signal.signal(sig, signal.SIG_IGN)
 
 
-def main(args: list[str] | None = None) -> int:
-    """Run the frame_converter node (frame_converter.node.main); return the exit status."""
+def hold_stop_signals() -> StopSignals:
+    """Install the handler, then deliver what the script's block held; return the handler.
+
+    The installed script (scripts/frame_converter) blocks SIGINT and SIGTERM from its first
+    line; a signal that came since is delivered here, to the handler, and recorded.
+    """
     stops = StopSignals().install()
-    # The installed script blocks both until now: one that came is delivered here.
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-    if stops.received:
-        return 0
-    from .node import main as node_main   # the heavy imports, with the handler in place
-    return node_main(args, stops)
+    return stops

@@ -30,8 +30,7 @@ from .parameters import declare_parameters, parameter_values, warn_unknown_overr
 from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
 from .qos import imu_input_qos, incompatible_qos_handler, incompatible_type_handler, \
     INPUT_DEPTH, latched_qos, overriding_options, reliable_qos, tf_qos
-from .executable import StopSignals
-from .spinning import run
+from .spinning import run, StopSignals
 
 __all__ = ['FrameConverterNode', 'main']
 
@@ -281,7 +280,7 @@ def _announced() -> FrameConverterNode:
 
 
 def main(args: list[str] | None = None, stops: StopSignals | None = None) -> int:
-    """Run the node until SIGINT or SIGTERM (`stops`: executable.main's handler); exit status."""
+    """Run the node until SIGINT or SIGTERM (`stops`: the script's handler); exit status."""
     try:
         run(_announced, args, stops)
     except ValueError as exc:

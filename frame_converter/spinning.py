@@ -27,7 +27,7 @@ from rclpy.task import Future
 from .executable import ignore_stop_signals, STOP_SIGNALS, StopSignals
 
 __all__ = ['EventsExecutor', 'EXECUTORS', 'SPIN_SLICE', 'SHUTDOWN_GRACE', 'STOP_SIGNALS',
-           'spin_until_shutdown', 'StopOnSignal', 'run']
+           'spin_until_shutdown', 'StopOnSignal', 'StopSignals', 'run']
 
 EventsExecutor: Callable[..., Executor] | None
 try:   # rclpy's C++ events executor: Jazzy from rclpy 7.1.4 (the backport of ros2/rclpy#1391)
@@ -152,8 +152,8 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None,
         stops: StopSignals | None = None) -> None:
     """Run the node `make_node()` makes until SIGINT or SIGTERM, then destroy it cleanly.
 
-    args: the command line (rclpy.init's). stops: the stop-signal handler the executable
-    installed before its imports (executable.main), whose signals, if it heard any, stop
+    args: the command line (rclpy.init's). stops: the stop-signal handler the script
+    installed before its imports (executable.hold_stop_signals), whose signals, if any, stop
     the run before the node is made; None: installed here. The node's `executor`
     parameter, where it has one, chooses what spins it (EXECUTORS; events without one). An
     exception out of make_node() (an invalid configuration, say) is raised after the

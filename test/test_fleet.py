@@ -311,17 +311,23 @@ def test_a_worker_killed_during_a_task_is_replaced_and_the_task_rerun(tmp_path, 
     assert not partials(out)
 
 
-def test_ctrl_c_stops_the_cluster_it_started_and_a_rerun_completes(tmp_path, scheduler):
+def start_on_a_local_cluster(tmp_path: Path, bags: int, *args: str):
+    """Start convert_bag on `bags` big bags with --jobs 2; return logs, out, marker, process."""
     logs = tmp_path / 'logs'
     logs.mkdir()
-    for k in range(6):
+    for k in range(bags):
         big_bag(logs / f'drive_{k}')
     out = tmp_path / 'out'
     marker = uuid.uuid4().hex
     proc = subprocess.Popen([sys.executable, '-m', 'frame_converter.bag', str(logs),
-                             '--output-dir', str(out), '--jobs', '2'], cwd=ROOT,
+                             '--output-dir', str(out), '--jobs', '2', *args], cwd=ROOT,
                             env=run_env(marker), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
+    return logs, out, marker, proc
+
+
+def test_ctrl_c_stops_the_cluster_it_started_and_a_rerun_completes(tmp_path, scheduler):
+    logs, out, marker, proc = start_on_a_local_cluster(tmp_path, 6)
     try:
         deadline = time.monotonic() + 120
         # A worker is writing (an attempt's directory in a staging directory).
@@ -710,17 +716,8 @@ def test_the_local_cluster_serves_a_dashboard_only_with_dashboard(tmp_path, dash
     # Without --dashboard no process of the run answers HTTP (the scheduler's server and
     # the workers' listen, on loopback, with no pages); with it, the address printed
     # answers, while the run is on.
-    logs = tmp_path / 'logs'
-    logs.mkdir()
-    for k in range(4):
-        big_bag(logs / f'drive_{k}')
-    out = tmp_path / 'out'
-    marker = uuid.uuid4().hex
-    proc = subprocess.Popen([sys.executable, '-m', 'frame_converter.bag', str(logs),
-                             '--output-dir', str(out), '--jobs', '2',
-                             *(['--dashboard'] if dashboard else [])], cwd=ROOT,
-                            env=run_env(marker), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    logs, out, marker, proc = start_on_a_local_cluster(
+        tmp_path, 4, *(['--dashboard'] if dashboard else []))
     try:
         deadline = time.monotonic() + 120
         while not attempts(out):
