@@ -55,6 +55,9 @@
     # Each message taken, converted and published in compiled code on rcl, in a thread of
     # the node's, Python only for the rest (read-only); false: all through the executor.
     data_plane: true
+    # Configure and activate at start (read-only); false: start unconfigured, for
+    # `ros2 lifecycle set` or Nav2's lifecycle manager (docs/lifecycle.md).
+    autostart: true
     # TF (needs tf2_msgs): /tf_static earth -> ned and earth -> enu (the origin, re-sent when
     # it changes), /tf eci -> earth at each converted Odometry stamp (with eci an output).
     publish_tf: false

@@ -260,8 +260,9 @@ def _set_env(name: str, value: str | None) -> None:
 
 def _make_node(options: Options, context: rclpy.Context) -> FrameConverterNode:
     # The node must talk to nobody and start no thread, whatever the environment and the
-    # parameters say: no discovery, no rosout, no parameter services, no data plane (a
-    # constructor override wins over --params-file and -p; the bag feeds the pipeline).
+    # parameters say: no discovery, no rosout, no parameter or lifecycle services, no data
+    # plane, configured at once (constructor overrides win over --params-file and -p; the
+    # bag feeds the pipeline).
     try:
         with _environment(DISCOVERY_OFF):
             # No rclpy signal handlers: they would shut the context down and let the loop
@@ -270,8 +271,9 @@ def _make_node(options: Options, context: rclpy.Context) -> FrameConverterNode:
                        signal_handler_options=SignalHandlerOptions.NO)
             return FrameConverterNode(
                 context=context, namespace=options.namespace, enable_rosout=False,
-                start_parameter_services=False,
-                parameter_overrides=[Parameter('data_plane', value=False)])
+                start_parameter_services=False, enable_communication_interface=False,
+                parameter_overrides=[Parameter('data_plane', value=False),
+                                     Parameter('autostart', value=True)])
     except BagError:
         raise
     except Exception as exc:  # noqa: B902 (ValueError, rclpy's parameter and name errors)

@@ -12,11 +12,14 @@ messages (`held`). `unavailable()` says why it cannot run here.
 
 from __future__ import annotations
 
+from collections import Counter
 from contextlib import AbstractContextManager, contextmanager, nullcontext
+from functools import partial
 from typing import Any, Callable, Iterator, NamedTuple, Sequence
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -138,23 +141,30 @@ class DataPlane:
         self._plane.stop()
 
 
-class PlaneNode(Node):
-    """A Node whose input subscriptions a DataPlane may carry: the plane's wiring in rclpy.
+class PlaneNode(LifecycleNode):
+    """A managed Node whose input subscriptions a DataPlane may carry: the plane's wiring.
 
     carry_inputs() makes the inputs' subscriptions (raw, without rclpy's event handlers
-    when the plane reads the events) and the plane, or says in one line why every message
-    goes through rclpy; the executor then waits only on what the plane does not carry.
-    Parameter changes take the plane's hold (`_held`), so that a user's change and a fix's
-    origin mirrored from the plane's thread are set one after the other, whole. Destroying
-    the node, or one of the inputs, stops the thread before the handles go.
+    when the plane will read the events) or says in one line why every message goes
+    through rclpy; start_carrying() starts converting them (in a new DataPlane's thread, or
+    in the executor's callbacks), stop_carrying() stops it: the plane's thread ends, the
+    executor takes each message and only counts it (`received_while_inactive`), as a
+    managed node's inactive state wants. The executor waits only on what the plane does
+    not carry. Parameter changes take the plane's hold (`_held`), so that a user's change
+    and a fix's origin mirrored from the plane's thread are set one after the other, whole.
+    Destroying the node, or one of the inputs, stops the thread before the handles go.
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         self._plane: DataPlane | None = None
+        # What a DataPlane is made of (pipeline, publishers, fix), where one can run.
+        self._planned: tuple[Any, ...] | None = None
+        self._carrying = False
         # Per input: how to subscribe to it, and its events' callbacks.
         self._specs: list[tuple[Any, ...]] = []
         self._events: list[tuple[Callable[[EventStatus], None], ...]] = []
         self._inputs: list[Subscription] = []
+        self.received_while_inactive: Counter[str] = Counter()
         super().__init__(*args, **kwargs)
 
     def add_input(self, msg_type: Any, topic: str, callback: Callable[[bytes], None],
@@ -170,25 +180,15 @@ class PlaneNode(Node):
 
     def carry_inputs(self, wanted: bool, pipeline: Pipeline,
                      publishers: Sequence[Sequence[Publisher]], fix: Publisher | None) -> None:
-        """Subscribe to the inputs, carried by a DataPlane if `wanted` and it can run here.
+        """Subscribe to the inputs, to be carried by a DataPlane if `wanted` and it can run.
 
         pipeline: the node's; publishers: per input, its outputs; fix: the `fix` publisher
-        or None. The plane is started by start_plane(), once the node is whole.
+        or None. Nothing is converted before start_carrying().
         """
         why = unavailable() if wanted else None
         if wanted and why is None:
-            inputs = self._subscribe(events=False)
-            try:
-                self._plane = DataPlane(
-                    self, pipeline, list(zip(inputs, publishers)), fix,
-                    lambda kind, data: self._specs[kind][2](data), self._events,
-                    self._plane_failed)
-            except RuntimeError as exc:
-                why = str(exc)
-                for sub in inputs:
-                    self.destroy_subscription(sub)
-        if self._plane is None:
-            self._subscribe(events=True)
+            self._planned = (pipeline, publishers, fix)
+        self._subscribe(events=self._planned is None)
         if why is not None:
             self.get_logger().warning(f'every message goes through rclpy: {why}')
 
@@ -197,22 +197,66 @@ class PlaneNode(Node):
         # bytes, with no message objects. events: with rclpy's handlers of the events (else
         # none at all: the data plane reads the events itself).
         self._inputs = [self.create_subscription(
-            msg_type, topic, callback, qos, raw=True, qos_overriding_options=overrides,
+            msg_type, topic, partial(self._arrived, msg_type.__name__, callback), qos,
+            raw=True, qos_overriding_options=overrides,
             event_callbacks=SubscriptionEventCallbacks(
                 incompatible_qos=self._events[k][0], incompatible_type=self._events[k][1])
             if events else SubscriptionEventCallbacks(use_default_callbacks=False))
             for k, (msg_type, topic, callback, qos, overrides) in enumerate(self._specs)]
         return self._inputs
 
+    def _arrived(self, kind: str, callback: Callable[[bytes], None], data: bytes) -> None:
+        # A message the executor took: converted while carrying (under the plane's hold, in
+        # case the executor took it as the plane started), else only counted.
+        plane = self._plane
+        if not self._carrying:
+            self.received_while_inactive[kind] += 1
+        elif plane is None:
+            callback(data)
+        else:
+            with plane.held():
+                callback(data)
+
     @property
     def input_subscriptions(self) -> tuple[Subscription, ...]:
         """The input subscriptions (ecef/odom, ecef/imu, gnss/fix), whoever carries them."""
         return tuple(self._inputs)
 
-    def start_plane(self) -> None:
-        """Start the data plane's thread, if the inputs are carried by one."""
+    def start_carrying(self) -> None:
+        """Convert the inputs' messages from now on: by a new DataPlane where one can run."""
+        self._carrying = True
+        if self._planned is not None and self._plane is None:
+            pipeline, publishers, fix = self._planned
+            try:
+                self._plane = DataPlane(
+                    self, pipeline, list(zip(self._inputs, publishers)), fix,
+                    lambda kind, data: self._specs[kind][2](data), self._events,
+                    self._plane_failed)
+            except RuntimeError as exc:   # rcl could not make its wait set
+                self._planned = None
+                self.get_logger().warning(
+                    f'every message goes through rclpy (without QoS events): {exc}')
+            else:
+                self._plane.start()
+        self._wake_executor()
+
+    def stop_carrying(self) -> None:
+        """Stop converting: the plane's thread ends, the executor counts what comes."""
+        self._carrying = False
+        self._stop_plane()
+        self._wake_executor()
+
+    def destroy_inputs(self) -> None:
+        """Stop carrying the inputs and destroy their subscriptions (a managed cleanup)."""
+        self.stop_carrying()
+        for sub in self._inputs:
+            super().destroy_subscription(sub)
+        self._specs, self._events, self._inputs, self._planned = [], [], [], None
+
+    def _stop_plane(self) -> None:
         if self._plane is not None:
-            self._plane.start()
+            self._plane.stop()
+            self._plane = None
 
     def _plane_failed(self, words: str) -> bool:
         # An rcl error in the data plane's thread: said, unless the context is going down
@@ -252,9 +296,7 @@ class PlaneNode(Node):
 
     def destroy_node(self) -> None:
         """Stop the data plane's thread, then destroy the node and its entities."""
-        if self._plane is not None:
-            self._plane.stop()
-            self._plane = None
+        self._stop_plane()
         super().destroy_node()
 
     def destroy_subscription(self, subscription: Subscription) -> bool:
@@ -263,8 +305,8 @@ class PlaneNode(Node):
         The other inputs go through the executor from then on (without their QoS events).
         """
         if self._plane is not None and subscription in self._plane.subscriptions:
-            self._plane.stop()
-            self._plane = None
+            self._stop_plane()
+            self._planned = None
             self.get_logger().warning(
                 f'input {subscription.topic_name} destroyed: the data plane stopped, the '
                 'other inputs go through rclpy')

@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from .converter import INTERNAL_ERROR, REASONS
 from .pipeline import Fed, Pipeline
 
-__all__ = ['WARN_PERIOD', 'WAITING_FOR_ORIGIN', 'Reporter', 'describe']
+__all__ = ['WARN_PERIOD', 'WAITING_FOR_ORIGIN', 'Reporter', 'describe', 'lifecycle_status']
 
 # A dropped message is warned about at most this often per reason, seconds.
 WARN_PERIOD = 5.0
@@ -65,15 +65,17 @@ class Reporter:
             self.warn_throttled('origin', f'this {kind} cannot be the origin: '
                                 f'{fed.refused_origin}')
 
-    def status(self, name: str, hardware_id: str, reported: bool = False) -> DiagnosticStatus:
+    def status(self, name: str, hardware_id: str, reported: bool = False,
+               state: str = 'active', inactive: Counter[str] | None = None
+               ) -> DiagnosticStatus:
         """Return the counters as one DiagnosticStatus.
 
-        reported: it is published, so that the next one is WARN only for new drops.
+        reported: it is published, so that the next one is WARN only for new drops; state:
+        the node's lifecycle state; inactive: the messages received while not active, per
+        type.
         """
         pipeline = self.pipeline
-        status = DiagnosticStatus()
-        status.name = f'{name}: conversion'
-        status.hardware_id = hardware_id
+        status = lifecycle_status(name, hardware_id, state, inactive or Counter())
         problems = []
         if self._drops_since_status:
             problems.append('dropping messages: ' + ', '.join(
@@ -82,13 +84,14 @@ class Reporter:
             problems.append('incompatible QoS on ' + ', '.join(sorted(self.incompatible_qos)))
         if problems:
             status.level = DiagnosticStatus.WARN
-            status.message = '; '.join(problems)
-        else:
-            status.level = DiagnosticStatus.OK
+            status.message = '; '.join([status.message, *problems] if status.message
+                                       else problems)
+        elif state == 'active':
             status.message = 'converting'
         if pipeline.awaiting_origin:
             status.message += '; NED/ENU waiting for the first valid Odometry (origin)'
-        values = [(f'received {k}', v) for k, v in sorted(pipeline.received.items())]
+        values: list[tuple[str, Any]] = [
+            (f'received {k}', v) for k, v in sorted(pipeline.received.items())]
         values += [(f'published {k}', v) for k, v in sorted(pipeline.published.items())]
         if pipeline.fix_published:
             values.append(('published fix', pipeline.fix_published))
@@ -100,10 +103,26 @@ class Reporter:
         values += [(f'incompatible qos {k}', v) for k, v in sorted(self.incompatible_qos.items())]
         # An Imu whose orientation's local-level reference took the origin's axes.
         values += [(k.replace('_', ' '), v) for k, v in sorted(pipeline.noted.items())]
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
+        status.values += [KeyValue(key=k, value=str(v)) for k, v in values]
         if reported:
             self._drops_since_status = 0
         return status
+
+
+def lifecycle_status(name: str, hardware_id: str, state: str,
+                     inactive: Counter[str]) -> DiagnosticStatus:
+    """Return the DiagnosticStatus of a node in lifecycle `state`, OK, saying the state.
+
+    inactive: the messages received while not active (counted, not converted), per type.
+    """
+    status = DiagnosticStatus(name=f'{name}: conversion', hardware_id=hardware_id,
+                              level=DiagnosticStatus.OK)
+    if state != 'active':
+        status.message = f'{state}: not converting'
+    status.values = [KeyValue(key='state', value=state)] + [
+        KeyValue(key=f'received while inactive {k}', value=str(v))
+        for k, v in sorted(inactive.items())]
+    return status
 
 
 def describe(node: Any) -> str:

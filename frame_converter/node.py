@@ -1,9 +1,9 @@
 """The frame_converter node: ECEF Odometry and Imu republished in ECI, NED and ENU.
 
-Thin glue: the parameters (`parameters`), topics and their QoS (`qos`), the ~/reset_origin
-service and the diagnostics timer; every message goes to the node's `pipeline.Pipeline`, and
-what it returns is published, by the data plane (`data_plane.PlaneNode`, the plane's
-wiring) or here; `spinning` runs it. Run with `ros2 run frame_converter frame_converter`.
+Thin glue: the parameters (`parameters`), topics and their QoS (`qos`), the services and
+the diagnostics timer of a managed node (`managed`); every message goes to the node's
+`pipeline.Pipeline`, and what it returns is published, by the data plane (`data_plane`) or
+here; `spinning` runs it. Run with `ros2 run frame_converter frame_converter`.
 """
 
 from __future__ import annotations
@@ -22,47 +22,58 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
-from .conversions import origin_fix, tf_cdr, TF_MESSAGE
-from .data_plane import PlaneNode
-from .diagnostics import describe, Reporter
+from .conversions import origin_fix
+from .diagnostics import describe, lifecycle_status, Reporter
 from .geographic import geographic_services, reexpressed_altitude
+from .managed import ManagedNode
 from .parameters import declare_parameters, parameter_values, warn_unknown_overrides
-from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from, Transform
+from .pipeline import Fed, ORIGIN_KEYS, Pipeline, settings_from
 from .qos import imu_input_qos, incompatible_qos_handler, incompatible_type_handler, \
-    INPUT_DEPTH, latched_qos, overriding_options, reliable_qos, tf_qos
+    INPUT_DEPTH, latched_qos, overriding_options, reliable_qos
 from .spinning import run, StopSignals
+from .tf_output import TfOutput
 
 __all__ = ['FrameConverterNode', 'main']
 
 DIAGNOSTICS_PERIOD = 1.0
 
 
-class FrameConverterNode(PlaneNode):
+class FrameConverterNode(ManagedNode):
     """Subscribe to ecef/odom and ecef/imu; publish eci/*, ned/* and enu/* conversions.
 
-    Parameters, topics, the ~/reset_origin service and the diagnostics timer; every message
-    goes to `pipeline` (a `pipeline.Pipeline`), and what it returns is published.
+    A managed node (`managed.ManagedNode`): the parameters, /diagnostics and the lifecycle
+    services at once; the topics, the ~/reset_origin and geographic services and the
+    `pipeline` (a `pipeline.Pipeline`, which every message goes to) made by configure, the
+    outputs published while active. `autostart` (true by default) configures and activates
+    it as it starts.
     """
+
+    pipeline: Pipeline
 
     def __init__(self, node_name: str = 'frame_converter', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         declare_parameters(self)
-        values = parameter_values(self)
-        self.pipeline = Pipeline.from_values(values)
-        self._executor_choice = str(values['executor'])
+        self._executor_choice = str(parameter_values(self)['executor'])
         # The thread writing a fix's origin into the parameters (0: none).
         self._mirroring_origin = 0
+        self._checking = False   # the parameter callbacks added (configure to teardown)
+        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self.start(bool(self.get_parameter('autostart').value))
+
+    def configure(self) -> None:
+        """Check the parameters; make the pipeline, the topics and the services."""
+        values = parameter_values(self)
+        self.pipeline = Pipeline.from_values(values)
         self._reporter = Reporter(self.get_logger(), self.pipeline)
         # Incompatible-QoS peers seen, per fully resolved topic.
         self.incompatible_qos = self._reporter.incompatible_qos
-
         overrides = overriding_options()
         self._qos_handler = partial(incompatible_qos_handler, self.get_logger(),
                                     self.incompatible_qos)
         outputs = self.pipeline.outputs
         self._odom_pubs = tuple(self._output(Odometry, f'{o}/odom', overrides) for o in outputs)
         self._imu_pubs = tuple(self._output(Imu, f'{o}/imu', overrides) for o in outputs)
-        self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # The inputs, in the data plane's order (odom, imu, gnss), each callback what the
         # rclpy path does with one of its messages; subscribed once it is known who carries
         # them.
@@ -78,16 +89,24 @@ class FrameConverterNode(PlaneNode):
             self._odom_pubs, self._imu_pubs, self._gnss_pubs), self._fix_pub)
         self.create_service(Trigger, '~/reset_origin', self._reset_origin)
         self._geographic = geographic_services(self, self.pipeline)
-        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        # TF: the publishers are made when publish_tf is first on (tf2_msgs may be missing).
-        self._tf_pub: Any = None
-        self._tf_static_pub: Any = None
-        self._static_sent: tuple[Transform, ...] = ()
-        self._refresh_tf()
+        self._checking = True
+        self._tf = TfOutput(self)
         warn_unknown_overrides(self)
-        self.start_plane()
+
+    def activate(self) -> None:
+        """Publish the origin in use and the static transforms, now that they go out."""
+        self._tf.refresh(self.pipeline, again=True)
+        if not self.pipeline.awaiting_origin:
+            self._publish_origin()
+
+    def teardown(self) -> None:
+        """Forget the configuration: the parameter callbacks go, the pipeline with its origin."""
+        if self._checking:
+            self.remove_on_set_parameters_callback(self._check_parameters)
+            self.remove_post_set_parameters_callback(self._apply_parameters)
+            self._checking = False
 
     def _input(self, msg_type: Any, topic: str, callback: Any, qos: Any,
                overrides: QoSOverridingOptions) -> None:
@@ -97,7 +116,7 @@ class FrameConverterNode(PlaneNode):
             incompatible_type_handler(self.get_logger(), resolved)))
 
     def _output(self, msg_type: Any, topic: str, overrides: QoSOverridingOptions) -> Any:
-        return self.create_publisher(
+        return self.create_lifecycle_publisher(
             msg_type, topic, reliable_qos(), qos_overriding_options=overrides,
             event_callbacks=PublisherEventCallbacks(
                 incompatible_qos=self._qos_handler('publisher', self.resolve_topic_name(topic))))
@@ -148,7 +167,7 @@ class FrameConverterNode(PlaneNode):
             if names & {*ORIGIN_KEYS, 'origin'} and not self.pipeline.awaiting_origin:
                 self._publish_origin()
             self.pipeline.publish_tf = bool(values['publish_tf'])
-            self._refresh_tf()
+            self._tf.refresh(self.pipeline)
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
 
@@ -181,32 +200,9 @@ class FrameConverterNode(PlaneNode):
             self.get_logger().info('origin reset: ' + response.message)
         return response
 
-    # --- TF ----------------------------------------------------------------------------
-
     def tf_publishers(self) -> tuple[Any, Any]:
         """Return the /tf and /tf_static publishers (None until publish_tf is first on)."""
-        return self._tf_pub, self._tf_static_pub
-
-    def _refresh_tf(self) -> None:
-        # publish_tf on: the publishers, and /tf_static again if the origin changed.
-        if not self.pipeline.publish_tf:
-            return
-        if self._tf_pub is None:
-            assert TF_MESSAGE is not None   # parameter_values refused publish_tf without it
-            self._tf_pub = self.create_publisher(TF_MESSAGE, '/tf', tf_qos())
-            self._tf_static_pub = self.create_publisher(TF_MESSAGE, '/tf_static',
-                                                        latched_qos())
-        # Stamped now (tf2 holds static transforms at every time).
-        sec, nanosec = self.get_clock().now().seconds_nanoseconds()
-        self._send_static(self.pipeline.static_transforms(sec, nanosec))
-
-    def _send_static(self, transforms: tuple[Transform, ...]) -> None:
-        # tf2_ros's static broadcaster sends all its transforms in one message; sent when
-        # they change (the origin, a frame id), whatever their stamp.
-        unstamped = tuple(t._replace(sec=0, nanosec=0) for t in transforms)
-        if transforms and unstamped != self._static_sent:
-            self._static_sent = unstamped
-            self._tf_static_pub.publish(tf_cdr(transforms))
+        return self._tf.tf, self._tf.tf_static
 
     # --- messages -----------------------------------------------------------------------
 
@@ -226,9 +222,9 @@ class FrameConverterNode(PlaneNode):
         if fed.fix is not None and self._fix_pub is not None:
             self._fix_pub.publish(fed.fix)
         if fed.tf:
-            self._tf_pub.publish(tf_cdr(fed.tf))
+            self._tf.send(fed.tf)
         if fed.tf_static:
-            self._send_static(fed.tf_static)
+            self._tf.send_static(fed.tf_static)
         if fed.origin is not None:
             self._mirror_origin(fed, kind, divmod(self.pipeline.fix.stamp_ns, 1_000_000_000))
         elif fed.dropped is not None or fed.skipped or fed.refused_origin is not None:
@@ -243,7 +239,7 @@ class FrameConverterNode(PlaneNode):
                                 for o in self.pipeline.outputs)
         self._fix_pub = self._output(NavSatFix, 'fix', overrides) \
             if self.pipeline.settings.fix_output else None
-        self._origin_pub = self.create_publisher(NavSatFix, 'origin', latched_qos())
+        self._origin_pub = self.create_lifecycle_publisher(NavSatFix, 'origin', latched_qos())
         self._input(NavSatFix, 'gnss/fix', partial(
             self._on_message, self._gnss_pubs, self.pipeline.navsatfix, 'NavSatFix'),
             imu_input_qos(), overrides)
@@ -258,24 +254,27 @@ class FrameConverterNode(PlaneNode):
 
     # --- diagnostics --------------------------------------------------------------------
 
-    def diagnostic_status(self) -> DiagnosticStatus:
-        """Return the counters as one DiagnosticStatus, WARN while messages are dropped."""
+    def diagnostic_status(self, reported: bool = False) -> DiagnosticStatus:
+        """Return the state and counters as one DiagnosticStatus, WARN while dropping."""
+        name, state = self.get_name(), self.lifecycle_state
         with self._held():
-            return self._reporter.status(self.get_name(), self.get_fully_qualified_name())
+            if state in ('active', 'inactive'):
+                return self._reporter.status(name, self.get_fully_qualified_name(), reported,
+                                             state, self.received_while_inactive)
+        return lifecycle_status(name, self.get_fully_qualified_name(), state,
+                                self.received_while_inactive)
 
     def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray()
+        array = DiagnosticArray(status=[self.diagnostic_status(reported=True)])
         array.header.stamp = self.get_clock().now().to_msg()
-        with self._held():
-            array.status = [self._reporter.status(
-                self.get_name(), self.get_fully_qualified_name(), reported=True)]
         self._diagnostics.publish(array)
 
 
 def _announced() -> FrameConverterNode:
     # The node, having said what it converts (before the executor's line).
     node = FrameConverterNode()
-    node.get_logger().info(describe(node))
+    if node.lifecycle_state == 'active':
+        node.get_logger().info(describe(node))
     return node
 
 

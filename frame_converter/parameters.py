@@ -83,6 +83,8 @@ PARAMETERS: dict[str, tuple[Any, str, list[FloatingPointRange] | None, bool, str
     'data_plane': (True, 'take, convert and publish each message in compiled code on rcl, in '
                    "a thread of the node's (false: every message through rclpy's executor)",
                    None, True, ''),
+    'autostart': (True, 'configure and activate at start (false: start unconfigured, for '
+                  'ros2 lifecycle or a lifecycle manager)', None, True, ''),
     'origin_max_std': (0.0, 'first_fix and ~/reset_origin take only a fix whose horizontal '
                        'standard deviation is at most this, metres (0: any fix)',
                        _range(0.0, 1.0e6), False, ''),

@@ -17,6 +17,11 @@
        description="ECEF sensor_msgs/Imu input, the remap of ecef/imu"/>
   <arg name="gnss_topic" default="gnss/fix"
        description="GNSS sensor_msgs/NavSatFix input, the remap of gnss/fix"/>
+  <arg name="autostart" default="true"
+       description="Configure and activate at start (false: unconfigured, for a lifecycle manager)">
+    <choice value="true"/>
+    <choice value="false"/>
+  </arg>
   <arg name="log_level" default="info" description="Logging level of the node">
     <choice value="debug"/>
     <choice value="info"/>
@@ -29,6 +34,7 @@
         namespace="$(var namespace)" output="screen"
         ros_args="--log-level $(var log_level)">
     <param from="$(var params_file)"/>
+    <param name="autostart" value="$(var autostart)"/>
     <remap from="ecef/odom" to="$(var odom_topic)"/>
     <remap from="ecef/imu" to="$(var imu_topic)"/>
     <remap from="gnss/fix" to="$(var gnss_topic)"/>

@@ -59,7 +59,7 @@ SUBSTITUTION = re.compile(r'\$\(([^\s()]+)((?:\s+[^\s()]+)*)\)')
 # The arguments the README documents (docs/running.md), and what each must default to.
 ARGUMENTS = {'namespace': '', 'params_file': f'$(find-pkg-share {PACKAGE})/config/'
              'frame_converter.yaml', 'odom_topic': 'ecef/odom', 'imu_topic': 'ecef/imu',
-             'log_level': 'info', 'gnss_topic': 'gnss/fix'}
+             'log_level': 'info', 'gnss_topic': 'gnss/fix', 'autostart': 'true'}
 
 TREE = ET.parse(LAUNCH)   # raises on malformed XML
 ROOT_ELEMENT = TREE.getroot()
@@ -123,7 +123,8 @@ def test_node_takes_every_argument():
     node = the_node()
     assert node.get('namespace') == '$(var namespace)'
     assert '--log-level $(var log_level)' in node.get('ros_args')
-    assert [p.attrib for p in node.findall('param')] == [{'from': '$(var params_file)'}]
+    assert [p.attrib for p in node.findall('param')] == [
+        {'from': '$(var params_file)'}, {'name': 'autostart', 'value': '$(var autostart)'}]
     remaps = {r.get('from'): r.get('to') for r in node.findall('remap')}
     assert remaps == {'ecef/odom': '$(var odom_topic)', 'ecef/imu': '$(var imu_topic)',
                       'gnss/fix': '$(var gnss_topic)'}
@@ -131,8 +132,8 @@ def test_node_takes_every_argument():
 
 def test_remapped_names_are_the_nodes_inputs_and_log_levels_are_valid():
     node = the_node()
-    choices = [c.get('value') for c in ROOT_ELEMENT.iter('choice')]
-    for level in choices:
+    args = {e.get('name'): e for e in ROOT_ELEMENT if e.tag == 'arg'}
+    for level in [c.get('value') for c in args['log_level'] if c.tag == 'choice']:
         # rcutils' own parser of --log-level values (it raises on an unknown one).
         get_logging_severity_from_string(level)
     context = rclpy.Context()

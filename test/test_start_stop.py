@@ -340,10 +340,17 @@ RUNS, EXECUTOR = int(sys.argv[1]), sys.argv[2]
 # The node's message types loaded once, here, not in each child.
 import diagnostic_msgs.msg, nav_msgs.msg, rcl_interfaces.msg, rcl_interfaces.srv
 import sensor_msgs.msg, std_srvs.srv, tf2_msgs.msg, type_description_interfaces.srv
+import lifecycle_msgs.msg, lifecycle_msgs.srv
+from frame_converter import geographic
 for t in [nav_msgs.msg.Odometry, sensor_msgs.msg.Imu, sensor_msgs.msg.NavSatFix,
           diagnostic_msgs.msg.DiagnosticArray, std_srvs.srv.Trigger, tf2_msgs.msg.TFMessage,
           rcl_interfaces.msg.ParameterEvent, rcl_interfaces.msg.Log,
-          type_description_interfaces.srv.GetTypeDescription]:
+          type_description_interfaces.srv.GetTypeDescription,
+          lifecycle_msgs.msg.TransitionEvent, lifecycle_msgs.srv.ChangeState,
+          lifecycle_msgs.srv.GetState, lifecycle_msgs.srv.GetAvailableStates,
+          lifecycle_msgs.srv.GetAvailableTransitions,
+          *(getattr(geographic, n) for n in ('FromLL', 'FromLLArray', 'ToLL', 'SetDatum')
+            if geographic.UNAVAILABLE is None)]:
     check_for_type_support(t)
 statuses, said = {}, []
 for run in range(RUNS):
