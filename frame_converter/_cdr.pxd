@@ -428,3 +428,59 @@ cdef inline int write_navsatfix(unsigned char* out, int32_t sec, uint32_t nanose
     """
     return write_message(KIND_NAVSATFIX, out, sec, nanosec, frame_id, frame_id_len, NULL, 0,
                          row)
+
+
+# --- tf2_msgs/TFMessage ---------------------------------------------------------------------
+
+ctypedef struct TransformC:
+    # One geometry_msgs/TransformStamped, parent -> child at a stamp as tf2 means it: the
+    # child's origin (t, m) and axes (q = q_child^parent, the core's (w, x, y, z); written
+    # x, y, z, w) in the parent. The frame ids are characters without a NUL (not owned).
+    int32_t sec
+    uint32_t nanosec
+    const char* parent
+    Py_ssize_t parent_len
+    const char* child
+    Py_ssize_t child_len
+    double t[3]
+    double q[4]
+
+
+cdef inline Py_ssize_t tf_message_size(const TransformC* ts, Py_ssize_t n) noexcept nogil:
+    # The bytes write_tf_message writes (and serialize_message gives) for n transforms: the
+    # sequence length, then per TransformStamped its stamp, frame_id, child_frame_id and
+    # seven float64 (translation, rotation x, y, z, w), aligned as `field` aligns them.
+    cdef Py_ssize_t pos = PAYLOAD + 4, k
+    for k in range(n):
+        pos = align(pos, 4) + 8
+        pos = string_end(pos, ts[k].parent_len)
+        pos = string_end(pos, ts[k].child_len)
+        pos = align(pos, 8) + 56
+    return pos
+
+
+cdef inline void write_tf_message(unsigned char* out, const TransformC* ts,
+                                  Py_ssize_t n) noexcept nogil:
+    # A TFMessage of n transforms into tf_message_size(ts, n) bytes at out (CDR_LE, padding
+    # zero): the one coding of /tf's and /tf_static's bytes, the node's and the bag's.
+    cdef Py_ssize_t pos, p, k
+    cdef double xyzw[7]
+    out[0] = 0
+    out[1] = 1                       # CDR_LE
+    out[2] = 0
+    out[3] = 0
+    store_u32(out + PAYLOAD, <uint32_t>n)
+    pos = PAYLOAD + 4
+    for k in range(n):
+        p = align(pos, 4)
+        pad(out, pos, p)
+        store_u32(out + p, <uint32_t>ts[k].sec)
+        store_u32(out + p + 4, ts[k].nanosec)
+        pos = write_string(out, p + 8, ts[k].parent, ts[k].parent_len)
+        pos = write_string(out, pos, ts[k].child, ts[k].child_len)
+        p = align(pos, 8)
+        pad(out, pos, p)
+        xyzw[0], xyzw[1], xyzw[2] = ts[k].t[0], ts[k].t[1], ts[k].t[2]
+        xyzw[3], xyzw[4], xyzw[5], xyzw[6] = ts[k].q[1], ts[k].q[2], ts[k].q[3], ts[k].q[0]
+        copy_f64(out + p, xyzw, 7, HOST_BIG_ENDIAN)
+        pos = p + 56

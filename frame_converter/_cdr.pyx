@@ -7,6 +7,7 @@ caller too.
 """
 
 from cpython.bytes cimport PyBytes_AS_STRING, PyBytes_FromStringAndSize
+from cpython.mem cimport PyMem_Free, PyMem_Malloc
 from libc.stdint cimport int32_t, uint32_t
 
 from ._layout cimport I_A, I_A_COV, I_Q, I_Q_COV, I_SIZE, I_W, I_W_COV, N_ALT, N_COV, \
@@ -129,3 +130,34 @@ def encode_navsatfix(int32_t sec, uint32_t nanosec, bytes frame_id not None,
     """
     return _encode('encode_navsatfix', KIND_NAVSATFIX, sec, nanosec, frame_id, b'', row,
                    N_SIZE)
+
+
+def encode_tf(transforms not None):
+    """Serialize the tf2_msgs/TFMessage (CDR_LE) of a sequence of transforms.
+
+    Each with parent, child (str, UTF-8, NUL-free), sec, nanosec, translation (x, y, z)
+    and rotation (the core's (w, x, y, z)), as pipeline.Transform: write_tf_message's
+    bytes, the node's data plane's. The same message, in as many bytes, as rclpy's
+    serialize_message writes (its padding bytes are left unset; these are zero).
+    """
+    cdef Py_ssize_t n = len(transforms), k
+    cdef TransformC* ts = <TransformC*>PyMem_Malloc(max(n, 1) * sizeof(TransformC))
+    cdef bytes parent, child
+    if ts == NULL:
+        raise MemoryError()
+    keep = []   # the frame ids' bytes, alive while ts points into them
+    try:
+        for k in range(n):
+            t = transforms[k]
+            parent, child = t.parent.encode(), t.child.encode()
+            keep += [parent, child]
+            ts[k].parent, ts[k].parent_len = parent, _checked(parent)
+            ts[k].child, ts[k].child_len = child, _checked(child)
+            ts[k].sec, ts[k].nanosec = t.sec, t.nanosec
+            ts[k].t[0], ts[k].t[1], ts[k].t[2] = t.translation
+            ts[k].q[0], ts[k].q[1], ts[k].q[2], ts[k].q[3] = t.rotation
+        out = PyBytes_FromStringAndSize(NULL, tf_message_size(ts, n))
+        write_tf_message(<unsigned char*>PyBytes_AS_STRING(out), ts, n)
+    finally:
+        PyMem_Free(ts)
+    return out

@@ -8,7 +8,7 @@ the Python face (`Stream.odometry`, `imu`, `navsatfix`) calls the same code with
 
 from libc.stdint cimport int32_t, int64_t, uint32_t
 
-from ._cdr cimport Header
+from ._cdr cimport Header, TransformC
 from ._geoid cimport Geoid
 from ._layout cimport F_SIZE, N_SIZE, O_SIZE
 from ._message cimport ConfigC
@@ -75,6 +75,12 @@ cdef class Stream:
     cdef readonly int gnss_status
     cdef double nav[N_SIZE]
     cdef double c_e_i[9]
+    # TF (tf()): whether each converted Odometry has its eci -> earth (publish_tf, with
+    # ECI an output: eci_k its index), and the last decided Odometry's stamp.
+    cdef readonly bint tf_out
+    cdef int eci_k
+    cdef int32_t tf_sec
+    cdef uint32_t tf_nanosec
 
     cdef int refuse(self, int code, int field, const char* text, Py_ssize_t n) noexcept nogil
     cdef int number_refused(self, int code, int size, double detail) noexcept nogil
@@ -103,6 +109,9 @@ cdef class Stream:
     cdef void write_fix(self, const unsigned char* p, const Header* hdr,
                         unsigned char* buf) noexcept nogil
     cdef void tally(self, int kind, int published, bint fix) noexcept nogil
+    cdef void fill_transform(self, TransformC* t) noexcept nogil
+    cdef Py_ssize_t tf_size(self) noexcept nogil
+    cdef void write_tf(self, unsigned char* buf) noexcept nogil
     cdef int rows_out(self, int size, double[:, ::1] out) except -1
     cdef tuple outputs_of(self, int kind, bytes raw, const Header* hdr)
     cdef int add(self, int kind, Fed fed) except -1

@@ -17,7 +17,7 @@ from libc.stdint cimport int32_t, int64_t, uint32_t
 from libc.string cimport memcmp
 
 from ._cdr cimport CDR_OK, Header, KIND_IMU, KIND_NAVSATFIX, KIND_ODOMETRY, message_size, \
-    read_message, write_message
+    read_message, TransformC, tf_message_size, write_message, write_tf_message
 from ._gnss cimport navsatfix_1, not_provided_1, odometry_navsatfix_1
 from ._ellipsoid cimport geodetic2ecef_1
 from ._inertial cimport ClockNode, Motion, clock_motion_1, groves_motion_1, pack_motion
@@ -26,7 +26,7 @@ from ._linalg cimport block_diag, copy, finite_all
 from ._local_level cimport ned_dcm_1, ned_enu_dcm
 from ._imu cimport imu_1
 from ._message cimport ConfigC, odometry_1
-from ._state cimport Config, Counts, EciMotion, Fix, quaternion_of
+from ._state cimport Config, Counts, EciMotion, Fix
 from ._linalg cimport mat3_mul, transpose3
 from ._rotation cimport dcm2quat_1
 from ._gravity cimport gravity_model_1
@@ -170,6 +170,10 @@ cdef class Stream:
             self.no_fix[k] = 0.0
         for k in range(9):
             self.c_e_i[k] = 1.0 if k % 4 == 0 else 0.0
+        self.tf_out, self.tf_sec, self.tf_nanosec, self.eci_k = False, 0, 0, -1
+        for k in range(self.n_out):
+            if (1 << self.rows[k]) == B_ECI:   # the ECI row (B_* are the rows' bits)
+                self.eci_k = k
         self.missing, self.drop_field, self.drop_value, self.drop_text = 0, -1, 0.0, b''
         self.drop_p, self.drop_n = NULL, 0
         # Until gnss() says otherwise: no NavSatFix height is in range, no NavSatFix out.
@@ -226,6 +230,7 @@ cdef class Stream:
         self.motion.at_ready(sec, nanosec, &m)
         # The C_e^i this Odometry's ECI output uses, for TF's eci -> earth at its stamp.
         copy(m.c, self.c_e_i, 9)
+        self.tf_sec, self.tf_nanosec = sec, nanosec
         # A covariance whose element 0 is -1 marks its field as not provided (nav_msgs).
         code = odometry_1(&self.c, self.inp, self.inp[O_POSE] != -1.0,
                           self.inp[O_TWIST] != -1.0, &m, self.out, fix, &flags, &detail)
@@ -438,12 +443,60 @@ cdef class Stream:
 
     # --- the Python face -----------------------------------------------------------------
 
-    def eci_quaternion(self):
-        """q_e^i (w, x, y, z) of the C_e^i the last decided Odometry used (its stamp's; the
-        ECI output's orientation is C_e^i C_b^e): TF's eci -> earth at that stamp. Before
-        any Odometry, the identity's.
+    # --- TF: eci -> earth of each converted Odometry --------------------------------------
+
+    cdef void fill_transform(self, TransformC* t) noexcept nogil:
+        # TF's eci -> earth at the last decided Odometry's stamp: the ECI output's frame id
+        # the parent, the ECEF frame id the child, zero translation, the rotation q_e^i of
+        # the C_e^i its ECI output used (dcm2quat_1, w >= 0, as the outputs' orientations
+        # are made; the identity before any Odometry). Only where ECI is an output.
+        cdef double q[4]
+        t.sec, t.nanosec = self.tf_sec, self.tf_nanosec
+        t.parent, t.parent_len = self.frame_p[self.eci_k], self.frame_n[self.eci_k]
+        t.child, t.child_len = self.ecef_p, self.ecef_n
+        t.t[0], t.t[1], t.t[2] = 0.0, 0.0, 0.0
+        dcm2quat_1(self.c_e_i, q)
+        t.q[0], t.q[1], t.q[2], t.q[3] = q[0], q[1], q[2], q[3]
+
+    cdef Py_ssize_t tf_size(self) noexcept nogil:
+        # The bytes of /tf's TFMessage of the last Odometry (tf_out only).
+        cdef TransformC t
+        self.fill_transform(&t)
+        return tf_message_size(&t, 1)
+
+    cdef void write_tf(self, unsigned char* buf) noexcept nogil:
+        cdef TransformC t
+        self.fill_transform(&t)
+        write_tf_message(buf, &t, 1)
+
+    def tf(self, bint on):
+        """With `on` (publish_tf), each converted Odometry has TF's eci -> earth: `tf_out`,
+        where ECI is an output (no ECI output, no eci -> earth).
         """
-        return quaternion_of(self.c_e_i)
+        self.tf_out = on and self.eci_k >= 0
+
+    def eci_transform(self):
+        """The last decided Odometry's eci -> earth as (parent, child, sec, nanosec,
+        translation, rotation (w, x, y, z)), as pipeline.Transform holds it: the values the
+        data plane writes to /tf. ValueError without an ECI output.
+        """
+        cdef TransformC t
+        if self.eci_k < 0:
+            raise ValueError('Stream.eci_transform: ECI is not an output')
+        self.fill_transform(&t)
+        return (PyBytes_FromStringAndSize(t.parent, t.parent_len).decode(),
+                PyBytes_FromStringAndSize(t.child, t.child_len).decode(), t.sec, t.nanosec,
+                (t.t[0], t.t[1], t.t[2]), (t.q[0], t.q[1], t.q[2], t.q[3]))
+
+    def tf_bytes(self):
+        """The CDR bytes of /tf's TFMessage of the last decided Odometry, as the data plane
+        writes them (tf_out only; ValueError otherwise).
+        """
+        if not self.tf_out:
+            raise ValueError('Stream.tf_bytes: no TF (tf(True), with an ECI output)')
+        out = PyBytes_FromStringAndSize(NULL, self.tf_size())
+        self.write_tf(<unsigned char*>PyBytes_AS_STRING(out))
+        return out
 
     cdef int rows_out(self, int size, double[:, ::1] out) except -1:
         cdef int k

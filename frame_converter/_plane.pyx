@@ -8,11 +8,14 @@ one compiled decision (_pipeline.pxd's Stream.decide_cdr, the code the bag and t
 call) and publishes every output's bytes on the node's rclpy publishers through rcl, then
 counts it in the Stream's Counts. Whatever needs Python takes the GIL, then only: a message
 the decision does not convert plainly (a drop and its words, an Imu without a fix, an origin
-awaited, TF, a GCRS minute's node) goes whole to `slow(kind, data)`, which is the node's
+awaited, a GCRS minute's node) goes whole to `slow(kind, data)`, which is the node's
 rclpy path and decides it again with the same Stream; `follow()` then gives the Stream that
 decides the next message alone (None: all go to `slow`). `hold()` and `release(stream)`
 bracket the control plane's changes (parameters, reset, diagnostics): a new Stream is
-swapped in between two messages.
+swapped in between two messages. With TF (the Stream's `tf_out`, publish_tf) each converted
+Odometry's /tf message is written by the Stream (`write_tf`: eci -> earth) and published on
+the node's /tf publisher, whose handle `tf()` gives each time a Stream is taken into use;
+while it gives none, such a Stream's messages go to `slow`.
 
 The thread also reads each input's incompatible-QoS and incompatible-type events, every
 EVENTS_NS, and hands each new one to `event`: no other wait set may wait on the inputs or
@@ -186,8 +189,10 @@ cdef class Plane:
     (rmw_incompatible_type_status_t; last_policy_kind 0); failed: called with the GIL as
     failed(words) on an rcl error or an exception in Python (at most once a second, the
     rest counted in the next words), returns whether to go on. The thread ends by itself
-    when the context is shut down. Start with `start`; `stop` (joins the thread, unless
-    called from it) before the subscriptions and publishers are destroyed.
+    when the context is shut down. tf: called with the GIL whenever a Stream with TF is
+    taken into use from start() on, returns the rcl_publisher_t* of /tf (0: none yet; None
+    for tf: no TF at all). Start with `start`; `stop` (joins the thread, unless called from it) before
+    the subscriptions and publishers are destroyed.
     """
 
     # The monitor between the thread and the control plane: `busy` while the thread
@@ -212,11 +217,12 @@ cdef class Plane:
     cdef const rcl_publisher_t* pubs[3][3]
     cdef int n_pubs[3]
     cdef const rcl_publisher_t* fix_pub
+    cdef const rcl_publisher_t* tf_pub
     cdef rcl_serialized_message_t taken
     cdef rcl_serialized_message_t written
     cdef Stream stream
     cdef bint direct
-    cdef object slow, follow, event, failed
+    cdef object slow, follow, event, failed, tf
     cdef object thread
     cdef long owner
     cdef int stopping
@@ -250,7 +256,7 @@ cdef class Plane:
         self.tracebacks = set()
 
     def __init__(self, size_t context, tuple inputs not None, size_t fix, slow, follow,
-                 event, failed):
+                 event, failed, tf=None):
         cdef int k, j, e
         cdef rcutils_allocator_t allocator = rcutils_get_default_allocator()
         if len(inputs) != 3:
@@ -265,6 +271,7 @@ cdef class Plane:
             for j in range(self.n_pubs[k]):
                 self.pubs[k][j] = <const rcl_publisher_t*><size_t>publishers[j]
         self.fix_pub = <const rcl_publisher_t*>fix
+        self.tf_pub = NULL
         self.slow, self.follow, self.failed = slow, follow, failed
         self.event = event
         # From here on fini() frees what was made, should a step fail.
@@ -288,6 +295,8 @@ cdef class Plane:
         self.check(rmw_serialized_message_init(&self.written, FIRST_CAPACITY, &allocator),
                    'rmw_serialized_message_init')
         self.use(follow())
+        # Asked from start() on: the node makes its /tf publisher after the plane.
+        self.tf = tf
 
     cdef int check(self, rcl_ret_t ret, str what) except -1:
         if ret != RCL_RET_OK:
@@ -301,6 +310,8 @@ cdef class Plane:
         """Start the thread (once)."""
         if self.thread is not None or not self.ready:
             raise RuntimeError('Plane.start: already started, or not made')
+        # The Stream as the node now is (its /tf publisher may be made after the plane).
+        self.use(self.follow())
         self.thread = threading.Thread(target=self.run, name='frame_converter data plane',
                                        daemon=True)
         self.thread.start()
@@ -399,7 +410,13 @@ cdef class Plane:
         self.holder, self.depth = me, 1
 
     cdef int use(self, Stream stream) except -1:
-        self.stream, self.direct = stream, stream is not None
+        # A Stream with TF is direct only with a /tf publisher to publish on.
+        cdef size_t tf_pub = 0
+        if stream is not None and stream.tf_out and self.tf is not None:
+            tf_pub = self.tf()
+        self.tf_pub = <const rcl_publisher_t*>tf_pub
+        self.stream = stream
+        self.direct = stream is not None and (not stream.tf_out or tf_pub != 0)
         return 0
 
     def release(self, Stream stream):
@@ -530,13 +547,14 @@ cdef class Plane:
 
     cdef bint handle(self, int k) noexcept nogil:
         # The message just taken, of input k, converted and published in compiled code;
-        # False where Python has to see it. Its NavSatFix `fix` goes first, then the frame
-        # outputs, as on the rclpy path: whoever has an output finds the rest done.
+        # False where Python has to see it. Its NavSatFix `fix` goes first, then its /tf,
+        # then the frame outputs, as on the rclpy path: whoever has an output finds the rest
+        # done.
         cdef int kind = KINDS[k], j, code, published = 0
         cdef Header hdr
         cdef Py_ssize_t size = 0
         cdef Py_ssize_t sizes[3]
-        cdef bint fixed = False
+        cdef bint fixed = False, tf = False
         cdef const unsigned char* p = self.taken.buffer
         if not self.direct:
             return False
@@ -546,6 +564,9 @@ cdef class Plane:
         for j in range(self.stream.n_out):
             sizes[j] = self.stream.output_size(kind, j, p, &hdr)
             size = max(size, sizes[j])
+        if kind == KIND_ODOMETRY and self.stream.tf_out:
+            tf = True
+            size = max(size, self.stream.tf_size())
         if not self.room(size):
             return False
         # The Odometry's NavSatFix counts as made, as the rclpy path counts it, whether or
@@ -558,6 +579,11 @@ cdef class Plane:
                 self.stream.write_fix(p, &hdr, self.written.buffer)
                 self.written.buffer_length = size
                 fixed = self.publish(self.fix_pub)
+        # Then /tf's eci -> earth at its stamp, as the rclpy path publishes it.
+        if tf and not self.stopping:
+            self.written.buffer_length = self.stream.tf_size()
+            self.stream.write_tf(self.written.buffer)
+            self.publish(self.tf_pub)
         for j in range(self.stream.n_out):
             if self.stopping:
                 break

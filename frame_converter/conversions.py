@@ -13,12 +13,13 @@ pipeline's transforms as CDR bytes; TF_MESSAGE is None where tf2_msgs cannot be 
 from __future__ import annotations
 
 from collections.abc import Sequence
-import struct
 from typing import Any
 
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
+
+from . import _cdr
 
 try:
     from tf2_msgs.msg import TFMessage
@@ -26,12 +27,6 @@ except ImportError:   # tf2_msgs is an exec_depend of publish_tf only
     TF_MESSAGE: Any = None
 else:
     TF_MESSAGE = TFMessage
-# TFMessage's CDR: the encapsulation (CDR_LE), a sequence length, per TransformStamped a
-# stamp (int32, uint32), two strings and seven float64 (translation, rotation x, y, z, w).
-_CDR_LE = b'\x00\x01\x00\x00'
-_U32 = struct.Struct('<I')
-_STAMP = struct.Struct('<iI')
-_TRANSFORM = struct.Struct('<7d')
 
 __all__ = ['quaternion_from_msg', 'quaternion_to_msg', 'vector_from_msg', 'vector_to_msg',
            'NOT_PROVIDED', 'RAW', 'MESSAGE_TYPES', 'INPUT_TYPES', 'origin_fix', 'to_cdr',
@@ -81,23 +76,11 @@ def tf_cdr(transforms: Sequence[Any]) -> bytes:
     """Return the CDR bytes (XCDR1, little endian) of the tf2_msgs/TFMessage of transforms.
 
     transforms: pipeline.Transform values (rotation (w, x, y, z), written x, y, z, w). The
-    same message, in as many bytes, as rclpy's serialize_message writes (tested; its
-    padding bytes are left unset, these are zero), with no message object: a tenth of the
-    cost of the object and its serialization.
+    compiled writer the data plane's /tf uses (_cdr.pxd's write_tf_message): the same
+    message, in as many bytes, as rclpy's serialize_message writes (tested; its padding
+    bytes are left unset, these are zero), with no message object.
     """
-    parts = [_CDR_LE, _U32.pack(len(transforms))]
-    pos = 4   # alignment counts from the end of the encapsulation header
-    for t in transforms:
-        parent, child = t.parent.encode() + b'\0', t.child.encode() + b'\0'
-        pad = -(pos + 8 + 4 + len(parent)) % 4
-        head = _U32.pack(len(parent)) + parent + bytes(pad) + _U32.pack(len(child)) + child
-        pos += 8 + len(head)
-        w, x, y, z = t.rotation
-        # The float64s align to 8; after them the next element's int32 is aligned.
-        parts += [_STAMP.pack(t.sec, t.nanosec), head, bytes(-pos % 8),
-                  _TRANSFORM.pack(*t.translation, x, y, z, w)]
-        pos += -pos % 8 + _TRANSFORM.size
-    return b''.join(parts)
+    return _cdr.encode_tf(transforms)
 
 
 def origin_fix(settings: Any, stamp: tuple[int, int]) -> NavSatFix:

@@ -74,14 +74,16 @@ class DataPlane:
     the `fix` publisher or None; slow(kind, data): the rclpy path for one message (kind 0
     odom, 1 imu, 2 gnss); events[kind]: the callbacks of an input's incompatible-QoS and
     incompatible-type events, in that order; failed(words): an rcl error in the thread,
-    returns whether to go on.
+    returns whether to go on; tf(): the /tf publisher or None (not made yet), asked each
+    time the pipeline's Stream is taken into use.
     """
 
     def __init__(self, node: Node, pipeline: Pipeline,
                  inputs: Sequence[tuple[Subscription, Sequence[Publisher]]],
                  fix: Publisher | None, slow: Callable[[int, bytes], None],
                  events: Sequence[tuple[Callable[[EventStatus], None], ...]],
-                 failed: Callable[[str], bool]) -> None:
+                 failed: Callable[[str], bool],
+                 tf: Callable[[], Publisher | None] = lambda: None) -> None:
         if _WHY_NOT:
             raise RuntimeError(_WHY_NOT)
         self._pipeline = pipeline
@@ -92,7 +94,8 @@ class DataPlane:
             tuple((_pointer(sub), tuple(_pointer(p) for p in pubs)) for sub, pubs in inputs),
             _pointer(fix) if fix is not None else 0, slow,
             lambda: pipeline.direct_stream,
-            lambda kind, what, *status: events[kind][what](EventStatus(*status)), failed)
+            lambda kind, what, *status: events[kind][what](EventStatus(*status)), failed,
+            lambda: _pointer(pub) if (pub := tf()) is not None else 0)
         # A shutdown of the context, whoever makes it, ends the thread (it also sees the
         # context invalid within one wait). Not joined there: rclpy runs these callbacks
         # under the context's lock, which the thread's failed() may be waiting for.
@@ -182,7 +185,7 @@ class PlaneNode(Node):
                 self._plane = DataPlane(
                     self, pipeline, list(zip(inputs, publishers)), fix,
                     lambda kind, data: self._specs[kind][2](data), self._events,
-                    self._plane_failed)
+                    self._plane_failed, lambda: self.tf_publishers()[0])
             except RuntimeError as exc:
                 why = str(exc)
                 for sub in inputs:
@@ -208,6 +211,13 @@ class PlaneNode(Node):
     def input_subscriptions(self) -> tuple[Subscription, ...]:
         """The input subscriptions (ecef/odom, ecef/imu, gnss/fix), whoever carries them."""
         return tuple(self._inputs)
+
+    def tf_publishers(self) -> tuple[Any, Any]:
+        """Return the /tf and /tf_static publishers, None until made (here: none).
+
+        The data plane publishes /tf on the first (a node with TF overrides this).
+        """
+        return None, None
 
     def start_plane(self) -> None:
         """Start the data plane's thread, if the inputs are carried by one."""

@@ -77,9 +77,6 @@ class Transform(NamedTuple):
     rotation: tuple[float, float, float, float]
 
 
-_IDENTITY = (0.0, 0.0, 0.0)
-
-
 class Pipeline:
     """Settings, latest fix, origin and counters of one stream of Odometry and Imu messages.
 
@@ -105,7 +102,7 @@ class Pipeline:
         self._counts = Counts()
         self._origin = origin
         self._awaiting = origin == 'first_fix'
-        self.publish_tf = False
+        self._publish_tf = False
         self._use(settings)
         self.dropped: Counter[str] = Counter()
         self.waiting_for_origin: Counter[str] = Counter()
@@ -121,11 +118,24 @@ class Pipeline:
     def _use(self, settings: Settings) -> None:
         # One assignment of everything a message reads: it sees the old settings or the new.
         self._settings = settings
-        self._stream = settings.stream(self._fix, self._counts)
+        stream = settings.stream(self._fix, self._counts)
+        stream.tf(self._publish_tf)
+        self._stream = stream
         self._outputs = settings.outputs
-        # TF's eci -> earth exists where ECI is an output (the motion is GCRS's only then).
-        self._eci_tf = (settings.eci_frame_id, settings.ecef_frame_id) \
-            if 'eci' in settings.outputs else None
+
+    @property
+    def publish_tf(self) -> bool:
+        """Whether each Fed says its TF (Fed.tf, Fed.tf_static); settable at any time.
+
+        The Stream builds /tf's eci -> earth of each converted Odometry (Stream.tf,
+        Stream.eci_transform: where ECI is an output), the data plane's and this one's.
+        """
+        return self._publish_tf
+
+    @publish_tf.setter
+    def publish_tf(self, value: bool) -> None:
+        self._publish_tf = bool(value)
+        self._stream.tf(self._publish_tf)
 
     @property
     def settings(self) -> Settings:
@@ -151,12 +161,13 @@ class Pipeline:
     def direct_stream(self) -> _pipeline.Stream | None:
         """The compiled Stream that alone decides the next message's CDR bytes, or None.
 
-        While no origin is awaited and publish_tf is off, its `odometry`, `imu` and
-        `navsatfix` return (and count) what this pipeline's return for CDR bytes, drops
-        apart (whose words and counters are the pipeline's); otherwise None: the pipeline
-        itself has to see each message. The node's data plane decides by it.
+        While no origin is awaited, its `odometry`, `imu` and `navsatfix` return (and
+        count) what this pipeline's return for CDR bytes, drops and TF apart (the drops'
+        words and counters are the pipeline's; with `tf_out` its `tf_bytes` are /tf's
+        message of each converted Odometry, Fed.tf's); otherwise None: the pipeline itself
+        has to see each message. The node's data plane decides by it.
         """
-        return None if self._awaiting or self.publish_tf else self._stream
+        return None if self._awaiting else self._stream
 
     @property
     def fix(self) -> Fix:
@@ -348,12 +359,12 @@ class Pipeline:
         # A converted Odometry's eci -> earth, at its stamp, with the C_e^i its ECI output
         # used; and, when an Odometry or NavSatFix became the origin, the static transforms
         # of that origin.
-        sec, nanosec = divmod(self._fix.stamp_ns, 1_000_000_000)
-        if kind == 'odom' and self._eci_tf is not None:
-            fed.tf = (Transform(*self._eci_tf, sec, nanosec, _IDENTITY,
-                                self._stream.eci_quaternion()),)
+        # The Stream builds the eci -> earth (Stream.eci_transform), as the data plane's.
+        if kind == 'odom' and self._stream.tf_out:
+            fed.tf = (Transform(*self._stream.eci_transform()),)
         if fed.origin is not None:
-            fed.tf_static = self.static_transforms(sec, nanosec)
+            fed.tf_static = self.static_transforms(
+                *divmod(self._fix.stamp_ns, 1_000_000_000))
         return fed
 
     # --- GNSS -----------------------------------------------------------------------------

@@ -180,9 +180,74 @@ def test_tf_cdr_is_the_message_rclpy_writes(parent, child, n):
         q.w, q.x, q.y, q.z = t.rotation
         msg.transforms.append(out)
     data = conversions.tf_cdr(transforms)
-    # rclpy leaves its padding bytes unset, so the bytes are compared as the message.
-    assert len(data) == len(serialize_message(msg))
+    # rclpy leaves its padding bytes unset: every other byte is compared.
+    assert_same_but_padding(data, serialize_message(msg), transforms)
     assert deserialize_message(data, TFMessage) == msg
+
+
+def padding(transforms: Any) -> set[int]:
+    """Return the offsets of a TFMessage's padding bytes (XCDR1), from its frame ids."""
+    def align(pos: int, a: int) -> int:   # alignment counts from the payload (byte 4)
+        return pos + (-(pos - 4) % a)
+    found: set[int] = set()
+    pos = 8   # the encapsulation and the sequence's length
+    for t in transforms:
+        pos += 8   # the stamp: aligned, after the length or the float64s before it
+        for name, a in ((t.parent, 4), (t.child, 8)):
+            pos += 4 + len(name.encode()) + 1
+            found.update(range(pos, align(pos, a)))   # to the next length, the float64s
+            pos = align(pos, a)
+        pos += 56
+    return found
+
+
+def assert_same_but_padding(ours: bytes, rclpys: bytes, transforms: Any) -> None:
+    """Assert two TFMessages' bytes are equal but for padding, which ours has zero."""
+    assert len(ours) == len(rclpys)
+    pads = padding(transforms)
+    assert [k for k in range(len(ours)) if k not in pads and ours[k] != rclpys[k]] == []
+    assert all(ours[k] == 0 for k in pads)
+
+
+def message_of(transforms: Any) -> TFMessage:
+    """Return the TFMessage object of pipeline transforms, as rclpy's users build it."""
+    msg = TFMessage()
+    for t in transforms:
+        out = TransformStamped()
+        out.header.stamp.sec, out.header.stamp.nanosec = t.sec, t.nanosec
+        out.header.frame_id, out.child_frame_id = t.parent, t.child
+        v, q = out.transform.translation, out.transform.rotation
+        v.x, v.y, v.z = t.translation
+        q.w, q.x, q.y, q.z = t.rotation
+        msg.transforms.append(out)
+    return msg
+
+
+@pytest.mark.parametrize('model', ['groves', 'gcrs'])
+@pytest.mark.parametrize('eci', ['eci', 'i', 'inertial_frame'])   # every alignment
+def test_the_streams_tf_is_the_pipelines(model, eci):
+    # One builder: the Stream's /tf bytes (the data plane's) are the tf_cdr of the
+    # pipeline's Fed.tf (the rclpy path's), and rclpy's serialization of that message
+    # but for its unset padding; eci -> earth, the stamp, zero translation, q_e^i.
+    settings = Settings(outputs=('ned', 'eci'), eci_model=model, eci_frame_id=eci, **ORIGIN)
+    pipeline = Pipeline(settings)
+    pipeline.publish_tf = True
+    stream = pipeline.direct_stream
+    assert stream is not None and stream.tf_out
+    for msg in inputs(np.random.default_rng(8), 5, sec0(model)):
+        fed = pipeline.odometry(conversions.to_cdr(msg))
+        (t,) = fed.tf
+        assert (t.parent, t.child, t.sec, t.nanosec, t.translation) == (
+            eci, 'earth', msg.header.stamp.sec, msg.header.stamp.nanosec, (0.0, 0.0, 0.0))
+        assert stream.tf_bytes() == conversions.tf_cdr(fed.tf)
+        assert_same_but_padding(stream.tf_bytes(), serialize_message(message_of(fed.tf)),
+                                fed.tf)
+        # The rotation is the one the ECI output was made with: C_e^i C_b^e.
+        eci_out = deserialize_message(fed.outputs[1], Odometry)
+        rot = matrix(tf_of(fed.tf).transforms[0].transform.rotation)
+        assert angle(rot @ of_pose(msg)[0], of_pose(eci_out)[0]) < ANGLE_TOL
+    pipeline.publish_tf = False
+    assert not stream.tf_out and pipeline.odometry(conversions.to_cdr(msg)).tf == ()
 
 
 # --- the pipeline -------------------------------------------------------------------------
@@ -293,6 +358,7 @@ def test_no_eci_output_no_eci_transform():
     pipeline.publish_tf = True
     fed = pipeline.odometry(inputs(np.random.default_rng(1), 1, 10)[0])
     assert fed.tf == () and fed.outputs[0] is not None
+    assert pipeline.direct_stream is not None and not pipeline.direct_stream.tf_out
 
 
 # --- tf2's interpolation between /tf stamps ---------------------------------------------
