@@ -143,3 +143,45 @@ def imu_from_row(source: Imu, row: np.ndarray, frame_id: str) -> Imu:
     out.angular_velocity_covariance = row[_pipeline.IMU_W_COV:_pipeline.IMU_A_COV]
     out.linear_acceleration_covariance = row[_pipeline.IMU_A_COV:]
     return out
+
+
+# --- tf2_msgs/TFMessage ---------------------------------------------------------------
+
+def padding(transforms: Any) -> set[int]:
+    """Return the offsets of a TFMessage's padding bytes (XCDR1), from its frame ids."""
+    def align(pos: int, a: int) -> int:   # alignment counts from the payload (byte 4)
+        return pos + (-(pos - 4) % a)
+    found: set[int] = set()
+    pos = 8   # the encapsulation and the sequence's length
+    for t in transforms:
+        pos += 8   # the stamp: aligned, after the length or the float64s before it
+        for name, a in ((t.parent, 4), (t.child, 8)):
+            pos += 4 + len(name.encode()) + 1
+            found.update(range(pos, align(pos, a)))   # to the next length, the float64s
+            pos = align(pos, a)
+        pos += 56
+    return found
+
+
+def assert_same_but_padding(ours: bytes, rclpys: bytes, transforms: Any) -> None:
+    """Assert two TFMessages' bytes are equal but for padding, which ours has zero."""
+    assert len(ours) == len(rclpys)
+    pads = padding(transforms)
+    assert [k for k in range(len(ours)) if k not in pads and ours[k] != rclpys[k]] == []
+    assert all(ours[k] == 0 for k in pads)
+
+
+def tf_message(transforms: Any) -> Any:
+    """Return the TFMessage object of pipeline transforms, as rclpy's users build it."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+    msg = TFMessage()
+    for t in transforms:
+        out = TransformStamped()
+        out.header.stamp.sec, out.header.stamp.nanosec = t.sec, t.nanosec
+        out.header.frame_id, out.child_frame_id = t.parent, t.child
+        v, q = out.transform.translation, out.transform.rotation
+        v.x, v.y, v.z = t.translation
+        q.w, q.x, q.y, q.z = t.rotation
+        msg.transforms.append(out)
+    return msg

@@ -25,14 +25,16 @@ import pytest
 import rclpy
 import rclpy.executors
 from rclpy.parameter import Parameter
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 
 import frame_converter as fc
 from frame_converter.data_plane import unavailable
 from frame_converter.node import FrameConverterNode
-from messages import make_imu, make_odom, stamp
+from frame_converter.pipeline import Transform
+from messages import assert_same_but_padding, make_imu, make_odom, stamp, tf_message
 from node_harness import Harness, RELIABLE
 
 pytestmark = pytest.mark.skipif(unavailable() is not None,
@@ -80,8 +82,9 @@ def run(stream: list[tuple[str, bytes]], **parameters: Any) -> tuple[Harness, di
     """Publish `stream` one message at a time to a node; its outputs' bytes by topic."""
     h = Harness({'outputs': OUTPUTS, 'fix_output': True, 'max_odom_age': 1.0,
                  'latitude': 45.0, 'longitude': 45.0, **parameters})
+    tf = bool(parameters.get('publish_tf'))
     try:
-        for topic, msg_type in TOPICS:
+        for topic, msg_type in TOPICS + ([('/tf', TFMessage)] if tf else []):
             h.listen(topic, msg_type, raw=True)
         pubs = {'odom': h.odom_pub, 'imu': h.imu_pub,
                 'gnss': h.probe.create_publisher(NavSatFix, 'gnss/fix', RELIABLE)}
@@ -92,7 +95,9 @@ def run(stream: list[tuple[str, bytes]], **parameters: Any) -> tuple[Harness, di
             assert h.spin_until(lambda n=n: sum(h.node.pipeline.received.values()) == n,
                                 TIMEOUT)
         pipeline = h.node.pipeline
-        made = sum(pipeline.published.values()) + pipeline.fix_published
+        # With TF, one /tf message per converted Odometry (eci -> earth).
+        made = sum(pipeline.published.values()) + pipeline.fix_published + \
+            (pipeline.published['eci/odom'] if tf else 0)
         assert h.spin_until(lambda: sum(map(len, h.inbox.values())) == made, TIMEOUT)
         return h, {t: list(got) for t, got in h.inbox.items()}
     except BaseException:
@@ -195,6 +200,71 @@ def test_control_plane_and_destruction_in_the_middle_of_a_burst():
 
 def plane_thread_alive() -> bool:
     return any(t.name == 'frame_converter data plane' for t in threading.enumerate())
+
+
+def test_tf_goes_through_the_plane_as_the_rclpy_path_sends_it():
+    # publish_tf: /tf written and published in compiled code, the same bytes as the
+    # rclpy path's (data_plane false), with nothing more through Python than without TF
+    # and every other output as without TF, bit for bit.
+    data = stream()
+    plane, got = run(data, publish_tf=True)
+    try:
+        fast, slow = plane.node.data_plane.messages
+    finally:
+        plane.close()
+    fallback, expected = run(data, publish_tf=True, data_plane=False)
+    fallback.close()
+    without, before = run(data)
+    without.close()
+    assert got == expected
+    assert len(got['/tf']) == 3   # the converted Odometry
+    assert (fast, slow) == (len(data) - 4, 4)
+    assert {t: v for t, v in got.items() if t != '/tf'} == before
+    for k, sent in enumerate(got['/tf']):
+        msg = deserialize_message(sent, TFMessage)
+        (t,) = msg.transforms
+        assert (t.header.frame_id, t.child_frame_id) == ('eci', 'earth')
+        odom = deserialize_message(got['eci/odom'][k], Odometry)
+        assert t.header.stamp == odom.header.stamp
+        transforms = [Transform(
+            'eci', 'earth', t.header.stamp.sec, t.header.stamp.nanosec, (0.0, 0.0, 0.0),
+            (t.transform.rotation.w, t.transform.rotation.x, t.transform.rotation.y,
+             t.transform.rotation.z))]
+        # rclpy's serialization of the message, but for the padding it leaves unset.
+        assert_same_but_padding(sent, serialize_message(tf_message(transforms)), transforms)
+
+
+def test_publish_tf_on_and_off_at_run_time_stays_on_the_plane():
+    h = Harness({'outputs': ['eci', 'ned'], 'latitude': 45.0, 'longitude': 45.0,
+                 'max_odom_age': 3600.0})
+    try:
+        assert h.node.data_plane is not None
+        assert h.node.set_parameters([Parameter('publish_tf', value=True)])[0].successful
+        h.listen('/tf', TFMessage, raw=True)
+        h.listen('eci/odom', Odometry, raw=True)
+        h.wait_connected()
+        sent = 0
+        for on, n in ((True, 4), (False, 3), (True, 2)):
+            if not on or sent:
+                assert h.node.set_parameters([Parameter('publish_tf', value=on)])[0] \
+                    .successful
+            tf_before = len(h.inbox['/tf'])
+            got = h.exchange([make_odom(R, v=[1.0, 0.0, 0.0], t=(100 + sent + k, 0))
+                              for k in range(n)], {'eci/odom': n})
+            sent += n
+            if on:
+                assert h.spin_until(lambda want=tf_before + n: len(h.inbox['/tf']) == want,
+                                    TIMEOUT)
+                stamps = [deserialize_message(m, TFMessage).transforms[0].header.stamp.sec
+                          for m in h.inbox['/tf'][tf_before:]]
+                assert stamps == [deserialize_message(m, Odometry).header.stamp.sec
+                                  for m in got['eci/odom']]
+            else:
+                h.spin_for(0.3)
+                assert len(h.inbox['/tf']) == tf_before
+        assert h.node.data_plane.messages == (sent, 0)   # not one through Python
+    finally:
+        h.close()
 
 
 def sender_on(context: rclpy.Context, n: int) -> tuple[Any, list[bytes]]:
@@ -380,6 +450,7 @@ import json, sys, time
 import rclpy
 from rclpy.parameter import Parameter
 from frame_converter.node import FrameConverterNode
+from frame_converter.pipeline import Transform
 from messages import make_odom
 from nav_msgs.msg import Odometry
 from test_data_plane import R, RELIABLE

@@ -30,7 +30,7 @@ from frame_converter.parameters import ParameterError, TF_UNAVAILABLE
 from frame_converter.pipeline import Pipeline, Transform
 from frame_converter.wgs84 import geodetic2ecef
 
-from messages import make_odom
+from messages import assert_same_but_padding, make_odom, tf_message
 from node_harness import Harness
 
 POSITION_TOL = 1e-6   # m: the issue's; doubles at 7e6 m give about 1e-9 m
@@ -170,57 +170,11 @@ def test_tf_cdr_is_the_message_rclpy_writes(parent, child, n):
     transforms = [Transform(parent, child, -5, 7, (1.5, -2.5, 6.4e6), (0.5, 0.1, -0.2, 0.3)),
                   Transform(child, parent + 'x', 3, 999_999_999, (1.0, 2.0, 3.0),
                             (1.0, 0.0, 0.0, 0.0))][:n]
-    msg = TFMessage()
-    for t in transforms:
-        out = TransformStamped()
-        out.header.stamp.sec, out.header.stamp.nanosec = t.sec, t.nanosec
-        out.header.frame_id, out.child_frame_id = t.parent, t.child
-        v, q = out.transform.translation, out.transform.rotation
-        v.x, v.y, v.z = t.translation
-        q.w, q.x, q.y, q.z = t.rotation
-        msg.transforms.append(out)
+    msg = tf_message(transforms)
     data = conversions.tf_cdr(transforms)
     # rclpy leaves its padding bytes unset: every other byte is compared.
     assert_same_but_padding(data, serialize_message(msg), transforms)
     assert deserialize_message(data, TFMessage) == msg
-
-
-def padding(transforms: Any) -> set[int]:
-    """Return the offsets of a TFMessage's padding bytes (XCDR1), from its frame ids."""
-    def align(pos: int, a: int) -> int:   # alignment counts from the payload (byte 4)
-        return pos + (-(pos - 4) % a)
-    found: set[int] = set()
-    pos = 8   # the encapsulation and the sequence's length
-    for t in transforms:
-        pos += 8   # the stamp: aligned, after the length or the float64s before it
-        for name, a in ((t.parent, 4), (t.child, 8)):
-            pos += 4 + len(name.encode()) + 1
-            found.update(range(pos, align(pos, a)))   # to the next length, the float64s
-            pos = align(pos, a)
-        pos += 56
-    return found
-
-
-def assert_same_but_padding(ours: bytes, rclpys: bytes, transforms: Any) -> None:
-    """Assert two TFMessages' bytes are equal but for padding, which ours has zero."""
-    assert len(ours) == len(rclpys)
-    pads = padding(transforms)
-    assert [k for k in range(len(ours)) if k not in pads and ours[k] != rclpys[k]] == []
-    assert all(ours[k] == 0 for k in pads)
-
-
-def message_of(transforms: Any) -> TFMessage:
-    """Return the TFMessage object of pipeline transforms, as rclpy's users build it."""
-    msg = TFMessage()
-    for t in transforms:
-        out = TransformStamped()
-        out.header.stamp.sec, out.header.stamp.nanosec = t.sec, t.nanosec
-        out.header.frame_id, out.child_frame_id = t.parent, t.child
-        v, q = out.transform.translation, out.transform.rotation
-        v.x, v.y, v.z = t.translation
-        q.w, q.x, q.y, q.z = t.rotation
-        msg.transforms.append(out)
-    return msg
 
 
 @pytest.mark.parametrize('model', ['groves', 'gcrs'])
@@ -240,7 +194,7 @@ def test_the_streams_tf_is_the_pipelines(model, eci):
         assert (t.parent, t.child, t.sec, t.nanosec, t.translation) == (
             eci, 'earth', msg.header.stamp.sec, msg.header.stamp.nanosec, (0.0, 0.0, 0.0))
         assert stream.tf_bytes() == conversions.tf_cdr(fed.tf)
-        assert_same_but_padding(stream.tf_bytes(), serialize_message(message_of(fed.tf)),
+        assert_same_but_padding(stream.tf_bytes(), serialize_message(tf_message(fed.tf)),
                                 fed.tf)
         # The rotation is the one the ECI output was made with: C_e^i C_b^e.
         eci_out = deserialize_message(fed.outputs[1], Odometry)
