@@ -700,6 +700,15 @@ def bag(output: Path, quick: bool, storage: str = 'mcap') -> dict[str, Any] | No
     return result
 
 
+def tf(plan: Plan) -> dict[str, Any]:
+    """Run bench/tf_cost.py's `node_cost`: the node's CPU per Odometry with and without TF."""
+    import tf_cost
+    result: dict[str, Any] = tf_cost.node_cost(
+        CHILDREN.spawn, cpu_seconds, ask, repeats=plan.repeats, pairs=plan.floor_pairs,
+        messages=plan.floor_messages, rate=FIXED_RATE)
+    return result
+
+
 def fleet(output: Path, quick: bool) -> dict[str, Any]:
     """Run bench/fleet_bench.py's `run(output_dir)`: convert_bag over many bags on Dask."""
     import fleet_bench
@@ -939,6 +948,14 @@ def bag_rows(table: Table, result: dict[str, Any], storage: str) -> None:
               '.0f', f"< {result['rss_target_mb']:.0f}", result['rss_met'])
 
 
+def tf_rows(table: Table, result: dict[str, Any]) -> None:
+    us = {name: statistics.median(v) for name, v in result['cpu_us_per_odometry'].items()}
+    table.add(f"node CPU per Odometry, publish_tf true / false, on the data plane, at "
+              f"{result['rate']:.0f}/s ({us['tf_on']:.0f} / {us['tf_off']:.0f} us, "
+              f"{len(result['ratio']['values'])} pairs)", result['ratio'], '.2f',
+              f"<= {result['target']:.2f}", result['met'])
+
+
 def fleet_rows(table: Table, result: dict[str, Any]) -> None:
     n = f"{result['bags']} x {result['messages_per_bag']:,}"
     rates = result['per_s']
@@ -967,6 +984,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--skip-node', action='store_true', help='no node figures')
     parser.add_argument('--skip-core', action='store_true', help='no batch-core figures')
     parser.add_argument('--skip-bag', action='store_true', help='no bag figures')
+    parser.add_argument('--skip-tf', action='store_true',
+                        help='no figure of what publish_tf costs the node (bench/tf_cost.py)')
     parser.add_argument('--skip-fleet', action='store_true',
                         help='no figures of convert_bag over many bags (Dask)')
     parser.add_argument('--pin', type=int, metavar='CPU',
@@ -995,6 +1014,10 @@ def main(argv: list[str] | None = None) -> int:
                           lambda: node_part(output, plan, args.pin),
                           lambda r: r.update(figures=node_rows(
                               table, r['raw'], r['warm_loop_us'], plan))))
+    if not args.skip_tf:
+        parts.append(Part('tf', 'publish_tf on the data plane: the node per Odometry with and '
+                          'without TF (bench/tf_cost.py)', lambda: tf(plan),
+                          lambda r: tf_rows(table, r)))
     if not args.skip_core:
         parts += [Part('core', f'the batch core on {plan.core_states:,} states',
                        lambda: core(plan), lambda r: core_rows(table, r)),

@@ -3,7 +3,8 @@
 A process of its own (not a thread of the harness), with raw subscriptions (no message
 objects built: the stamp is read off the CDR bytes), reliable and `--depth` deep, on
 /<ns>/<output>/<kind> for every target namespace, output and kind, so that the instrument
-neither falls behind nor drops what the target delivers.
+neither falls behind nor drops what the target delivers. With `--tf`, also on /tf (as
+tf2's listeners subscribe, reliable, 100 deep), drained and counted, not collected.
 
 Commands on stdin, one answer line each on stdout:
   `reset`                      forget all arrivals
@@ -40,6 +41,7 @@ def main() -> int:
     parser.add_argument('--namespaces', default='node')
     parser.add_argument('--outputs', default='eci,ned')
     parser.add_argument('--depth', type=int, default=10)
+    parser.add_argument('--tf', action='store_true', help='also subscribe to /tf')
     args, ros_args = parser.parse_known_args()
     # No rclpy signal handlers: SIGTERM or SIGINT from the harness ends the process.
     rclpy.init(args=[sys.argv[0], *ros_args], signal_handler_options=SignalHandlerOptions.NO)
@@ -65,6 +67,11 @@ def main() -> int:
                 qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
                 subs.append(node.create_subscription(
                     msg_type, f'/{ns}/{out}/{kind}', store((ns, kind), out), qos, raw=True))
+    if args.tf:
+        from tf2_msgs.msg import TFMessage
+        subs.append(node.create_subscription(
+            TFMessage, '/tf', lambda data: None,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True))
     stop = threading.Event()
     callbacks = [(sub.handle, sub.msg_type, sub.callback) for sub in subs]
     context = node.context

@@ -64,7 +64,7 @@ def test_a_relative_work_directory_starts_and_keeps_the_output(tmp_path, monkeyp
 def test_a_failed_part_is_named_and_the_other_parts_are_kept(tmp_path):
     out = tmp_path / 'out'
     proc = subprocess.run(
-        [sys.executable, str(ROOT / 'bench' / 'run.py'), '--quick', '--skip-node',
+        [sys.executable, str(ROOT / 'bench' / 'run.py'), '--quick', '--skip-node', '--skip-tf',
          '--skip-bag', '--skip-fleet', '--output', str(out)],
         capture_output=True, text=True, timeout=300,
         env={**os.environ, 'FRAME_CONVERTER_BENCH_FAIL': 'core'})
