@@ -191,8 +191,8 @@ cdef class Plane:
     rest counted in the next words), returns whether to go on. The thread ends by itself
     when the context is shut down. tf: called with the GIL whenever a Stream with TF is
     taken into use from start() on, returns the rcl_publisher_t* of /tf (0: none yet; None
-    for tf: no TF at all). Start with `start`; `stop` (joins the thread, unless called from it) before
-    the subscriptions and publishers are destroyed.
+    for tf: no TF at all). Start with `start`; `stop` (joins the thread, unless called from
+    it) before the subscriptions and publishers are destroyed.
     """
 
     # The monitor between the thread and the control plane: `busy` while the thread
