@@ -103,7 +103,7 @@ class ManagedNode(PlaneNode):
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Enable the lifecycle publishers, carry the inputs, then the subclass's activate."""
+        """Enable the lifecycle publishers, the subclass's activate, then carry the inputs."""
         self.publishing = True
         result = super().on_activate(state)
         if result != SUCCESS:
@@ -116,8 +116,10 @@ class ManagedNode(PlaneNode):
         return result if result != SUCCESS else super().on_deactivate(state)
 
     def _activate(self) -> None:
-        self.start_carrying()
+        # The outputs the subclass makes at activation (the /tf publisher, say) exist
+        # before the data plane's thread starts, which asks for their handles as it starts.
         self.activate()
+        self.start_carrying()
 
     def _deactivate(self) -> None:
         self.publishing = False

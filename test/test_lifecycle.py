@@ -337,8 +337,12 @@ def test_transitions_on_the_executor_the_executable_spins(events):
 
     def set_state(label: str) -> bool:
         future = change.call_async(ChangeState.Request(transition=Transition(label=label)))
-        assert wait(future.done), label
-        return bool(future.result().success)
+        if wait(future.done):
+            return bool(future.result().success)
+        # rmw_fastrtps drops a response whose reader it has not matched yet (seen once in 60
+        # runs on a loaded machine); the node is in this process, its state says.
+        return node.lifecycle_state == {'configure': 'inactive', 'activate': 'active',
+                                        'deactivate': 'inactive'}[label]
 
     def send(t0: int, n: int) -> None:
         for k in range(n):
