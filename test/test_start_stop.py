@@ -345,6 +345,10 @@ for t in [nav_msgs.msg.Odometry, sensor_msgs.msg.Imu, sensor_msgs.msg.NavSatFix,
           rcl_interfaces.msg.ParameterEvent, rcl_interfaces.msg.Log,
           type_description_interfaces.srv.GetTypeDescription]:
     check_for_type_support(t)
+# And the source lookup of rclpy's logger (inspect's map of module files, some 500 realpath
+# calls on a node's first log line), which the children inherit instead of each redoing it.
+import inspect
+inspect.getframeinfo(inspect.currentframe())
 statuses, said = {}, []
 for run in range(RUNS):
     read, write = os.pipe()
@@ -378,12 +382,31 @@ print(json.dumps({'statuses': statuses, 'said': said[:3]}))
 """
 
 
+# The 200 runs in parallel streams, one forking parent each (a run at a time in each): each
+# run's signals are timed from its own child's line, as in one stream.
+STREAMS = 2
+
+
 def test_two_sigints_10_ms_apart_200_times_stop_the_node_cleanly():
     env = {**os.environ, 'PYTHONPATH': os.pathsep.join([str(ROOT), os.environ.get(
         'PYTHONPATH', '')])}
-    result = subprocess.run([sys.executable, '-c', DOUBLE_SIGNALS, '200', 'events'],
-                            capture_output=True, text=True, env=env, timeout=120.0,
-                            preexec_fn=die_with_parent)
-    assert result.returncode == 0, result.stderr
-    found = json.loads(result.stdout.splitlines()[-1])
-    assert found == {'statuses': {'0': 200}, 'said': []}, found['said']
+    procs = [subprocess.Popen([sys.executable, '-c', DOUBLE_SIGNALS, str(200 // STREAMS),
+                               'events'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env=env, preexec_fn=die_with_parent)
+             for _ in range(STREAMS)]
+    try:
+        results = [proc.communicate(timeout=120.0) for proc in procs]
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+    statuses: dict[str, int] = {}
+    said: list[str] = []
+    for proc, (out, err) in zip(procs, results):
+        assert proc.returncode == 0, err
+        found = json.loads(out.splitlines()[-1])
+        for status, count in found['statuses'].items():
+            statuses[status] = statuses.get(status, 0) + count
+        said += found['said']
+    assert (statuses, said) == ({'0': 200}, []), said
