@@ -53,11 +53,24 @@ settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'frame_converter'))
 
 
 @pytest.fixture(scope='session')
-def install(tmp_path_factory):
+def install(request, tmp_path_factory):
     """Return the install prefix of a colcon workspace holding this checkout's package."""
     from frame_converter.processes import build_workspace
+    # The README route's build (test_readme_route), when this run has it, started now: it
+    # compiles beside this one instead of after it.
+    if any('readme_build' in item.fixturenames for item in request.session.items):
+        request.getfixturevalue('readme_build')
     root = Path(__file__).resolve().parents[1]
     return build_workspace(root, tmp_path_factory.mktemp('ws'))
+
+
+@pytest.fixture(scope='session')
+def readme_build(tmp_path_factory):
+    """Start the README's build line in a fresh HOME (test_readme_route.ReadmeBuild)."""
+    from test_readme_route import ReadmeBuild
+    build = ReadmeBuild(tmp_path_factory.mktemp('home'))
+    yield build
+    build.stop()
 
 
 def _processes_of_this_run() -> list[tuple[int, str]]:

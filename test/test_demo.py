@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 import frame_converter as fc
 from frame_converter import demo
 from frame_converter.processes import processes_using
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_track_derivatives_match_finite_differences():
@@ -23,20 +27,31 @@ def test_track_derivatives_match_finite_differences():
     np.testing.assert_allclose(omega, fc.skew(track.w_b), rtol=0, atol=1e-9)   # rad/s
 
 
-def test_demo_runs_and_passes(tmp_path, capsys):
+def test_demo_runs_and_passes(tmp_path, capsys, monkeypatch, install):
+    # Without --install the demo builds this checkout in OUTPUT/ws with build_workspace,
+    # the function that built the session's workspace (the `install` fixture) from the same
+    # source: that build is the one it gets, not a third colcon build of the same files.
+    built = []
+
+    def build_workspace(source, workspace):
+        built.append((source, workspace))
+        return install
+
+    monkeypatch.setattr(demo, 'build_workspace', build_workspace)
     assert demo.main(['--output', str(tmp_path)]) == 0
+    assert built == [(ROOT, tmp_path.resolve() / 'ws')]
     out = capsys.readouterr().out
     assert 'demo passed' in out
     png = tmp_path / 'frame_converter_demo.png'
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert str(png) in out
     # No process is left behind: nothing still runs from the demo's workspace.
-    assert processes_using(tmp_path) == []
+    assert processes_using(tmp_path) == [] and processes_using(install) == []
 
 
 def test_demo_check_can_fail(tmp_path, monkeypatch, capsys, install):
     # A wrong analytic reference must make the demo fail, with a non-zero status. (The
-    # session's workspace: the build is test_demo_runs_and_passes's to check.)
+    # session's workspace, as the whole run's demo tests take.)
     monkeypatch.setattr(demo, 'seed_track_enu',
                         lambda t: demo.tracking_track(t).r_enu + [0.0, 0.0, 0.002])
     assert demo.main(['--output', str(tmp_path), '--install', str(install)]) == 1

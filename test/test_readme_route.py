@@ -16,6 +16,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -50,34 +51,75 @@ def tracked_files() -> list[str]:
     return [name for name in out.split('\0') if name and (ROOT / name).is_file()]
 
 
-@pytest.fixture(scope='module')
-def home(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp('home')
+class ReadmeBuild:
+    """The README's route up to its build line, the build started in a shell of its own.
+
+    In a fresh HOME: the tracked files in ~/ws/src, then the README's build line in a shell
+    whose PATH starts with this venv's bin (an activated venv: colcon among it,
+    VIRTUAL_ENV set). Started by the session's `readme_build` fixture (conftest), beside
+    the session's own colcon build when the run has both; `workspace()` waits for it.
+    """
+
+    def __init__(self, home: Path) -> None:
+        self.home = home
+        self.env = {**os.environ, 'HOME': str(home), 'VIRTUAL_ENV': str(BIN.parent),
+                    'PATH': f'{BIN}:{os.environ["PATH"]}'}
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.error: BaseException | None = None   # raised by workspace(), in the tests
+        self.stdout, self.stderr = home / 'build.stdout', home / 'build.stderr'
+        try:
+            clone = readme_command(r'git clone .* frame_converter$')
+            assert clone.startswith('mkdir -p ~/ws/src && cd ~/ws/src && git clone ')
+            copy_package(ROOT, home / 'ws', tracked_files())
+            build = readme_command(r'colcon build')
+            assert '--packages-select frame_converter' in build
+            # The README's line, then what its `. install/setup.sh` left in the environment.
+            # Its output to files: a pipe nobody reads while it runs could fill and stop it.
+            with self.stdout.open('wb') as out, self.stderr.open('wb') as err:
+                self.proc = subprocess.Popen(
+                    ['sh', '-c', f'set -e\n{build}\nprintf "\\n%s" "$AMENT_PREFIX_PATH"'],
+                    cwd=home, env=self.env, stdout=out, stderr=err, start_new_session=True)
+            self.deadline = time.monotonic() + BUILD_TIMEOUT
+        except (Exception, pytest.skip.Exception) as exc:   # noqa: B902
+            self.error = exc
+
+    def workspace(self) -> Path:
+        """Wait for the build; return ~/ws, or fail as the build did."""
+        if self.error is not None:
+            raise self.error
+        assert self.proc is not None
+        try:
+            self.proc.wait(timeout=max(0.0, self.deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self.stop()
+            raise
+        stdout = self.stdout.read_text(errors='replace')
+        assert self.proc.returncode == 0, stdout + self.stderr.read_text(errors='replace')
+        ws = self.home / 'ws'
+        prefixes = stdout.rsplit('\n', 1)[-1].split(':')
+        assert str(ws / 'install' / 'frame_converter') in prefixes, stdout
+        return ws
+
+    def stop(self) -> None:
+        """Kill the build if it still runs (its process group: the shell, colcon, the compiler)."""
+        if self.proc is not None and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)   # the shell and colcon under it
+            self.proc.wait()
 
 
 @pytest.fixture(scope='module')
-def shell_env(home) -> dict[str, str]:
-    # An activated venv: its bin first on PATH (colcon among it), VIRTUAL_ENV set.
-    return {**os.environ, 'HOME': str(home), 'VIRTUAL_ENV': str(BIN.parent),
-            'PATH': f'{BIN}:{os.environ["PATH"]}'}
+def home(readme_build) -> Path:
+    return readme_build.home
 
 
 @pytest.fixture(scope='module')
-def workspace(home, shell_env) -> Path:
-    clone = readme_command(r'git clone .* frame_converter$')
-    assert clone.startswith('mkdir -p ~/ws/src && cd ~/ws/src && git clone ')
-    copy_package(ROOT, home / 'ws', tracked_files())
-    build = readme_command(r'colcon build')
-    assert '--packages-select frame_converter' in build
-    # The README's line, then what its `. install/setup.sh` left in the environment.
-    result = subprocess.run(['sh', '-c', f'set -e\n{build}\nprintf "\\n%s" "$AMENT_PREFIX_PATH"'],
-                            cwd=home, env=shell_env, capture_output=True, text=True,
-                            timeout=BUILD_TIMEOUT)
-    assert result.returncode == 0, result.stdout + result.stderr
-    ws = home / 'ws'
-    prefixes = result.stdout.rsplit('\n', 1)[-1].split(':')
-    assert str(ws / 'install' / 'frame_converter') in prefixes, result.stdout
-    return ws
+def shell_env(readme_build) -> dict[str, str]:
+    return readme_build.env
+
+
+@pytest.fixture(scope='module')
+def workspace(readme_build) -> Path:
+    return readme_build.workspace()
 
 
 def test_readme_build_line_builds_the_package(workspace):
