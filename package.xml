@@ -28,6 +28,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- publish_tf's /tf and /tf_static. Every ROS install has it; the pip route's venv builds
        it from interfaces/tf2_msgs (PyPI has no wheel of it). -->
   <exec_depend>tf2_msgs</exec_depend>

@@ -42,6 +42,7 @@ MODULE_KEYS = {
     'apsw': 'python3-apsw-pip',
     **{name: name for name in ('rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs',
                                'diagnostic_msgs', 'rcl_interfaces', 'std_srvs', 'std_msgs',
+                               'lifecycle_msgs',
                                'builtin_interfaces', 'tf2_msgs', 'geographic_msgs',
                                'robot_localization')},
 }
@@ -57,7 +58,7 @@ ROSDISTRO_KEYS = {'python3-numpy', 'python3-matplotlib', 'python3-yaml', 'python
 JAZZY_PACKAGES = {'rclpy', 'nav_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs',
                   'rcl_interfaces', 'std_srvs', 'std_msgs', 'builtin_interfaces',
                   'launch_xml', 'launch_ros', 'tf2_msgs', 'geographic_msgs',
-                  'robot_localization'}
+                  'robot_localization', 'lifecycle_msgs'}
 # Code that other work adds, whose imports must be declared already: the bag converter
 # (frame_converter/bag_conversion.py), the compiled core's build (setup.py) and the node's TF
 # (issue 21: tf2_msgs, which the venv builds from interfaces/tf2_msgs).
