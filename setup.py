@@ -31,7 +31,10 @@ class BuildCore(build_ext):
 
 
 # -fno-math-errno: errno is never read, so sqrt and friends compile to one instruction.
-COMPILE_ARGS = ['-O3', '-fno-math-errno']
+# -fno-trapping-math: no FP exception is ever unmasked, so the compiler may compute both
+# sides of a select (the branch-free kernels' loops vectorise); it changes no result, as
+# it allows no reassociation or contraction (not -ffast-math, which would).
+COMPILE_ARGS = ['-O3', '-fno-math-errno', '-fno-trapping-math']
 
 
 def rcl_prefix():

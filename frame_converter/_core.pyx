@@ -23,13 +23,13 @@ from libc.string cimport memcmp
 
 from ._cdr cimport CDR_OK, Header, KIND_IMU, KIND_ODOMETRY, message_size, read_message, \
     write_message
-from ._ellipsoid cimport bowring_1, ecef2geodetic_1, geodetic2ecef_1, min_geocentric_radius, \
-    radii_1
+from ._ellipsoid cimport bowring_1, ecef2geodetic_1, geodetic2ecef_1, \
+    min_geocentric_radius, radii_1
 from ._geoid cimport geoid_height_1
 from ._gravity cimport Gravity, gravity_ecef_1, gravity_model_1, gravity_ned_1
 from ._inertial cimport ClockNode, Motion, clock_motion_1, gcrs_motion_1, groves_motion_1, \
-    inertial_a_1, inertial_attitude_1, inertial_op, inertial_r_1, inertial_rate_1, \
-    inertial_v_1, motion_from, pack_motion
+    groves_motion_cs, inertial_a_1, inertial_attitude_1, inertial_op, inertial_r_1, \
+    inertial_rate_1, inertial_v_1, motion_from, pack_motion
 from ._layout cimport B_ECI, B_ENU, B_NED, C_BAD_QUATERNION, C_DEGENERATE_CENTRE, \
     C_DEGENERATE_POLE, C_NON_FINITE, C_NON_FINITE_RESULT, C_OK, F_GEO, F_HAS_GEO, \
     F_HAS_R_COV, F_HAS_V_COV, F_R, F_R_COV, F_RV_COV, F_SIZE, F_V, F_V_COV, I_A, I_A_COV, \
@@ -40,6 +40,7 @@ from ._linalg cimport add3, block_diag, congruence, copy, dot3, finite_all, firs
 from ._local_level cimport ned2ecef_rate_1, ned_dcm_1, ned_enu_dcm, ned_rate_1, \
     transport_rate_1
 from ._rotation cimport dcm2quat_1, elementary_1, normalize_1, quat2dcm_1
+from ._trig cimport atan2_1, sincos_1, sincos_n
 
 import numpy as np
 
@@ -78,28 +79,83 @@ def geodetic2ecef(const double[::1] lat, const double[::1] lon, const double[::1
             geodetic2ecef_1(lat[i * sa], lon[i * so], h[i * sh], R0, e2, &out[i, 0])
 
 
+cdef inline bint _geodetic_points(const double* r, Py_ssize_t n, double R0, double e2,
+                                  int iterations, double* lat, double* lon, double* h,
+                                  bint* near_out) noexcept nogil:
+    # ecef2geodetic_1 over n points r (n, 3) with no branch, in blocks of 512 points:
+    # Bowring's arithmetic first (the latitude's tangent parked in lat and lon), then the
+    # two atan2. Split so, each loop is short enough for the processor to overlap several
+    # points' long chains of square roots and divisions (one loop of both is bound by
+    # one point's latency, about twice as slow), and a block stays in the L1 cache.
+    # Whether any point is not finite (returned) or near the centre (near_out) is a flag
+    # selected per point, not a search, so that with a constant `iterations` the loops
+    # vectorise (flags as doubles: gcc 12 vectorises no integer count of a comparison of
+    # doubles).
+    cdef Py_ssize_t i, i0, end
+    cdef double nonfinite = 0.0, near = 0.0, t
+    cdef double r_min2 = _MIN_R2      # a local: no store in the loop may change it
+    cdef double one_f = sqrt(1.0 - e2)
+    cdef double ep2_b = e2 / (1.0 - e2) * R0 * one_f
+    for i0 in range(0, n, 512):
+        end = min(i0 + 512, n)
+        for i in range(i0, end):
+            t = nan_sum(r + 3 * i, 3)
+            nonfinite = 1.0 if t != t else nonfinite
+            near = 1.0 if dot3(r + 3 * i, r + 3 * i) < r_min2 else near
+            bowring_1(r + 3 * i, R0, e2, one_f, ep2_b, iterations, &lat[i], &lon[i], &h[i])
+        for i in range(i0, end):
+            lat[i] = atan2_1(lat[i], lon[i])
+            lon[i] = atan2_1(r[3 * i + 1], r[3 * i])
+    near_out[0] = near != 0.0
+    return nonfinite != 0.0
+
+
+cdef bint _geodetic_points_2(const double* r, Py_ssize_t n, double R0, double e2,
+                             double* lat, double* lon, double* h, bint* near_out) noexcept nogil:
+    # _geodetic_points with the default two iterations, a constant: unrolled, vectorised.
+    return _geodetic_points(r, n, R0, e2, 2, lat, lon, h, near_out)
+
+
 def ecef2geodetic(const double[:, ::1] r, double R0, double e2, int iterations,
                   double[::1] lat, double[::1] lon, double[::1] h):
     """Return the indices of the first non-finite point and of the first within 100 km of
     the centre, each -1 if none."""
     cdef Py_ssize_t i, n = lat.shape[0], bad = -1, centre = -1
-    cdef double acc = 0.0
-    cdef double one_f = sqrt(1.0 - e2)
-    cdef double ep2_b = e2 / (1.0 - e2) * R0 * one_f
-    with nogil:
-        # Bowring's arithmetic for the whole batch first (it vectorises), the latitude's
-        # tangent parked in lat and lon, then the two atan2 per point.
+    cdef bint nonfinite, near
+    if n == 0:
+        return bad, centre
+    # The loop alone in its nogil block: gcc 12 vectorises it there, not beside the
+    # searches below.
+    if iterations == 2:
+        with nogil:
+            nonfinite = _geodetic_points_2(&r[0, 0], n, R0, e2, &lat[0], &lon[0], &h[0], &near)
+    else:
+        with nogil:
+            nonfinite = _geodetic_points(&r[0, 0], n, R0, e2, iterations, &lat[0], &lon[0],
+                                         &h[0], &near)
+    if nonfinite:
+        bad = first_bad(&r[0, 0], n, 3, 3)
+    if near:
         for i in range(n):
-            acc = acc + nan_sum(&r[i, 0], 3)
-            bowring_1(&r[i, 0], R0, e2, one_f, ep2_b, iterations, &lat[i], &lon[i], &h[i])
-        for i in range(n):
-            lat[i] = atan2(lat[i], lon[i])
-            lon[i] = atan2(r[i, 1], r[i, 0])
-            if centre < 0 and dot3(&r[i, 0], &r[i, 0]) < _MIN_R2:
+            if dot3(&r[i, 0], &r[i, 0]) < _MIN_R2:
                 centre = i
-        if acc != 0.0:
-            bad = first_bad(&r[0, 0], n, 3, 3)
+                break
     return bad, centre
+
+
+def trig_atan2(const double[::1] y, const double[::1] x, double[::1] out):
+    """_trig.atan2_1 per element, y, x and out of one length."""
+    cdef Py_ssize_t i, n = out.shape[0]
+    with nogil:
+        for i in range(n):
+            out[i] = atan2_1(y[i], x[i])
+
+
+def trig_sincos(const double[::1] x, double[::1] s, double[::1] c):
+    """_trig.sincos_n: sin and cos per element, x, s and c of one length."""
+    if x.shape[0]:
+        with nogil:
+            sincos_n(&x[0], x.shape[0], &s[0], &c[0])
 
 
 def elementary(const double[::1] angle, int axis, double[:, :, ::1] out):
@@ -310,6 +366,31 @@ def groves(int kind, bint inverse, const double[::1] dt, double omega,
     return bad
 
 
+cdef inline double _groves_states(const double* cos_, const double* sin_, double omega,
+                                  const double* dt, const double* r, const double* v,
+                                  const double* a, const double* w, const double* c,
+                                  Py_ssize_t m, double* r_i, double* v_i, double* a_i,
+                                  double* w_i, double* c_i) noexcept nogil:
+    # groves_kinematics' m states, every input of m rows (C order): no stride to read at
+    # run time and no branch, so the loop vectorises. Returns NaN if an input is not
+    # finite, else 0 (a flag selected per state, not a sum, so that no order of additions
+    # binds the loop).
+    cdef Py_ssize_t j
+    cdef double bad = 0.0, t
+    cdef Motion mo
+    for j in range(m):
+        t = (nan_sum(&dt[j], 1) + nan_sum(&r[3 * j], 3) + nan_sum(&v[3 * j], 3)
+             + nan_sum(&a[3 * j], 3) + nan_sum(&w[3 * j], 3) + nan_sum(&c[9 * j], 9))
+        bad = t if t != t else bad
+        groves_motion_cs(cos_[j], sin_[j], omega, &mo)
+        inertial_r_1(&mo, &r[3 * j], &r_i[3 * j])
+        inertial_v_1(&mo, &r[3 * j], &v[3 * j], &v_i[3 * j])
+        inertial_a_1(&mo, &r[3 * j], &v[3 * j], &a[3 * j], &a_i[3 * j])
+        inertial_rate_1(&mo, &w[3 * j], &w_i[3 * j])
+        inertial_attitude_1(&mo, &c[9 * j], &c_i[9 * j])
+    return bad
+
+
 def groves_kinematics(const double[::1] dt, double omega, const double[:, ::1] r,
                       const double[:, ::1] v, const double[:, ::1] a,
                       const double[:, ::1] w, const double[:, ::1] c,
@@ -317,24 +398,50 @@ def groves_kinematics(const double[::1] dt, double omega, const double[:, ::1] r
                       double[:, ::1] w_i, double[:, ::1] c_i):
     """A whole state ECEF -> Groves' ECI in one pass: eqs 2.145-2.149, the motion once.
 
-    Returns -1, or >= 0 if an input is not finite.
+    The cosine and sine of -omega_ie dt come for 256 states at a time (_trig.sincos_n, a
+    loop that vectorises), or once for a dt of one element. Returns -1, or >= 0 if an
+    input is not finite.
     """
-    cdef Py_ssize_t i, n = r_i.shape[0], st = dt.shape[0] > 1, bad = -1
+    cdef Py_ssize_t i, j, i0, m_, n = r_i.shape[0], st = dt.shape[0] > 1, bad = -1
     cdef Py_ssize_t sr = r.shape[0] > 1, sv = v.shape[0] > 1, sa = a.shape[0] > 1
     cdef Py_ssize_t sw = w.shape[0] > 1, sc = c.shape[0] > 1
+    cdef bint every = st and sr and sv and sa and sw and sc
     cdef Motion m
     cdef double acc = 0.0
+    cdef double angle[256]
+    cdef double sin_[256]
+    cdef double cos_[256]
+    if n == 0:
+        return bad
     with nogil:
-        for i in range(n):
-            acc = acc + (nan_sum(&dt[i * st], 1) + nan_sum(&r[i * sr, 0], 3)
-                         + nan_sum(&v[i * sv, 0], 3) + nan_sum(&a[i * sa, 0], 3)
-                         + nan_sum(&w[i * sw, 0], 3) + nan_sum(&c[i * sc, 0], 9))
-            groves_motion_1(dt[i * st], omega, &m)
-            inertial_r_1(&m, &r[i * sr, 0], &r_i[i, 0])
-            inertial_v_1(&m, &r[i * sr, 0], &v[i * sv, 0], &v_i[i, 0])
-            inertial_a_1(&m, &r[i * sr, 0], &v[i * sv, 0], &a[i * sa, 0], &a_i[i, 0])
-            inertial_rate_1(&m, &w[i * sw, 0], &w_i[i, 0])
-            inertial_attitude_1(&m, &c[i * sc, 0], &c_i[i, 0])
+        if not st:
+            sincos_1(-omega * dt[0], &sin_[0], &cos_[0])
+            for j in range(1, 256):
+                sin_[j] = sin_[0]
+                cos_[j] = cos_[0]
+        for i0 in range(0, n, 256):
+            m_ = min(256, n - i0)
+            if st:
+                for j in range(m_):
+                    angle[j] = -omega * dt[i0 + j]
+                sincos_n(angle, m_, sin_, cos_)
+            if every:     # the batch of all N: the loop that vectorises
+                acc = acc + _groves_states(cos_, sin_, omega, &dt[i0], &r[i0, 0], &v[i0, 0],
+                                           &a[i0, 0], &w[i0, 0], &c[i0, 0], m_, &r_i[i0, 0],
+                                           &v_i[i0, 0], &a_i[i0, 0], &w_i[i0, 0],
+                                           &c_i[i0, 0])
+                continue
+            for j in range(m_):
+                i = i0 + j
+                acc = acc + (nan_sum(&dt[i * st], 1) + nan_sum(&r[i * sr, 0], 3)
+                             + nan_sum(&v[i * sv, 0], 3) + nan_sum(&a[i * sa, 0], 3)
+                             + nan_sum(&w[i * sw, 0], 3) + nan_sum(&c[i * sc, 0], 9))
+                groves_motion_cs(cos_[j], sin_[j], omega, &m)
+                inertial_r_1(&m, &r[i * sr, 0], &r_i[i, 0])
+                inertial_v_1(&m, &r[i * sr, 0], &v[i * sv, 0], &v_i[i, 0])
+                inertial_a_1(&m, &r[i * sr, 0], &v[i * sv, 0], &a[i * sa, 0], &a_i[i, 0])
+                inertial_rate_1(&m, &w[i * sw, 0], &w_i[i, 0])
+                inertial_attitude_1(&m, &c[i * sc, 0], &c_i[i, 0])
         if acc != 0.0:
             bad = 0     # which argument, the caller finds out
     return bad

@@ -1,12 +1,15 @@
 # cython: language_level=3, cdivision=True
 """The reference ellipsoid's kernels, per state: radii of curvature (Groves eqs 2.105,
-2.106), curvilinear to Cartesian (eq. 2.112) and back (Bowring's iteration).
+2.106), curvilinear to Cartesian (eq. 2.112) and back (Bowring's iteration, the angles by
+_trig's atan2, so that a batch loop over them vectorises).
 
 Every kernel takes the ellipsoid as R0 (equatorial radius, m) and e2 (eccentricity
 squared), latitudes and longitudes in radians, heights in metres above the ellipsoid.
 """
 
-from libc.math cimport atan2, cos, sin, sqrt
+from libc.math cimport cos, sin, sqrt
+
+from ._trig cimport atan2_1
 
 
 cdef inline double min_geocentric_radius() noexcept nogil:
@@ -68,16 +71,23 @@ cdef inline void bowring_1(const double* r, double R0, double e2, double one_f,
     den[0] = d_
 
 
+cdef inline void geodetic_1(const double* r, double R0, double e2, double one_f, double ep2_b,
+                            int iterations, double* lat, double* lon, double* h) noexcept nogil:
+    # Geodetic latitude, longitude (rad) and height (m) of r_eb^e by bowring_1, without a
+    # branch (no check of the centre): lat = atan2(num, den), lon = atan2(y, x).
+    cdef double num, den
+    bowring_1(r, R0, e2, one_f, ep2_b, iterations, &num, &den, h)
+    lat[0] = atan2_1(num, den)
+    lon[0] = atan2_1(r[1], r[0])
+
+
 cdef inline bint ecef2geodetic_1(const double* r, double R0, double e2, int iterations,
                                  double* lat, double* lon, double* h) noexcept nogil:
-    # Geodetic latitude, longitude and height of r_eb^e by bowring_1; False within 100 km
-    # of the centre, where the latitude is not unique.
-    cdef double num, den
+    # geodetic_1 of r_eb^e; False within 100 km of the centre, where the latitude is not
+    # unique.
     cdef double r_min = min_geocentric_radius()
     if r[0] * r[0] + r[1] * r[1] + r[2] * r[2] < r_min * r_min:
         return False
     cdef double one_f = sqrt(1.0 - e2)
-    bowring_1(r, R0, e2, one_f, e2 / (1.0 - e2) * R0 * one_f, iterations, &num, &den, h)
-    lat[0] = atan2(num, den)
-    lon[0] = atan2(r[1], r[0])
+    geodetic_1(r, R0, e2, one_f, e2 / (1.0 - e2) * R0 * one_f, iterations, lat, lon, h)
     return True

@@ -9,7 +9,8 @@ from gcrs.GcrsClock's minute node). Vectors are 3-vectors, matrices row-major 3x
 
 from ._linalg cimport add3, copy, mat3_mul, mat3_vec, mat3t_mul, mat3t_vec, skew3, sub3, \
     transpose3
-from ._rotation cimport elementary_1
+from ._rotation cimport elementary_1, elementary_cs
+from ._trig cimport sincos_1
 
 
 ctypedef struct Motion:
@@ -21,13 +22,20 @@ ctypedef struct Motion:
 
 
 cdef inline void groves_motion_1(double dt, double omega, Motion* m) noexcept nogil:
+    # Groves' ECI dt seconds after the frames coincided: groves_motion_cs of the cosine and
+    # sine of -omega_ie dt (_trig's, which a batch loop computes for a block at a time).
+    cdef double s, c
+    sincos_1(-omega * dt, &s, &c)
+    groves_motion_cs(c, s, omega, m)
+
+
+cdef inline void groves_motion_cs(double c, double s, double omega, Motion* m) noexcept nogil:
     # Groves' ECI: C_e^i = R3(-omega_ie dt) (eq. 2.145), C' = C Omega_ie, C'' = C Omega_ie^2,
     # omega_ie^e = (0, 0, omega_ie); with C = [[c, s, 0], [-s, c, 0], [0, 0, 1]] (c, s of
     # -omega_ie dt) the products are written out: every element is +-omega^k c or s.
     cdef int i
     cdef double w2 = omega * omega
-    elementary_1(-omega * dt, 3, m.c)
-    cdef double c = m.c[0], s = m.c[1]
+    elementary_cs(c, s, 3, m.c)
     for i in range(9):
         m.c_dot[i] = 0.0
         m.c_ddot[i] = 0.0

@@ -11,7 +11,11 @@ from ._linalg cimport eye3
 cdef inline void elementary_1(double angle, int axis, double* out) noexcept nogil:
     # Frame rotation about axis 1, 2 or 3: C_old^new of the frame turned by `angle`,
     # R1 = [[1, 0, 0], [0, c, s], [0, -s, c]] and likewise (Groves section 2.2.1).
-    cdef double c = cos(angle), s = sin(angle)
+    elementary_cs(cos(angle), sin(angle), axis, out)
+
+
+cdef inline void elementary_cs(double c, double s, int axis, double* out) noexcept nogil:
+    # elementary_1 of the angle whose cosine and sine are c, s.
     # (i, j): the two axes the rotation mixes, in right-handed order after `axis`.
     cdef int i = axis % 3, j = (axis + 1) % 3
     eye3(out)
