@@ -636,6 +636,7 @@ def core(plan: Plan) -> dict[str, Any]:
 
     out['ecef2geodetic'] = {**{f'{k}_s': summary(v) for k, v in times.items()},
                             'speedup': paired(times, 'pymap3d', 'ours'),
+                            'ns_per_point': summary([t / n * 1e9 for t in times['ours']]),
                             'our_error_m': error(res['ours']),
                             'pymap3d_error_m': error(res['pymap3d'])}
 
@@ -913,6 +914,9 @@ def core_rows(table: Table, cr: dict[str, Any]) -> None:
               f"{g['pymap3d_error_m']:.0e} m; fastest/fastest {g['speedup']['best']:.1f}x)",
               g['speedup'], '.1f', '>= 4x, error <=',
               g['speedup']['median'] >= 4 and g['our_error_m'] <= g['pymap3d_error_m'], 'x')
+    table.add(f"ecef2geodetic, {cr['states']:,} points, ns a point (outputs allocated "
+              f"included)", g['ns_per_point'], '.0f', '<= 40',
+              g['ns_per_point']['median'] <= 40)
     f = cr['ecef2eci_full']
     table.add(f"full ECEF->ECI kinematics, states/s / a numpy copy of the arrays "
               f"({f['states_per_s'] / 1e6:.2f} / {f['copy_states_per_s'] / 1e6:.1f} M/s; "
