@@ -703,7 +703,7 @@ def bag(output: Path, quick: bool, storage: str = 'mcap') -> dict[str, Any] | No
 def fleet(output: Path, quick: bool) -> dict[str, Any]:
     """Run bench/fleet_bench.py's `run(output_dir)`: convert_bag over many bags on Dask."""
     import fleet_bench
-    kwargs = {'messages': 20_000, 'repeats': 1} if quick else {}
+    kwargs = fleet_bench.QUICK if quick else {}
     result: dict[str, Any] = fleet_bench.run(output, **kwargs)
     return result
 
@@ -941,13 +941,16 @@ def bag_rows(table: Table, result: dict[str, Any], storage: str) -> None:
 
 def fleet_rows(table: Table, result: dict[str, Any]) -> None:
     n = f"{result['bags']} x {result['messages_per_bag']:,}"
+    small = f"{result['small_bags']} x {result['messages_per_small_bag']:,}"
     rates = result['per_s']
-    for key, what in (('bags_jobs2', f'{n}-message bags, --jobs 2 / --jobs 1'),
-                      ('split_jobs2', f'a split bag of {n}-message files, --jobs 2 / --jobs 1'),
+    for key, what in (('bags_jobs2', f'{n}-message bags, --jobs 2 / xargs -P 2 convert_bag'),
                       ('bags_scheduler', f'{n}-message bags, a scheduler with 2 workers / '
-                       '--jobs 1')):
-        num = rates[key]['median']
-        den = rates['split_jobs1' if key.startswith('split') else 'bags_jobs1']['median']
+                       'xargs -P 2 convert_bag'),
+                      ('split_jobs2', f'a split bag of {n}-message files / {n} bags, '
+                       '--jobs 2'),
+                      ('small_default', f'{small}-message bags, default --jobs / a loop of '
+                       'convert_bag')):
+        num, den = (rates[k]['median'] for k in result['ratio_of'][key])
         table.add(f'convert_bag, {what} ({num:,.0f} / {den:,.0f} per s)',
                   result['ratio'][key], '.2f', f">= {result['ratio_targets'][key]}",
                   result['ratio_met'][key])
