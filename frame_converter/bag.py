@@ -41,7 +41,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help='convert every INPUT into DIR/<its name>_converted')
     parser.add_argument('--jobs', type=_jobs, metavar='N',
                         help='parallel conversions, on a local Dask cluster of N worker '
-                        'processes (default with --output-dir: the CPUs this process may use)')
+                        'processes (default with --output-dir: the CPUs this process may use, '
+                        'or this process alone when the inputs are too small for a cluster '
+                        'to pay for its start)')
     parser.add_argument('--scheduler', metavar='ADDRESS',
                         help='run on this running Dask scheduler (tcp://HOST:8786) instead')
     parser.add_argument('--dashboard', action='store_true',

@@ -8,7 +8,9 @@ the whole bag converted in one process), run by Dask distributed: on a `LocalClu
 `--jobs` single-threaded worker processes that this run starts and stops, or on a running
 scheduler (`--scheduler`). Dask places the tasks, and reruns one whose worker died; nothing
 here pools, queues or retries. One conversion to do, or one input with --jobs 1, runs in
-this process.
+this process; so do the tasks of a run with --jobs left at its default when a cluster
+would not pay for its start (`choose`: the inputs' messages against the cluster's measured
+start), and Dask is then not imported. The summary's second line says which was chosen.
 
 Each task writes its bag in the output's staging directory (a hidden `.NAME.*.partial`
 beside it, made and removed by this process, which holds an flock on its `lock` file for
@@ -42,12 +44,9 @@ import tempfile
 import threading
 import time
 from types import FrameType
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator, Sequence, TYPE_CHECKING
 import uuid
 
-import dask
-from distributed import as_completed, Client, LocalCluster, WorkerPlugin
-from distributed.scheduler import KilledWorker
 from tqdm import tqdm
 import yaml
 
@@ -56,7 +55,10 @@ from .bag_conversion import BagError, check_output, check_parameters, convert_so
 from .bag_input import one_line
 from .converter import INTERNAL_ERROR, REASONS
 
-__all__ = ['Job', 'Task', 'Outcome', 'convert_task', 'find_inputs', 'merge_metadata',
+if TYPE_CHECKING:   # Dask is imported only by a run on it (a choice here costs no import)
+    from distributed import Client
+
+__all__ = ['Job', 'Task', 'Outcome', 'choose', 'convert_task', 'find_inputs', 'merge_metadata',
            'run_fleet', 'SUFFIX']
 
 SUFFIX = '_converted'
@@ -64,6 +66,15 @@ BAG_FILES = ('.mcap', '.db3', '.bag')
 # s to wait for a scheduler given by --scheduler (distributed's connect timeout), and for
 # it to have a worker.
 CONNECT_TIMEOUT = 5.0
+# With --jobs left at its default, choose() weighs this process against a LocalCluster with
+# these, measured by bench/fleet_bench.py on a 2-core VM (docs/benchmarks.md): the messages
+# per second of one conversion in a process of its own (MCAP; SQLite is slower, which
+# only makes a cluster pay sooner), the share of that rate each of the workers gets side
+# by side, and what a cluster costs besides its tasks (importing Dask, starting the
+# scheduler and the workers, their imports, stopping them), s.
+HERE_PER_S = 110_000.0
+WORKER_SHARE = 0.8
+CLUSTER_START_S = 1.5
 # In a staging directory: the file its run holds an flock on, and an old output that
 # --overwrite moved aside.
 LOCK = 'lock'
@@ -450,18 +461,6 @@ def _check_shared(client: Client, scheduler: str, jobs: Sequence[Job]) -> None:
 
 # --- running ---------------------------------------------------------------------------------
 
-class IgnoreInterrupt(WorkerPlugin):
-    """The local cluster's workers ignore SIGINT; convert_bag stops them, closing the cluster.
-
-    Ctrl-C on a terminal signals its whole process group, the workers too.
-    """
-
-    def setup(self, worker: Any) -> None:
-        """Ignore SIGINT in the worker process (plugins are set up in its main thread)."""
-        import signal
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @contextmanager
 def _signals_deferred() -> Iterator[None]:
     # SIGINT and SIGTERM (bag.main's Interrupted) wait for the block's end: a LocalCluster
@@ -498,6 +497,10 @@ def _signals_deferred() -> Iterator[None]:
 def _client(scheduler: str | None, workers: int, dashboard: bool = False) -> Iterator[Client]:
     # A client of the running scheduler, or of a LocalCluster of `workers` single-threaded
     # worker processes on loopback, with a dashboard only if asked, closed on the way out.
+    import dask
+    from distributed import Client, LocalCluster
+
+    from .fleet_plugins import IgnoreInterrupt
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
@@ -554,6 +557,8 @@ def _done(job: Job, out: Any) -> None:
 
 
 def _run_dask(client: Client, jobs: Sequence[Job]) -> None:
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
     bar = tqdm(total=sum(j.messages for j in jobs), unit='msg', file=sys.stderr,
                disable=not sys.stderr.isatty())
     futures = {}
@@ -620,14 +625,26 @@ def run_fleet(args: argparse.Namespace) -> int:
             _prepare(job, options, skip_complete=output_dir is not None)
         todo = [j for j in jobs if not j.skipped and j.error is None]
         workers = args.jobs or len(os.sched_getaffinity(0))
-        here = client is None and len(todo) <= 1 and (workers == 1 or not todo
-                                                      or todo[0].parts == 1)
+        whole = client is None and len(todo) <= 1 and (workers == 1 or not todo
+                                                       or todo[0].parts == 1)
+        if not todo:
+            here, how = True, ''
+        elif client is not None:
+            here, how = False, f'converted on the scheduler {args.scheduler}'
+        elif whole:
+            here, how = True, 'converted in this process: one conversion to do'
+        elif args.jobs is not None:
+            here, how = False, f'converted on a LocalCluster of {workers} worker' \
+                f'{"s" if workers != 1 else ""} (--jobs {workers})'
+        else:
+            here, how = choose([j.messages / j.parts for j in todo for _ in range(j.parts)],
+                               workers)
         try:
             for job in todo:
-                job.tasks = _tasks(job, options, whole=here)
+                job.tasks = _tasks(job, options, whole, progress=here)
             if here:
                 for job in todo:
-                    job.outcomes.append(convert_task(job.tasks[0]))
+                    job.outcomes += [convert_task(task) for task in job.tasks]
                     _finish(job)
                     _done(job, print)
             elif todo:
@@ -652,20 +669,42 @@ def run_fleet(args: argparse.Namespace) -> int:
                     _discard(job.staging, job.output)
                 if job.lock is not None:
                     os.close(job.lock)
-    print(report(jobs, time.monotonic() - started))
+    print(report(jobs, time.monotonic() - started, how))
     if any(j.error is not None for j in jobs):
         return 1
     return DAMAGED if any(j.summary is not None and j.summary.damaged for j in jobs) else 0
 
 
-def _tasks(job: Job, options: Options, whole: bool) -> list[Task]:
+def choose(tasks: Sequence[float], workers: int) -> tuple[bool, str]:
+    """Return whether to convert in this process rather than on a LocalCluster, and why.
+
+    `tasks`: each task's messages (a split input's per file); `workers`: the cluster's.
+    Here the tasks take their messages at HERE_PER_S one after the other; on the cluster,
+    CLUSTER_START_S first, then the tasks spread over the workers at WORKER_SHARE of that
+    rate each, and never less than the longest task. The faster wins, this process on a
+    tie. The reason is the summary's line (report's `how`).
+    """
+    messages = sum(tasks)
+    here_s = messages / HERE_PER_S
+    lanes = min(workers, len(tasks))
+    cluster_s = CLUSTER_START_S + max(here_s / lanes, max(tasks) / HERE_PER_S) / WORKER_SHARE
+    estimate = f'{messages:,.0f} messages: about {here_s:.1f} s in this process, ' \
+        f'{cluster_s:.1f} s on a LocalCluster of {workers} worker{"s" if workers != 1 else ""}' \
+        f' with its start'
+    if here_s <= cluster_s:
+        return True, f'converted in this process ({estimate}; --jobs N for a cluster)'
+    return False, f'converted on a LocalCluster of {workers} workers ({estimate})'
+
+
+def _tasks(job: Job, options: Options, whole: bool, progress: bool) -> list[Task]:
     # The job's staging directory, and its tasks: the whole input, or each file of a split
-    # one. Absolute paths: a remote worker's working directory is not this process's.
+    # one; `progress`: converted in this process (a bar per task on a terminal). Absolute
+    # paths: a remote worker's working directory is not this process's.
     _stage(job)
     assert job.staging is not None
     parts: list[int | None] = [None] if whole or job.parts == 1 else list(range(job.parts))
     return [Task(job.input.absolute(), job.output.name if k is None
-                 else f'{job.output.name}_{k}', job.staging, options, k, progress=whole)
+                 else f'{job.output.name}_{k}', job.staging, options, k, progress=progress)
             for k in parts]
 
 
@@ -674,14 +713,19 @@ def _dropped(dropped: Any) -> str:
                      if dropped[r]) or 'none'
 
 
-def report(jobs: Sequence[Job], seconds: float) -> str:
-    """Return the summary table: per input and in total, read, converted, dropped, rate."""
+def report(jobs: Sequence[Job], seconds: float, how: str = '') -> str:
+    """Return the summary table: per input and in total, read, converted, dropped, rate.
+
+    `how`: where the inputs were converted, and why there (a line under the first).
+    """
     done = [j for j in jobs if j.summary is not None]
     skipped = [j for j in jobs if j.skipped]
     failed = [j for j in jobs if j.error is not None]
     lines = [f'convert_bag: {len(jobs)} input{"s" if len(jobs) != 1 else ""}: '
              f'{len(done)} converted, {len(skipped)} skipped (complete), {len(failed)} '
              f'failed, in {seconds:.1f} s']
+    if how:
+        lines.append(f'  {how}')
     width = max([len(str(j.input)) for j in jobs] + [5])
     lines.append(f'  {"input":<{width}} {"read":>10} {"converted":>10} {"time s":>7} '
                  f'{"messages/s":>10}  dropped')
