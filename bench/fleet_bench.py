@@ -22,9 +22,10 @@ Judged, each the median of the per-repeat ratios of messages per second (min, ma
   bags_jobs2 / bags_xargs2 >= 0.90, bags_scheduler / bags_xargs2 >= 0.97,
   split_jobs2 / bags_jobs2 >= 0.90, small_default / small_loop >= 1.4 and never below 1.0;
 the scheduler's workers' peak RSS (VmHWM after every run) < 200 MB; and reported what
-starting and stopping a 2-worker LocalCluster costs. The judged figures are those of the
-sizes above; --quick (4 bags of 20,000, small bags of 10,000, one repeat) checks the
-harness in about a minute.
+starting and stopping a 2-worker LocalCluster costs, and each run's CPU time per message
+(all its processes: those ended, from getrusage's children, and the scheduler's from /proc).
+The judged figures are those of the sizes above; --quick (4 bags of 20,000, small bags
+of 10,000, one repeat) checks the harness in about a minute.
 
 Run: python bench/fleet_bench.py [--quick] [--bags N] [--messages N] [--small-messages N]
 [--repeats R] [--output DIR]
@@ -36,6 +37,7 @@ import argparse
 import json
 import os
 from pathlib import Path
+import resource
 import shutil
 import statistics
 import subprocess
@@ -156,6 +158,12 @@ def loop_run(inputs: Path, out: Path) -> tuple[float, str]:
     return seconds, ''
 
 
+def children_cpu_s() -> float:
+    """Return the CPU time of this process's children that have ended (and theirs), s."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def choice_line(printed: str) -> str:
     """Return the summary's line that says where convert_bag converted (or '')."""
     return next((line.strip() for line in printed.splitlines()
@@ -175,6 +183,14 @@ class Scheduler(DaskScheduler):
             'distributed:\n  nanny:\n    pre-spawn-environ:\n      MALLOC_TRIM_THRESHOLD_: null\n')
         super().__init__(work, {**os.environ, 'PYTHONPATH': str(ROOT),
                                 'DASK_CONFIG': str(config)}, logs=logs)
+
+    def cpu_s(self) -> float:
+        """Return the CPU time its processes (scheduler, nannies, workers) used so far, s."""
+        ticks = 0
+        for pid in [p.pid for p in self.procs] + self.workers:
+            fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+            ticks += int(fields[11]) + int(fields[12])
+        return ticks / os.sysconf('SC_CLK_TCK')
 
     def peak_rss_mb(self) -> list[float]:
         """Return each worker process's peak RSS so far (VmHWM), MB."""
@@ -234,16 +250,21 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS, bags
         }
         names = list(runs)
         rates: dict[str, list[float]] = {name: [] for name in runs}
+        cpu_us: dict[str, list[float]] = {name: [] for name in runs}
         for r in range(repeats):
             for name in names[r % len(names):] + names[:r % len(names)]:
                 count, command = runs[name]
                 shutil.rmtree(work / 'out', ignore_errors=True)
+                cpu = children_cpu_s() + scheduler.cpu_s()
                 seconds, printed = command(work / 'out')
+                cpu = children_cpu_s() + scheduler.cpu_s() - cpu
                 rates[name].append(count / seconds)
+                cpu_us[name].append(cpu / count * 1e6)
                 if name == 'small_default':
                     choices.append(choice_line(printed))
                 print(f'  {name}: {count} messages in {seconds:.2f} s '
-                      f'({count / seconds:,.0f}/s)', flush=True)
+                      f'({count / seconds:,.0f}/s), CPU {cpu_us[name][-1]:.1f} us a message',
+                      flush=True)
         rss = scheduler.peak_rss_mb()
     finally:
         scheduler.close()
@@ -260,6 +281,9 @@ def run(output_dir: Path, messages: int = MESSAGES, repeats: int = REPEATS, bags
         'bags': bags, 'messages_per_bag': messages, 'small_bags': SMALL_BAGS,
         'messages_per_small_bag': small_messages, 'repeats': repeats, 'bags_made_s': made,
         'per_s': {name: summary(r) for name, r in rates.items()},
+        # CPU per message of every process of a run (this machine's load moves it less
+        # than the wall time): reported.
+        'cpu_us_per_message': {name: summary(c) for name, c in cpu_us.items()},
         'ratio': figures, 'ratio_of': {key: [num, den] for key, (num, den, _) in JUDGED.items()},
         'ratio_targets': {key: target for key, (_, _, target) in JUDGED.items()},
         'ratio_met': met, 'small_default_floor': FLOOR_SMALL,
