@@ -634,8 +634,8 @@ def run_fleet(args: argparse.Namespace) -> int:
         elif whole:
             here, how = True, 'converted in this process: one conversion to do'
         elif args.jobs is not None:
-            here, how = False, f'converted on a LocalCluster of {workers} worker' \
-                f'{"s" if workers != 1 else ""} (--jobs {workers})'
+            here, how = False, f'converted on a LocalCluster of {_workers(workers)} ' \
+                f'(--jobs {workers})'
         else:
             here, how = choose([j.messages / j.parts for j in todo for _ in range(j.parts)],
                                workers)
@@ -689,11 +689,14 @@ def choose(tasks: Sequence[float], workers: int) -> tuple[bool, str]:
     lanes = min(workers, len(tasks))
     cluster_s = CLUSTER_START_S + max(here_s / lanes, max(tasks) / HERE_PER_S) / WORKER_SHARE
     estimate = f'{messages:,.0f} messages: about {here_s:.1f} s in this process, ' \
-        f'{cluster_s:.1f} s on a LocalCluster of {workers} worker{"s" if workers != 1 else ""}' \
-        f' with its start'
+        f'{cluster_s:.1f} s on a LocalCluster of {_workers(workers)} with its start'
     if here_s <= cluster_s:
         return True, f'converted in this process ({estimate}; --jobs N for a cluster)'
-    return False, f'converted on a LocalCluster of {workers} workers ({estimate})'
+    return False, f'converted on a LocalCluster of {_workers(workers)} ({estimate})'
+
+
+def _workers(n: int) -> str:
+    return f'{n} worker{"s" if n != 1 else ""}'
 
 
 def _tasks(job: Job, options: Options, whole: bool, progress: bool) -> list[Task]:
