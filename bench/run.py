@@ -63,7 +63,7 @@ CONVERSION_SHARE = 0.035
 OVER_RELAY = 0.35
 OVER_RAW = 1.10
 OVER_RAW_EVENTS = 0.80
-OVER_C_RELAY = 1.15
+OVER_C_RELAY = 1.10   # issue 33
 SATURATION_OVER_RAW_EVENTS = 1.0
 P99_OVER_C_RELAY = 1.2
 NODE_ARGS = ['-p', f'outputs:=[{", ".join(OUTPUTS)}]', '-p', 'max_odom_age:=3600.0']
