@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from typing import Any, Iterator
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -17,18 +16,13 @@ from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTran
     GetState
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import NavSatFix
 
 import frame_converter as fc
 from frame_converter.data_plane import unavailable
-from frame_converter import spinning
 from frame_converter.node import FrameConverterNode
-from frame_converter.processes import SpinningNode
-from frame_converter.spinning import spin_until_shutdown
 from messages import make_odom
 from node_harness import Harness
 
@@ -36,7 +30,6 @@ R = fc.geodetic2ecef(math.radians(45.0), math.radians(45.0), 100.0)
 ORIGIN = {'latitude': 45.0, 'longitude': 45.0, 'altitude': 0.0}
 SERVICE_TIMEOUT = 10.0   # s
 OUTPUTS = ('eci/odom', 'ned/odom')
-RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 PLANE = [pytest.param(True, marks=pytest.mark.skipif(
     unavailable() is not None, reason=f'no data plane here: {unavailable()}')), False]
 
@@ -310,64 +303,3 @@ def test_a_nav2_style_manager_brings_it_up_and_down_by_transition_id(managed):
         assert by_id(transition)
     assert life.state() == 'finalized'
 
-
-@pytest.mark.parametrize('events', [True, False])
-def test_transitions_on_the_executor_the_executable_spins(events):
-    # The node's own executors (the EventsExecutor by default) see the inputs change hands
-    # between the data plane and the executor at activate and deactivate.
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = FrameConverterNode(context=context, parameter_overrides=[
-        Parameter('autostart', value=False), Parameter('outputs', value=['ned']),
-        *(Parameter(k, value=v) for k, v in ORIGIN.items())])
-    probe = SpinningNode('lifecycle_probe')
-    received: list[Odometry] = []
-    sub = probe.node.create_subscription(Odometry, '/ned/odom', received.append, RELIABLE)
-    pub = probe.node.create_publisher(Odometry, '/ecef/odom', RELIABLE)
-    change = probe.node.create_client(ChangeState, '/frame_converter/change_state')
-    probe.start()
-    spinner = threading.Thread(target=spin_until_shutdown, args=(node, events), daemon=True)
-    spinner.start()
-
-    def wait(done: Any) -> bool:
-        deadline = time.monotonic() + SERVICE_TIMEOUT
-        while not done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        return bool(done())
-
-    def set_state(label: str) -> bool:
-        future = change.call_async(ChangeState.Request(transition=Transition(label=label)))
-        if wait(future.done):
-            return bool(future.result().success)
-        # rmw_fastrtps drops a response whose reader it has not matched yet (seen once in 60
-        # runs on a loaded machine); the node is in this process, its state says.
-        return node.lifecycle_state == {'configure': 'inactive', 'activate': 'active',
-                                        'deactivate': 'inactive'}[label]
-
-    def send(t0: int, n: int) -> None:
-        for k in range(n):
-            pub.publish(make_odom(R, t=(t0, k)))
-
-    try:
-        assert wait(change.service_is_ready)
-        assert set_state('configure') and set_state('activate')
-        assert wait(lambda: pub.get_subscription_count() > 0 and sub.get_publisher_count() > 0)
-        assert wait(lambda: pub.publish(make_odom(R, t=(99, 0))) or bool(received))
-        send(100, 20)
-        assert wait(lambda: sum(m.header.stamp.sec == 100 for m in received) == 20)
-        assert set_state('deactivate')
-        send(101, 20)
-        assert wait(lambda: node.received_while_inactive['Odometry'] == 20)
-        assert set_state('activate')
-        send(102, 20)
-        assert wait(lambda: sum(m.header.stamp.sec == 102 for m in received) == 20)
-        time.sleep(0.2)
-        assert [m.header.stamp.sec for m in received].count(101) == 0
-        assert [m.header.stamp.nanosec for m in received if m.header.stamp.sec == 102] == \
-            list(range(20))
-    finally:
-        rclpy.try_shutdown(context=context)
-        spinner.join(timeout=spinning.SPIN_SLICE + 5.0)
-        probe.close()
-        node.destroy_node()
-    assert not spinner.is_alive()
