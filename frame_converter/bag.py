@@ -97,12 +97,17 @@ def run(argv: Sequence[str] | None = None) -> Summary:
     source = open_source(source_path)
     try:
         check_output(output, source_path, options.overwrite)
+        # Made with SIGINT and SIGTERM held, so that a stop (main's handler raises
+        # Interrupted) finds the staging directory's cleanup in place, never just before it.
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
         try:
             scratch = Path(tempfile.mkdtemp(prefix=f'.{output.name}.', suffix='.partial',
                                             dir=output.parent))
         except OSError as exc:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
             raise BagError(f'cannot write beside {output}: {_one_line(exc)}') from None
         try:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
             summary = convert_source(source, scratch / output.name, options, output)
             try:
                 replace_output(scratch / output.name, output, scratch / 'replaced')
