@@ -350,20 +350,8 @@ class Bench:
 
     def wait_matched(self, timeout: float = 60.0) -> None:
         """Wait until every hop is matched: publisher -> target -> subscriber."""
-        deadline = time.monotonic() + timeout
-        while True:
-            for name, proc in self.targets.items():
-                if proc.poll() is not None:
-                    raise RuntimeError(f'{name} exited with {proc.returncode}')
-            counts = json.loads(ask(self.pub, 'matched', 'matched'))
-            for sub in self.subs.values():
-                counts.update(json.loads(ask(sub, 'matched', 'matched')))
-            missing = [topic for topic, count in counts.items() if count < 1]
-            if not missing:
-                return
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'not matched after {timeout} s: {missing}')
-            time.sleep(0.1)
+        from tf_cost import wait_matched
+        wait_matched(self.targets, self.pub, self.subs, ask, timeout)
 
     def warm_up(self, n: int = 40) -> None:
         """Settle the reliable handshakes: matched is not yet acknowledged.

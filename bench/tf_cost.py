@@ -108,7 +108,7 @@ def node_cost(spawn: Spawn, cpu_seconds: Callable[[int], float],
             assert proc.stdout is not None
             if proc.stdout.readline().strip() != 'ready':
                 raise RuntimeError(f'{proc.args[:2]} did not start')
-        _wait_matched(nodes, pub, subs, ask)
+        wait_matched(nodes, pub, subs, ask)
 
         def trial(name: str, n: int) -> float:
             ask(subs[name], 'reset', 'reset')
@@ -150,11 +150,11 @@ def node_cost(spawn: Spawn, cpu_seconds: Callable[[int], float],
             'target': TF_OVER_NO_TF, 'met': statistics.median(ratios) <= TF_OVER_NO_TF}
 
 
-def _wait_matched(nodes: dict[str, subprocess.Popen[str]], pub: subprocess.Popen[str],
+def wait_matched(nodes: dict[str, subprocess.Popen[str]], pub: subprocess.Popen[str],
                   subs: dict[str, subprocess.Popen[str]],
                   ask: Callable[[subprocess.Popen[str], str, str], str],
                   timeout: float = 60.0) -> None:
-    """Wait until publisher -> node -> subscriber (and /tf) are matched."""
+    """Wait until publisher -> node -> subscriber (and /tf) are matched (run.py's too)."""
     deadline = time.monotonic() + timeout
     while True:
         for name, proc in nodes.items():
