@@ -311,8 +311,12 @@ def test_a_worker_killed_during_a_task_is_replaced_and_the_task_rerun(tmp_path, 
     assert not partials(out)
 
 
-def start_on_a_local_cluster(tmp_path: Path, bags: int, *args: str):
-    """Start convert_bag on `bags` big bags with --jobs 2; return logs, out, marker, process."""
+def start_on_a_local_cluster(tmp_path: Path, bags: int, *args: str,
+                             env: dict[str, str] | None = None):
+    """Start convert_bag on `bags` big bags with --jobs 2; return logs, out, marker, process.
+
+    `env` is added to its environment.
+    """
     logs = tmp_path / 'logs'
     logs.mkdir()
     for k in range(bags):
@@ -321,7 +325,7 @@ def start_on_a_local_cluster(tmp_path: Path, bags: int, *args: str):
     marker = uuid.uuid4().hex
     proc = subprocess.Popen([sys.executable, '-m', 'frame_converter.bag', str(logs),
                              '--output-dir', str(out), '--jobs', '2', *args], cwd=ROOT,
-                            env=run_env(marker), stdout=subprocess.PIPE,
+                            env={**run_env(marker), **(env or {})}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     return logs, out, marker, proc
 
@@ -715,19 +719,24 @@ DASK_PAGES = ['/status', '/health', '/info/main/workers.html', '/json/counts.jso
 def test_the_local_cluster_serves_a_dashboard_only_with_dashboard(tmp_path, dashboard):
     # Without --dashboard no process of the run answers HTTP (the scheduler's server and
     # the workers' listen, on loopback, with no pages); with it, the address printed
-    # answers, while the run is on.
+    # answers, while the run is on. The workers' tasks wait (held_tasks) until every
+    # server has been probed: a loaded machine once ended the run during the probes.
+    hold = tmp_path / 'hold'
+    hold.touch()
     logs, out, marker, proc = start_on_a_local_cluster(
-        tmp_path, 4, *(['--dashboard'] if dashboard else []))
+        tmp_path, 4, *(['--dashboard'] if dashboard else []),
+        env={'FLEET_TEST_HOLD': str(hold), 'DASK_DISTRIBUTED__WORKER__PRELOAD': '["held_tasks"]'})
     try:
         deadline = time.monotonic() + 120
-        while not attempts(out):
+        while len(list(tmp_path.glob('hold.*'))) < 2:
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.01)
-        # A worker is writing: the cluster is up, its workers too.
+        # Both workers hold a task: the cluster is up, its workers too.
         servers = http_servers(marked(marker))
         answers = {(pid, port, page): http_get(f'http://127.0.0.1:{port}{page}')
                    for pid, ports in servers.items() for port in ports for page in DASK_PAGES}
         alive = proc.poll() is None
+        hold.unlink()
         printed, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
