@@ -719,7 +719,7 @@ DASK_PAGES = ['/status', '/health', '/info/main/workers.html', '/json/counts.jso
 def test_the_local_cluster_serves_a_dashboard_only_with_dashboard(tmp_path, dashboard):
     # Without --dashboard no process of the run answers HTTP (the scheduler's server and
     # the workers' listen, on loopback, with no pages); with it, the address printed
-    # answers, while the run is on. The workers' tasks wait (held_tasks) until every
+    # answers, while the run is on. The workers wait (held_tasks) until every
     # server has been probed: a loaded machine once ended the run during the probes.
     hold = tmp_path / 'hold'
     hold.touch()
@@ -731,18 +731,19 @@ def test_the_local_cluster_serves_a_dashboard_only_with_dashboard(tmp_path, dash
         while len(list(tmp_path.glob('hold.*'))) < 2:
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.01)
-        # Both workers hold a task: the cluster is up, its workers too.
+        # Both workers are held: the cluster is up, its workers too.
         servers = http_servers(marked(marker))
         answers = {(pid, port, page): http_get(f'http://127.0.0.1:{port}{page}')
                    for pid, ports in servers.items() for port in ports for page in DASK_PAGES}
         alive = proc.poll() is None
+        held = attempts(out) == []
         hold.unlink()
         printed, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert alive, 'the run ended before its servers were probed'
+    assert alive and held, 'the run ended, or converted, before its servers were probed'
     assert proc.returncode == 0 and 'Traceback' not in err, err
     # convert_bag's (the scheduler's) and its 2 workers' (not the resource tracker's).
     assert len([ports for ports in servers.values() if ports]) == 3 and servers[proc.pid]
