@@ -11,7 +11,8 @@ STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt | cksum
 EXT_SUFFIX := $(shell $(PYTHON) -c "import sysconfig; print(sysconfig.get_config_var('EXT_SUFFIX'))")
 CORE := frame_converter/_core$(EXT_SUFFIX) frame_converter/_state$(EXT_SUFFIX) \
 	frame_converter/_pipeline$(EXT_SUFFIX) \
-	frame_converter/_cdr$(EXT_SUFFIX) frame_converter/_plane$(EXT_SUFFIX)
+	frame_converter/_cdr$(EXT_SUFFIX) frame_converter/_plane$(EXT_SUFFIX) \
+	$(if $(filter x86_64,$(shell uname -m)),frame_converter/_core_avx2$(EXT_SUFFIX))
 # tf2_msgs, geographic_msgs and robot_localization's services, which PyPI has no wheel
 # of, built into the venv from interfaces/ with the ament and rosidl wheels; again after
 # each reinstall of the requirements.
@@ -63,4 +64,4 @@ bench: $(STAMP) $(TF2_MSGS) $(CORE) $(C_RELAY)
 	$(PY) bench/run.py --output bench_output $(BENCH_ARGS)
 
 clean:
-	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so frame_converter/_pipeline.c frame_converter/_pipeline.*.so frame_converter/_state.c frame_converter/_state.*.so frame_converter/_cdr.c frame_converter/_cdr.*.so frame_converter/_plane.c frame_converter/_plane.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build install log frame_converter/_core.c frame_converter/_core.*.so frame_converter/_core_avx2.c frame_converter/_core_avx2.*.so frame_converter/_pipeline.c frame_converter/_pipeline.*.so frame_converter/_state.c frame_converter/_state.*.so frame_converter/_cdr.c frame_converter/_cdr.*.so frame_converter/_plane.c frame_converter/_plane.*.so demo_output bench_output *.egg-info .pytest_cache .mypy_cache .ruff_cache

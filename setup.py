@@ -1,5 +1,6 @@
 from glob import glob
 import os
+import platform
 import sys
 
 from setuptools import Extension, find_packages, setup
@@ -19,6 +20,11 @@ except ImportError as exc:   # one clear word at build time, not an ImportError 
 
 class BuildCore(build_ext):
     """build_ext that names the missing C compiler instead of a compiler's traceback."""
+
+    def finalize_options(self):
+        super().finalize_options()
+        if self.parallel is None:   # the extensions compiled side by side, a process a CPU
+            self.parallel = True
 
     def run(self):
         try:
@@ -63,13 +69,19 @@ def plane_extension(prefix):
 core = [Extension(f'{package_name}.{name}', [f'{package_name}/{name}.pyx'],
                   extra_compile_args=COMPILE_ARGS)
         for name in ('_core', '_state', '_pipeline', '_cdr')]
+# The batch loops again for processors with AVX2 (frame_converter/_compiled.py chooses at
+# import): 4 doubles a vector instead of x86-64's 2. -ffp-contract=off: no fused multiply
+# and add, whatever the compiler's default, so every result is the baseline's bits.
+if platform.machine() in ('x86_64', 'AMD64'):
+    core.append(Extension(f'{package_name}._core_avx2', [f'{package_name}/_core_avx2.pyx'],
+                          extra_compile_args=[*COMPILE_ARGS, '-mavx2', '-ffp-contract=off']))
 RCL_PREFIX = rcl_prefix()
 if RCL_PREFIX is None:   # the node says at start that it runs on rclpy's path only
     print('frame_converter: no rcl headers (include/rcl/rcl/rcl.h) in this Python or on '
           'AMENT_PREFIX_PATH: the data plane (_plane.pyx) is not built', file=sys.stderr)
 extensions = cythonize(
     core + ([plane_extension(RCL_PREFIX)] if RCL_PREFIX else []),
-    compiler_directives={'language_level': 3}, quiet=True)
+    compiler_directives={'language_level': 3}, quiet=True, nthreads=os.cpu_count() or 1)
 
 setup(
     name=package_name,

@@ -599,7 +599,8 @@ def core(plan: Plan) -> dict[str, Any]:
     x, y, z = (np.ascontiguousarray(r[:, i]) for i in range(3))
     lat0, lon0, h0 = 0.7, -1.2, 50.0
     ell = pymap3d.Ellipsoid.from_name('wgs84')
-    out: dict[str, Any] = {'states': n}
+    from frame_converter import _compiled
+    out: dict[str, Any] = {'states': n, 'build': _compiled.core.__name__.rsplit('.', 1)[1]}
 
     times, res = interleaved({
         'ours': lambda: fc.ecef2ned(r, lat0, lon0, h0),
@@ -912,7 +913,7 @@ def core_rows(table: Table, cr: dict[str, Any]) -> None:
               g['speedup'], '.1f', '>= 4x, error <=',
               g['speedup']['median'] >= 4 and g['our_error_m'] <= g['pymap3d_error_m'], 'x')
     table.add(f"ecef2geodetic, {cr['states']:,} points, ns a point (outputs allocated "
-              f"included)", g['ns_per_point'], '.0f', '<= 40',
+              f"included; the core's {cr['build']} build)", g['ns_per_point'], '.0f', '<= 40',
               g['ns_per_point']['median'] <= 40)
     f = cr['ecef2eci_full']
     table.add(f"full ECEF->ECI kinematics, states/s / a numpy copy of the arrays "

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _core
+from ._compiled import core as _core
 
 FloatArray = NDArray[np.float64]
 

@@ -48,6 +48,27 @@ MIN_GEOCENTRIC_RADIUS = min_geocentric_radius()
 cdef double _MIN_R2 = MIN_GEOCENTRIC_RADIUS * MIN_GEOCENTRIC_RADIUS
 
 
+cdef extern from *:
+    """
+    /* libgcc's check of the processor (CPUID) and of the operating system (XGETBV: the
+       AVX registers saved on a context switch); 0 off x86-64. */
+    static int fc_has_avx2(void) {
+    #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2") != 0;
+    #else
+        return 0;
+    #endif
+    }
+    """
+    int fc_has_avx2() nogil
+
+
+def has_avx2():
+    """Return if this processor and its operating system run AVX2 (_compiled's choice)."""
+    return fc_has_avx2() != 0
+
+
 # --- batch loops ----------------------------------------------------------------------------
 # Each loop runs over N = out.shape[0]; an input whose leading axis is 1 is broadcast
 # (its stride along the batch is taken as 0).

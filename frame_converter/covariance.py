@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
+from ._compiled import core as _core
 from ._arrays import as_float, as_matrices, batch, FloatArray, unbatch
 
 __all__ = ['propagate_covariance', 'rotate_covariance', 'rotate_covariance6',

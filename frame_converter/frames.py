@@ -19,7 +19,7 @@ from typing import TypeAlias
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
+from ._compiled import core as _core
 from ._arrays import all_finite, as_matrices, as_scalars, as_vectors, batch, check_batch, \
     FloatArray, refuse_non_finite, unbatch
 from .wgs84 import ecef2geodetic, Ellipsoid, geodetic2ecef, WGS84

@@ -20,7 +20,7 @@ import erfa
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
+from ._compiled import core as _core
 from ._arrays import batch, FloatArray
 from .frames import FrameMotion
 

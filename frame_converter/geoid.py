@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
+from ._compiled import core as _core
 from ._arrays import as_scalars, batch, check_batch, FloatArray, unbatch
 
 __all__ = ['GRID', 'grid', 'geoid_height', 'msl2ellipsoid', 'ellipsoid2msl']

@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
+from ._compiled import core as _core
 from ._arrays import as_scalars, as_vectors, batch, FloatArray, refuse_non_finite, unbatch
 from .wgs84 import Ellipsoid, WGS84
 

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
+from ._compiled import core as _core
 from ._arrays import as_float, as_matrices, as_scalars, as_vectors, batch, FloatArray, \
     unbatch
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
+from ._compiled import core as _core
 from ._arrays import as_scalars, as_vectors, batch, FloatArray, refuse_non_finite, unbatch
 
 __all__ = ['Ellipsoid', 'WGS84', 'MIN_GEOCENTRIC_RADIUS', 'NEAR_CENTRE', 'radii_of_curvature',

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import platform
 from pathlib import Path
 import signal
 import subprocess
@@ -49,6 +50,10 @@ def test_colcon_build_installs_the_ros_layout(install):
     # The interpreter colcon ran with (the same file, whichever symlink names it).
     interpreter, *flags = exe.read_text().splitlines()[0][2:].split()
     assert os.path.samefile(interpreter, sys.executable) and flags == ['-S']
+    # The compiled core's builds, both: the AVX2 one wherever gcc targets x86-64.
+    built = {p.name.split('.')[0] for p in prefix.rglob('frame_converter/_*.so')}
+    assert built == {'_core', '_state', '_pipeline', '_cdr', '_plane'} | (
+        {'_core_avx2'} if platform.machine() == 'x86_64' else set())
 
 
 def first_conversion(topic_in: str, topic_out: str, proc: subprocess.Popen) -> Odometry:
