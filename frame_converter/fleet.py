@@ -313,14 +313,17 @@ def _stage(job: Job) -> None:
     # lock file, held until the run is over, tells a rerun that it is live, whoever writes
     # in it (remote workers too). The lock file is locked before it takes its name, so that
     # no rerun finds it unlocked. (On a filesystem without flock it stays unlocked and no
-    # rerun can lock it: never removed as stale.)
+    # rerun can lock it: never removed as stale.) All made with SIGINT and SIGTERM deferred,
+    # so that a stop finds the directory whole in the job, where run_fleet's cleanup does.
     try:
-        job.staging = Path(tempfile.mkdtemp(prefix=f'.{job.output.name}.', suffix='.partial',
-                                            dir=job.output.parent.absolute()))
-        job.lock, name = tempfile.mkstemp(dir=job.staging)
-        with suppress(OSError):
-            fcntl.flock(job.lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        os.rename(name, job.staging / LOCK)
+        with _signals_deferred():
+            job.staging = Path(tempfile.mkdtemp(prefix=f'.{job.output.name}.',
+                                                suffix='.partial',
+                                                dir=job.output.parent.absolute()))
+            job.lock, name = tempfile.mkstemp(dir=job.staging)
+            with suppress(OSError):
+                fcntl.flock(job.lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            os.rename(name, job.staging / LOCK)
     except OSError as exc:
         raise BagError(f'cannot write beside {job.output}: {one_line(exc)}') from None
 

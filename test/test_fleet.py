@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Any
 import urllib.error
 import urllib.request
 import uuid
@@ -436,6 +437,35 @@ def test_ctrl_c_between_overwrites_two_renames_leaves_a_whole_output(tmp_path, c
     assert sorted(p.name for p in output.iterdir()) == ['drive_converted.db3', 'metadata.yaml']
     assert read_bag(output) == old
     assert sorted(p.name for p in out.iterdir()) == ['drive_converted']   # no staging left
+
+
+@pytest.mark.parametrize('fleet', [True, False], ids=['output_dir', 'input_output'])
+def test_ctrl_c_as_the_staging_directory_appears_leaves_none(tmp_path, capsys, monkeypatch,
+                                                             fleet):
+    # A Ctrl-C the instant the staging directory exists (raised through a wrapper of
+    # tempfile.mkdtemp, there being no other seam at that instant) finds its cleanup in
+    # place: nothing is left beside the output.
+    source = write_bag(tmp_path / 'drive', 'mcap', state_records())
+    out = tmp_path / 'out'
+    out.mkdir()
+    argv = [str(source), '--output-dir', str(out), '--jobs', '1'] if fleet else \
+        [str(source), str(out / 'drive_converted')]
+    mkdtemp = tempfile.mkdtemp
+    made = []
+
+    def interrupted(*args: Any, **kwargs: Any) -> str:
+        path = mkdtemp(*args, **kwargs)
+        if path.endswith('.partial'):
+            made.append(path)
+            signal.raise_signal(signal.SIGINT)
+        return path
+
+    monkeypatch.setattr(tempfile, 'mkdtemp', interrupted)
+    assert bag.main(argv) == 128 + signal.SIGINT
+    monkeypatch.undo()
+    assert made and capsys.readouterr().err.splitlines()[-1].startswith(
+        'convert_bag: stopped by SIGINT')
+    assert list(out.iterdir()) == []
 
 
 def staging_of(output: Path, attempt_bytes: int = 0, lock: bool = True) -> Path:
