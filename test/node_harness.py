@@ -49,15 +49,20 @@ class Harness:
         self.odom_pub = self.probe.create_publisher(Odometry, 'ecef/odom', RELIABLE)
         self.imu_pub = self.probe.create_publisher(Imu, 'ecef/imu', RELIABLE)
 
-    def listen(self, topic: str, msg_type: Any, raw: bool = False) -> None:
-        """Collect every message on `topic` into self.inbox[topic] (raw: its CDR bytes)."""
+    def listen(self, topic: str, msg_type: Any, raw: bool = False, depth: int = 100) -> None:
+        """Collect every message on `topic` into self.inbox[topic] (raw: its CDR bytes).
+
+        Reliable, keeping the last `depth`.
+        """
         self.inbox[topic] = []
 
         def store(msg: Any) -> None:
             self.inbox[topic].append(msg)
             self._check_waiting()
 
-        self.probe.create_subscription(msg_type, topic, store, RELIABLE, raw=raw)
+        self.probe.create_subscription(msg_type, topic, store,
+                                       QoSProfile(depth=depth, reliability=RELIABLE.reliability),
+                                       raw=raw)
 
     def _check_waiting(self) -> None:
         if self._waiting is None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from typing import Any, Iterator
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -16,6 +17,8 @@ from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTran
     GetState
 from nav_msgs.msg import Odometry
 import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import NavSatFix
@@ -23,8 +26,9 @@ from sensor_msgs.msg import NavSatFix
 import frame_converter as fc
 from frame_converter.data_plane import unavailable
 from frame_converter.node import FrameConverterNode
+from frame_converter.spinning import spin_until_shutdown, SPIN_SLICE
 from messages import make_odom
-from node_harness import Harness
+from node_harness import Harness, RELIABLE
 
 R = fc.geodetic2ecef(math.radians(45.0), math.radians(45.0), 100.0)
 ORIGIN = {'latitude': 45.0, 'longitude': 45.0, 'altitude': 0.0}
@@ -303,3 +307,66 @@ def test_a_nav2_style_manager_brings_it_up_and_down_by_transition_id(managed):
         assert by_id(transition)
     assert life.state() == 'finalized'
 
+
+
+@pytest.mark.parametrize('events', [True, False], ids=['events', 'single_threaded'])
+def test_transitions_on_the_executor_the_executable_spins(events):
+    # The node spun as the executable spins it (spin_until_shutdown: the EventsExecutor by
+    # default, rclpy.spin otherwise), in a thread: its inputs change hands between the data
+    # plane and that executor at activate and deactivate, and back. The probe is on the
+    # node's context (one DDS participant, whose endpoints match at once; on a context of
+    # its own a change_state request sent as the service turned ready was lost now and
+    # then), spun here on an executor of its own.
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = FrameConverterNode(context=context, parameter_overrides=[
+        Parameter('autostart', value=False), Parameter('outputs', value=['ned']),
+        *(Parameter(k, value=v) for k, v in ORIGIN.items())])
+    probe = rclpy.create_node('lifecycle_probe', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(probe)
+    received: list[Odometry] = []
+    sub = probe.create_subscription(Odometry, '/ned/odom', received.append, RELIABLE)
+    pub = probe.create_publisher(Odometry, '/ecef/odom', RELIABLE)
+    change = probe.create_client(ChangeState, '/frame_converter/change_state')
+    spinner = threading.Thread(target=spin_until_shutdown, args=(node, events), daemon=True)
+    spinner.start()
+
+    def wait(done: Any) -> bool:
+        deadline = time.monotonic() + SERVICE_TIMEOUT
+        while not done() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        return bool(done())
+
+    def set_state(label: str) -> bool:
+        future = change.call_async(ChangeState.Request(transition=Transition(label=label)))
+        assert wait(future.done), f'{label}: no answer in {SERVICE_TIMEOUT} s'
+        return bool(future.result().success)
+
+    def send(sec: int, n: int) -> None:
+        for k in range(n):
+            pub.publish(make_odom(R, t=(sec, k)))
+
+    def stamps(sec: int) -> list[int]:
+        return [m.header.stamp.nanosec for m in received if m.header.stamp.sec == sec]
+
+    try:
+        assert wait(change.service_is_ready)
+        assert set_state('configure') and set_state('activate')
+        assert wait(lambda: pub.get_subscription_count() > 0 and sub.get_publisher_count() > 0)
+        send(100, 20)
+        assert wait(lambda: len(stamps(100)) == 20)
+        assert set_state('deactivate')
+        send(101, 20)
+        assert wait(lambda: node.received_while_inactive['Odometry'] == 20)
+        assert set_state('activate')
+        send(102, 20)
+        assert wait(lambda: len(stamps(102)) == 20)
+        assert stamps(100) == stamps(102) == list(range(20)) and stamps(101) == []
+    finally:
+        executor.shutdown()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=context)
+        spinner.join(timeout=SPIN_SLICE + 5.0)
+        node.destroy_node()
+    assert not spinner.is_alive()

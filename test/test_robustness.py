@@ -213,10 +213,13 @@ def test_two_nodes_in_one_process():
 
 @pytest.fixture
 def served():
-    # The burst below is 200 messages: the README's advice, a depth that holds it.
+    # The burst below is 200 messages: the README's advice, a depth that holds it, on
+    # every hop (the output's depth of 10 lost up to 23 of them on a loaded machine: a
+    # keep-last writer's history overwritten before a slow reader acknowledged them).
     h = Harness({'outputs': ['ned'], 'latitude': 20.0, 'longitude': 30.0,
-                 'qos_overrides./ecef/odom.subscription.depth': 200})
-    h.listen('ned/odom', Odometry)
+                 'qos_overrides./ecef/odom.subscription.depth': 200,
+                 'qos_overrides./ned/odom.publisher.depth': 200})
+    h.listen('ned/odom', Odometry, depth=200)
     h.wait_connected()
     client = AsyncParameterClient(h.probe, 'frame_converter')
     assert client.wait_for_services(timeout_sec=10.0)
