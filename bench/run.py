@@ -52,6 +52,8 @@ OUTPUTS = ['eci', 'ned']
 KINDS = ['odom', 'imu']
 DEEP = 20_000           # queue depth on every hop for the burst and the fixed-rate trials
 FIXED_RATE = 300.0      # messages/s: the fixed rate for CPU and latency (issue 13's)
+# The floor groups' targets: the node, and the relays below rclpy's message objects.
+FLOOR = ['raw_events', 'c_relay', 'node']
 # The node's targets (issue 18's "what must not move", issue 27's data plane): the
 # conversion inside the running node as a share of rclpy's per-message cost (the
 # message-object relay's CPU), the node's CPU per message over the message-object relay's,
@@ -452,7 +454,7 @@ def node_figures(install: Path, output: Path, plan: Plan, c_relay: Path,
     def record(key: str, value: Any) -> None:
         raw.setdefault(key, []).append(value)
 
-    rate = FIXED_RATE
+    rate = floor_rate = FIXED_RATE
     try:
         for repeat in range(plan.repeats):
             forward = repeat % 2 == 0
@@ -480,6 +482,11 @@ def node_figures(install: Path, output: Path, plan: Plan, c_relay: Path,
             if repeat == 0:
                 slowest = min(min(raw[f'saturation_{n}_{k}']) for n in pair for k in KINDS)
                 rate = min(FIXED_RATE, round(0.5 * slowest))
+                # The floor groups (the node and the relays below rclpy's message objects,
+                # each 15,000+/s) at the issue's 300/s, unless one of them saturates below
+                # twice that: not held to the message-object relay's rate.
+                slowest = min(min(raw[f'saturation_{n}_{k}']) for n in FLOOR for k in KINDS)
+                floor_rate = min(FIXED_RATE, round(0.5 * slowest))
             group = ['relay', 'raw', 'raw_events', 'c_relay', 'node_rclpy', 'node']
             for kind in KINDS:
                 for name in group if forward else reversed(group):
@@ -498,11 +505,10 @@ def node_figures(install: Path, output: Path, plan: Plan, c_relay: Path,
                           flush=True)
                 for k in range(plan.floor_pairs):
                     # The node and both floors, in an order that turns with each group.
-                    floor = ['raw_events', 'c_relay', 'node']
                     turn = (k + repeat) % 3
-                    floor = floor[turn:] + floor[:turn]
-                    t = {name: bench.trial(name, kind, rate, plan.floor_messages, quiet=2.0)
-                         for name in floor}
+                    floor = FLOOR[turn:] + FLOOR[:turn]
+                    t = {name: bench.trial(name, kind, floor_rate, plan.floor_messages,
+                                           quiet=2.0) for name in floor}
                     for name in floor:
                         record(f'floor_cpu_us_per_msg_{name}_{kind}', t[name]['cpu_us_per_msg'])
                     print(f'    {kind:4s} floor group {k + 1}/{plan.floor_pairs}: node '
@@ -517,6 +523,7 @@ def node_figures(install: Path, output: Path, plan: Plan, c_relay: Path,
                     print(f'    loss-free at default depth {kind:4s} {name:10s} '
                           f'{found:7.0f}/s (of {ceiling:.0f})', flush=True)
         raw['fixed_rate'] = rate
+        raw['floor_rate'] = floor_rate
         raw['peak_rss_kb'] = {name: peak_rss_kb(proc.pid)
                               for name, proc in bench.targets.items()}
         raw['messages_handled'] = dict(bench.handled)
@@ -837,7 +844,8 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
             fig[f'cpu_node_over_{over}_{kind}'] = s
             us = [statistics.median(raw[f'{series}_{t}_{kind}']) for t in ('node', over)]
             pairs = f', {len(s["values"])} pairs' if series != 'cpu_us_per_msg' else ''
-            table.add(f'node CPU per message / {label}, {kind} at {rate:.0f}/s '
+            at = rate if series == 'cpu_us_per_msg' else raw.get('floor_rate', rate)
+            table.add(f'node CPU per message / {label}, {kind} at {at:.0f}/s '
                       f'({us[0]:.0f} / {us[1]:.0f} us{pairs})', s, '.2f', f'<= {target:.2f}',
                       s['median'] <= target)
     for kind in KINDS:
