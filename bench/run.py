@@ -45,6 +45,7 @@ import numpy as np  # noqa: E402
 import pymap3d  # noqa: E402
 
 import frame_converter as fc  # noqa: E402
+from frame_converter import _compiled  # noqa: E402
 from frame_converter.processes import build_workspace, die_with_parent, installed_config, \
     isolate_ros, start_node  # noqa: E402
 
@@ -480,13 +481,14 @@ def node_figures(install: Path, output: Path, plan: Plan, c_relay: Path,
                           f'{t["rate_per_s"]:7.0f}/s (CPU {t["cpu_us_per_msg"]:4.0f} us/message,'
                           f' subscriber {t["subscriber_cpu_us_per_msg"]:4.0f})', flush=True)
             if repeat == 0:
-                slowest = min(min(raw[f'saturation_{n}_{k}']) for n in pair for k in KINDS)
-                rate = min(FIXED_RATE, round(0.5 * slowest))
-                # The floor groups (the node and the relays below rclpy's message objects,
-                # each 15,000+/s) at the issue's 300/s, unless one of them saturates below
-                # twice that: not held to the message-object relay's rate.
-                slowest = min(min(raw[f'saturation_{n}_{k}']) for n in FLOOR for k in KINDS)
-                floor_rate = min(FIXED_RATE, round(0.5 * slowest))
+                # Half the slowest saturation rate of the targets, at most FIXED_RATE: for
+                # the node and the message-object relay; for the floor groups (the node and
+                # the relays below rclpy's message objects, thousands a second) their own,
+                # not held to that relay's.
+                rate, floor_rate = (
+                    min(FIXED_RATE, round(0.5 * min(min(raw[f'saturation_{n}_{k}'])
+                                                    for n in names for k in KINDS)))
+                    for names in (pair, FLOOR))
             group = ['relay', 'raw', 'raw_events', 'c_relay', 'node_rclpy', 'node']
             for kind in KINDS:
                 for name in group if forward else reversed(group):
@@ -606,7 +608,6 @@ def core(plan: Plan) -> dict[str, Any]:
     x, y, z = (np.ascontiguousarray(r[:, i]) for i in range(3))
     lat0, lon0, h0 = 0.7, -1.2, 50.0
     ell = pymap3d.Ellipsoid.from_name('wgs84')
-    from frame_converter import _compiled
     out: dict[str, Any] = {'states': n, 'build': _compiled.core.__name__.rsplit('.', 1)[1]}
 
     times, res = interleaved({
@@ -844,7 +845,7 @@ def node_rows(table: Table, raw: dict[str, Any], warm: dict[str, Any],
             fig[f'cpu_node_over_{over}_{kind}'] = s
             us = [statistics.median(raw[f'{series}_{t}_{kind}']) for t in ('node', over)]
             pairs = f', {len(s["values"])} pairs' if series != 'cpu_us_per_msg' else ''
-            at = rate if series == 'cpu_us_per_msg' else raw.get('floor_rate', rate)
+            at = rate if series == 'cpu_us_per_msg' else raw['floor_rate']
             table.add(f'node CPU per message / {label}, {kind} at {at:.0f}/s '
                       f'({us[0]:.0f} / {us[1]:.0f} us{pairs})', s, '.2f', f'<= {target:.2f}',
                       s['median'] <= target)

@@ -17,28 +17,24 @@ from frame_converter import _core
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The batch API over 20,000 random states (a block of the loops and a tail; points from
-# 10 km below the ellipsoid to 40,000 km above it), each result saved as an array.
+# The batch API over 20,003 random states (helpers.random_states: worldwide, at the poles
+# and across the antimeridian, from 10 km below the ellipsoid to 40,000 km above it; a
+# block of the loops and a tail), each result saved as an array.
 BATTERY = """
 import sys
 import numpy as np
 import frame_converter as fc
 from frame_converter import _compiled
+from helpers import random_states
 rng = np.random.default_rng(7)
 n = 20_003
-lat = np.arcsin(rng.uniform(-1, 1, n))
-lon = rng.uniform(-np.pi, np.pi, n)
-h = rng.uniform(-1e4, 4e7, n)
-r = fc.geodetic2ecef(lat, lon, h)
-v = rng.normal(scale=300, size=(n, 3))
-a = rng.normal(scale=10, size=(n, 3))
-w = rng.normal(scale=0.1, size=(n, 3))
-q = rng.normal(size=(n, 4))
-c = fc.quat2dcm(q / np.linalg.norm(q, axis=1, keepdims=True))
-dt = rng.uniform(0, 86400, n)
+s = random_states(rng, n)
+r, v, a, w, c, dt, lat, lon, h = (s[k] for k in ('r', 'v', 'a', 'w', 'c', 'dt', 'lat', 'lon',
+                                                 'h'))
 cov = rng.normal(size=(n, 6, 6))
 cov = cov @ cov.transpose(0, 2, 1)
 jac = rng.normal(size=(n, 6, 6))
+away = np.abs(lat) < np.radians(89.0)
 out = {
     'geodetic2ecef': r,
     'ecef2geodetic': np.stack(fc.ecef2geodetic(r)),
@@ -48,7 +44,7 @@ out = {
     'ecef2nedv': fc.ecef2nedv(v, lat, lon),
     'ecef2ned_attitude': fc.ecef2ned_attitude(c, lat, lon),
     'ecef2ned_rate': fc.ecef2ned_rate(w, lat, lon),
-    'transport_rate': fc.transport_rate(v, lat, h),
+    'transport_rate': fc.transport_rate(v[away], lat[away], h[away]),   # undefined at a pole
     'kinematics': np.concatenate([x.reshape(n, -1)
                                   for x in fc.ecef2eci_kinematics(r, v, a, w, c, dt)], 1),
     'eci2ecef': fc.eci2ecef(r, dt),
@@ -67,8 +63,9 @@ np.savez(sys.argv[1], build=_compiled.core.__name__, **out)
 
 def battery(tmp_path: Path, **env: str) -> dict[str, np.ndarray]:
     path = tmp_path / f'{len(list(tmp_path.iterdir()))}.npz'
+    paths = os.pathsep.join([str(ROOT), str(ROOT / 'test')])
     subprocess.run([sys.executable, '-c', BATTERY, str(path)], cwd=ROOT, check=True,
-                   env={**os.environ, 'PYTHONPATH': str(ROOT), **env}, timeout=120)
+                   env={**os.environ, 'PYTHONPATH': paths, **env}, timeout=120)
     with np.load(path) as saved:
         return {name: saved[name] for name in saved.files}
 

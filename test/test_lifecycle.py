@@ -308,7 +308,6 @@ def test_a_nav2_style_manager_brings_it_up_and_down_by_transition_id(managed):
     assert life.state() == 'finalized'
 
 
-
 @pytest.mark.parametrize('events', [True, False], ids=['events', 'single_threaded'])
 def test_transitions_on_the_executor_the_executable_spins(events):
     # The node spun as the executable spins it (spin_until_shutdown: the EventsExecutor by
